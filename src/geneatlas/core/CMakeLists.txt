@@ -1,0 +1,3 @@
+geneatlas_add_module(core
+  SOURCES error.cpp
+  DEPS Eigen3::Eigen fmt::fmt)

@@ -1,0 +1,3 @@
+geneatlas_add_module(subdiv
+  SOURCES hierarchy.cpp curves.cpp
+  DEPS geneatlas::mesh)

@@ -1,0 +1,1 @@
+geneatlas_add_test(subdiv_hierarchy_test SOURCES hierarchy_test.cpp DEPS geneatlas_test_shapes geneatlas::subdiv)

@@ -1,0 +1,43 @@
+#pragma once
+// Named edge-case shapes for subdivision tests (cf. OpenSubdiv regression/shapes), built
+// from plain arrays. Every shape is a valid atlas mesh: counter-clockwise quads, boundary
+// edges creased, region changes only across crease edges.
+#include <string>
+#include <vector>
+
+#include "geneatlas/atlas/atlas.h"
+#include "geneatlas/mesh/quad_mesh.h"
+
+namespace geneatlas::test {
+
+// nx x ny unit grid of quads over [0,nx] x [0,ny]; boundary creased, corners tagged as
+// crease vertices, one region.
+mesh::QuadMesh grid(int nx, int ny);
+int grid_vertex(int nx, int i, int j);  // vertex at column i, row j
+
+// Grid split by a vertical crease at column `at`: region 0 left, region 1 right. The
+// crease's ends on the boundary are crease vertices.
+mesh::QuadMesh single_crease(int nx, int ny, int at);
+
+// Three regions meeting at a T-junction crease vertex in the middle of a grid: a vertical
+// crease from the bottom to the centre, and a horizontal one across the whole grid.
+mesh::QuadMesh t_junction(int n);
+
+// The paper's figure 4: three quads around a valence-3 centre, eight crease edges (the
+// six boundary edges and two internal ones through the centre) and one crease vertex
+// (the centre). Two regions: one quad, and the other two.
+mesh::QuadMesh figure4();
+
+// A disc-like patch with one interior vertex of the given valence (3, 5, 6 ...): `valence`
+// quads fanned around it, each subdivided into a 2x2 block of smaller quads so that the
+// extraordinary vertex is interior and surrounded by regular ones. One region; the outer
+// ring is creased and its `valence` outermost tips are crease vertices.
+mesh::QuadMesh extraordinary(int valence);
+
+// A grid whose region 1 (the right half of the top rows) touches the outer boundary.
+mesh::QuadMesh region_touching_boundary(int n);
+
+// Wraps a mesh into an atlas with a region table for every region id it uses.
+atlas::Atlas as_atlas(mesh::QuadMesh mesh, const std::string& name = "test");
+
+}  // namespace geneatlas::test

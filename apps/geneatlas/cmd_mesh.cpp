@@ -9,6 +9,8 @@
 
 namespace geneatlas::cli {
 
+namespace {
+
 void add_subdivide_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("subdivide", "Write the level-K mesh of an atlas in the atlas JSON format");
   static std::string input, output;
@@ -42,4 +44,8 @@ void add_render_command(CLI::App& app) {
   });
 }
 
+const CommandRegistrar subdivide_registrar{20, add_subdivide_command};
+const CommandRegistrar render_registrar{21, add_render_command};
+
+}  // namespace
 }  // namespace geneatlas::cli

@@ -25,7 +25,7 @@ include(cmake/GeneatlasModule.cmake)
 
 # Modules, lowest layer first (docs/ARCHITECTURE.md). A module folder that does not
 # exist yet is skipped, so layers can land one at a time.
-set(GENEATLAS_MODULES core mesh subdiv atlas viz image phantom fit store query server)
+set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store query server)
 foreach(module IN LISTS GENEATLAS_MODULES)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/geneatlas/${module}/CMakeLists.txt)
     add_subdirectory(src/geneatlas/${module})

@@ -1,0 +1,10 @@
+# Every subcommand prints its --help (the CLI contract of issue 2).
+set(geneatlas_commands subdivide render)
+foreach(command IN LISTS geneatlas_commands)
+  add_test(NAME cli_help_${command} COMMAND geneatlas ${command} --help)
+  set_tests_properties(cli_help_${command} PROPERTIES PASS_REGULAR_EXPRESSION "Usage:")
+endforeach()
+add_test(NAME cli_help COMMAND geneatlas --help)
+set_tests_properties(cli_help PROPERTIES PASS_REGULAR_EXPRESSION "Subcommands:")
+add_test(NAME cli_unknown_atlas_file COMMAND geneatlas subdivide /nonexistent.json --levels 1)
+set_tests_properties(cli_unknown_atlas_file PROPERTIES WILL_FAIL TRUE)

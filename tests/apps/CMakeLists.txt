@@ -1,10 +1,4 @@
-# Every subcommand prints its --help (the CLI contract of issue 2).
-set(geneatlas_commands subdivide render)
-foreach(command IN LISTS geneatlas_commands)
-  add_test(NAME cli_help_${command} COMMAND geneatlas ${command} --help)
-  set_tests_properties(cli_help_${command} PROPERTIES PASS_REGULAR_EXPRESSION "Usage:")
-endforeach()
-add_test(NAME cli_help COMMAND geneatlas --help)
-set_tests_properties(cli_help PROPERTIES PASS_REGULAR_EXPRESSION "Subcommands:")
-add_test(NAME cli_unknown_atlas_file COMMAND geneatlas subdivide /nonexistent.json --levels 1)
-set_tests_properties(cli_unknown_atlas_file PROPERTIES WILL_FAIL TRUE)
+add_test(NAME cli_every_command_has_help
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/every_command_has_help.sh $<TARGET_FILE:geneatlas>)
+add_test(NAME cli_missing_atlas_file_fails COMMAND geneatlas subdivide /nonexistent.json --levels 1)
+set_tests_properties(cli_missing_atlas_file_fails PROPERTIES WILL_FAIL TRUE)

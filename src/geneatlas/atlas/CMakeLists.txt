@@ -4,7 +4,7 @@ list(SORT default_atlas_files)
 set(embedded_source ${CMAKE_CURRENT_BINARY_DIR}/embedded_atlas_files.cpp)
 add_custom_command(
   OUTPUT ${embedded_source}
-  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${embedded_source} -DNAMESPACE=geneatlas::atlas
+  COMMAND ${CMAKE_COMMAND} -DOUTPUT=${embedded_source} -DNAMESPACE=geneatlas::atlas -DHEADER=geneatlas/atlas/embedded.h
           -DFUNCTION=embedded_atlas_files "-DFILES=${default_atlas_files}"
           -P ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake
   DEPENDS ${default_atlas_files} ${PROJECT_SOURCE_DIR}/cmake/EmbedFiles.cmake

@@ -5,13 +5,9 @@
 #include <vector>
 
 #include "geneatlas/atlas/atlas.h"
+#include "geneatlas/core/embedded_file.h"
 
 namespace geneatlas::atlas {
-
-struct EmbeddedFile {
-  std::string_view name;
-  std::string_view bytes;
-};
 
 // Raw embedded files, sorted by name (generated at build time).
 std::vector<EmbeddedFile> embedded_atlas_files();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <set>
 
 #include <fmt/format.h>
@@ -127,6 +128,49 @@ mesh::QuadMesh region_touching_boundary(int n) {
   for (int v : {grid_vertex(n, half, n), grid_vertex(n, n, half), grid_vertex(n, half, half)})
     m.crease_vertices.push_back(v);
   return m;
+}
+
+mesh::QuadMesh crease_network() {
+  constexpr int nx = 20, ny = 10;
+  mesh::QuadMesh m = grid(nx, ny);
+  auto in_island = [](int i, int j) { return i >= 9 && i < 12 && j >= 1 && j < 3; };
+  for (int q = 0; q < m.num_quads(); ++q) {
+    const int i = q % nx, j = q / nx;
+    if (in_island(i, j)) m.quad_regions[q] = 4;
+    else if (j < 5) m.quad_regions[q] = i < 7 ? 0 : 1;
+    else m.quad_regions[q] = i < 14 ? 2 : 3;
+  }
+  auto crease = [&](int i0, int j0, int i1, int j1) {
+    m.crease_edges.push_back({grid_vertex(nx, i0, j0), grid_vertex(nx, i1, j1)});
+  };
+  for (int i = 0; i < nx; ++i) crease(i, 5, i + 1, 5);
+  for (int j = 0; j < 5; ++j) crease(7, j, 7, j + 1);
+  for (int j = 5; j < ny; ++j) crease(14, j, 14, j + 1);
+  for (int i = 9; i < 12; ++i) {
+    crease(i, 1, i + 1, 1);
+    crease(i, 3, i + 1, 3);
+  }
+  for (int j = 1; j < 3; ++j) {
+    crease(9, j, 9, j + 1);
+    crease(12, j, 12, j + 1);
+  }
+  // Open crease inside region 2: (2,7)-(3,7)-(4,7)-(4,8)-(5,8).
+  crease(2, 7, 3, 7);
+  crease(3, 7, 4, 7);
+  crease(4, 7, 4, 8);
+  crease(4, 8, 5, 8);
+  for (auto [i, j] : {std::pair{0, 5}, {20, 5}, {7, 0}, {7, 5}, {14, 5}, {14, 10}, {12, 3},
+                      {2, 7}, {5, 8}})
+    m.crease_vertices.push_back(grid_vertex(nx, i, j));
+  return m;
+}
+
+mesh::QuadMesh jittered(mesh::QuadMesh mesh, double amount, unsigned seed) {
+  std::mt19937 random(seed);
+  std::uniform_real_distribution<double> offset(-amount, amount);
+  for (int v = 0; v < mesh.num_vertices(); ++v)
+    for (int c = 0; c < 2; ++c) mesh.vertices(v, c) += offset(random);
+  return mesh;
 }
 
 atlas::Atlas as_atlas(mesh::QuadMesh mesh, const std::string& name) {

@@ -37,6 +37,18 @@ mesh::QuadMesh extraordinary(int valence);
 // A grid whose region 1 (the right half of the top rows) touches the outer boundary.
 mesh::QuadMesh region_touching_boundary(int n);
 
+// A 20 x 10 grid (200 quads) with a crease network of every kind: a crease across the
+// whole grid (row 5), two that end on it in T-junctions (column 7 below, column 14
+// above), a closed island loop (columns 9..12, rows 1..3) with one crease vertex, and an
+// open crease inside region 2 whose ends are crease vertices. Regions: 0 bottom left,
+// 1 bottom right, 2 top left, 3 top right, 4 the island. Every vertex where creases end,
+// meet or reach the boundary is a crease vertex.
+mesh::QuadMesh crease_network();
+
+// The mesh with every vertex moved by a pseudo-random offset in [-amount, amount]^2
+// (deterministic for a seed), so that tests do not pass only on a regular grid.
+mesh::QuadMesh jittered(mesh::QuadMesh mesh, double amount, unsigned seed);
+
 // Wraps a mesh into an atlas with a region table for every region id it uses.
 atlas::Atlas as_atlas(mesh::QuadMesh mesh, const std::string& name = "test");
 

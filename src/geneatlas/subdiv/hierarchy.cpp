@@ -1,6 +1,8 @@
 #include "geneatlas/subdiv/hierarchy.h"
 
 #include <algorithm>
+#include <tuple>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -8,14 +10,6 @@
 
 namespace geneatlas::subdiv {
 namespace {
-
-// Compressed rows: row r holds (cols[i], vals[i]) for i in [offsets[r], offsets[r+1]).
-struct Csr {
-  std::vector<int> offsets{0};
-  std::vector<int> cols;
-  std::vector<double> vals;
-  int rows() const { return static_cast<int>(offsets.size()) - 1; }
-};
 
 Level level_zero(const mesh::QuadMesh& m0) {
   const mesh::EdgeTopology topo = mesh::build_edge_topology(m0);
@@ -91,22 +85,8 @@ Level refine_topology(const Level& parent) {
   return child;
 }
 
-// Writes into `out` the level-j vertex weights of bilinear vertex u of level j+1.
-template <class Emit>
-void expand_bilinear(const Level& parent, int u, double weight, Emit&& emit) {
-  const int nv = parent.num_vertices, ne = parent.num_edges();
-  if (u < nv) {
-    emit(u, weight);
-  } else if (u < nv + ne) {
-    const auto [a, b] = parent.edges[u - nv];
-    emit(a, 0.5 * weight);
-    emit(b, 0.5 * weight);
-  } else {
-    for (int c : parent.quads[u - nv - ne]) emit(c, 0.25 * weight);
-  }
-}
-
-// Vertex -> incident items (quads or crease edges) of a level, as compressed rows.
+// Vertex -> incident items of a level, as compressed rows. for_each(item, add) calls
+// add(v) for every vertex v of the item.
 template <class ForEachIncidence>
 std::pair<std::vector<int>, std::vector<int>> incidence(int num_vertices, int num_items,
                                                         ForEachIncidence&& for_each) {
@@ -120,101 +100,138 @@ std::pair<std::vector<int>, std::vector<int>> incidence(int num_vertices, int nu
   return {std::move(offsets), std::move(items)};
 }
 
-// One subdivision round as sparse rows over the parent level's vertices.
-Csr one_step_stencils(const Level& parent, const Level& child) {
-  auto [quad_offsets, vertex_quads] =
-      incidence(child.num_vertices, child.num_quads(), [&](int q, auto&& add) {
-        for (int c : child.quads[q]) add(c);
-      });
-  auto [crease_offsets, vertex_creases] =
-      incidence(child.num_vertices, child.num_edges(), [&](int e, auto&& add) {
-        if (child.edge_is_crease[e]) {
-          add(child.edges[e][0]);
-          add(child.edges[e][1]);
-        }
-      });
+// The quads on each side of every edge (-1 when absent).
+std::vector<std::array<int, 2>> edge_faces(const Level& level) {
+  std::vector<std::array<int, 2>> faces(level.num_edges(), {-1, -1});
+  for (int f = 0; f < level.num_quads(); ++f)
+    for (int e : level.quad_edges[f]) faces[e][faces[e][0] < 0 ? 0 : 1] = f;
+  return faces;
+}
 
-  Csr step;
-  step.offsets.reserve(child.num_vertices + 1);
-  step.cols.reserve(static_cast<std::size_t>(child.num_vertices) * 9);
-  step.vals.reserve(step.cols.capacity());
-  std::vector<std::pair<int, double>> row;
-  auto emit = [&row](int col, double w) {
-    for (auto& entry : row)
-      if (entry.first == col) {
+// One round's weights: child vertex u of level j+1 as a combination of level-j vertices,
+// bilinear subdivision and centroid averaging folded into one mask (the derivations are
+// the comments of Hierarchy::refine_once). Entries may repeat a vertex.
+class OneStepMasks {
+ public:
+  explicit OneStepMasks(const Level& parent, const Level& child)
+      : parent_(parent), child_(child), faces_of_edge_(edge_faces(parent)) {
+    std::tie(corner_offsets_, vertex_corners_) =
+        incidence(parent.num_vertices, 4 * parent.num_quads(),
+                  [&](int corner, auto&& add) { add(parent.quads[corner / 4][corner % 4]); });
+    std::tie(crease_offsets_, vertex_creases_) =
+        incidence(parent.num_vertices, parent.num_edges(), [&](int e, auto&& add) {
+          if (parent.edge_is_crease[e]) {
+            add(parent.edges[e][0]);
+            add(parent.edges[e][1]);
+          }
+        });
+  }
+
+  template <class Emit>
+  void mask(int u, Emit&& emit) const {
+    const int nv = parent_.num_vertices, ne = parent_.num_edges();
+    if (u >= nv + ne) {
+      for (int c : parent_.quads[u - nv - ne]) emit(c, 0.25);
+    } else if (u >= nv) {
+      const int e = u - nv;
+      const auto [a, b] = parent_.edges[e];
+      if (parent_.edge_is_crease[e]) {
+        emit(a, 0.5);
+        emit(b, 0.5);
+        return;
+      }
+      const auto [f0, f1] = faces_of_edge_[e];
+      const double w = f1 < 0 ? 0.125 : 0.0625;
+      emit(a, 0.25);
+      emit(b, 0.25);
+      for (int f : {f0, f1})
+        if (f >= 0)
+          for (int c : parent_.quads[f]) emit(c, w);
+    } else {
+      const int corners = corner_offsets_[u + 1] - corner_offsets_[u];
+      const VertexRule rule = corners == 0 ? VertexRule::kCorner : child_.vertex_rules[u];
+      if (rule == VertexRule::kCorner) {
+        emit(u, 1.0);
+      } else if (rule == VertexRule::kCrease) {
+        const int begin = crease_offsets_[u], end = crease_offsets_[u + 1];
+        const double w = 0.25 / (end - begin);
+        emit(u, 0.75);
+        for (int i = begin; i < end; ++i) {
+          const auto [a, b] = parent_.edges[vertex_creases_[i]];
+          emit(a == u ? b : a, w);
+        }
+      } else {
+        const double w = 1.0 / (16 * corners);
+        emit(u, 0.5);
+        for (int i = corner_offsets_[u]; i < corner_offsets_[u + 1]; ++i) {
+          const auto& q = parent_.quads[vertex_corners_[i] / 4];
+          const int at = vertex_corners_[i] % 4;
+          emit(q[at], w);
+          emit(q[(at + 1) % 4], 3 * w);
+          emit(q[(at + 2) % 4], w);
+          emit(q[(at + 3) % 4], 3 * w);
+        }
+      }
+    }
+  }
+
+ private:
+  const Level& parent_;
+  const Level& child_;
+  std::vector<std::array<int, 2>> faces_of_edge_;
+  std::vector<int> corner_offsets_, vertex_corners_;  // vertex -> 4 * quad + corner
+  std::vector<int> crease_offsets_, vertex_creases_;  // vertex -> crease edges
+};
+
+// S_{j+1} = M_j S_j: each child vertex's one-step mask applied to the rows of S_j, written
+// straight into the compressed storage of the result (no copy, rows in order).
+SparseMatrix compose(const OneStepMasks& masks, int num_child_vertices, const SparseMatrix& stencils) {
+  const int n0 = static_cast<int>(stencils.cols());
+  SparseMatrix out(num_child_vertices, n0);
+  // Row lengths converge to a fixed point; the parent's mean plus a margin rarely regrows.
+  const double row_length = static_cast<double>(stencils.nonZeros()) / stencils.rows();
+  out.reserve(static_cast<Eigen::Index>(num_child_vertices * (row_length + 2)));
+  const int* offsets = stencils.outerIndexPtr();
+  const int* cols = stencils.innerIndexPtr();
+  const double* vals = stencils.valuePtr();
+  std::vector<double> accumulator(n0, 0.0);
+  std::vector<std::uint8_t> touched(n0, 0);
+  std::vector<int> columns;
+  auto add_row = [&](int src, double w) {
+    for (int i = offsets[src]; i < offsets[src + 1]; ++i) {
+      const int col = cols[i];
+      accumulator[col] += w * vals[i];
+      if (!touched[col]) {
+        touched[col] = 1;
+        columns.push_back(col);
+      }
+    }
+  };
+  // A mask names some vertices several times (a smooth vertex once per quad); merging them
+  // first halves the rows of S_j that are expanded.
+  std::vector<std::pair<int, double>> mask;
+  auto add_to_mask = [&mask](int src, double w) {
+    for (auto& entry : mask)
+      if (entry.first == src) {
         entry.second += w;
         return;
       }
-    row.emplace_back(col, w);
+    mask.emplace_back(src, w);
   };
-  for (int v = 0; v < child.num_vertices; ++v) {
-    row.clear();
-    // A vertex in no quad (only possible for an unused input vertex) stays where it is.
-    const bool isolated = quad_offsets[v] == quad_offsets[v + 1];
-    switch (isolated ? VertexRule::kCorner : child.vertex_rules[v]) {
-      case VertexRule::kCorner:
-        emit(v, 1.0);
-        break;
-      case VertexRule::kCrease: {
-        const int begin = crease_offsets[v], end = crease_offsets[v + 1];
-        const double w = 0.5 / (end - begin);
-        for (int i = begin; i < end; ++i) {
-          const auto [a, b] = child.edges[vertex_creases[i]];
-          expand_bilinear(parent, a, w, emit);
-          expand_bilinear(parent, b, w, emit);
-        }
-        break;
-      }
-      case VertexRule::kSmooth: {
-        const int begin = quad_offsets[v], end = quad_offsets[v + 1];
-        const double w = 0.25 / (end - begin);
-        for (int i = begin; i < end; ++i)
-          for (int c : child.quads[vertex_quads[i]]) expand_bilinear(parent, c, w, emit);
-        break;
-      }
-    }
-    std::sort(row.begin(), row.end());
-    for (const auto& [col, w] : row) {
-      step.cols.push_back(col);
-      step.vals.push_back(w);
-    }
-    step.offsets.push_back(static_cast<int>(step.cols.size()));
-  }
-  return step;
-}
-
-// (step * stencils): rows of the child level over level-0 vertices.
-Csr compose(const Csr& step, const Csr& stencils, int num_level0_vertices) {
-  Csr out;
-  out.offsets.reserve(step.rows() + 1);
-  out.cols.reserve(static_cast<std::size_t>(step.rows()) * 16);
-  out.vals.reserve(out.cols.capacity());
-  std::vector<double> accumulator(num_level0_vertices, 0.0);
-  std::vector<std::uint8_t> touched(num_level0_vertices, 0);
-  std::vector<int> columns;
-  for (int r = 0; r < step.rows(); ++r) {
+  for (int r = 0; r < num_child_vertices; ++r) {
+    mask.clear();
+    masks.mask(r, add_to_mask);
     columns.clear();
-    for (int i = step.offsets[r]; i < step.offsets[r + 1]; ++i) {
-      const int src = step.cols[i];
-      const double w = step.vals[i];
-      for (int j = stencils.offsets[src]; j < stencils.offsets[src + 1]; ++j) {
-        const int col = stencils.cols[j];
-        accumulator[col] += w * stencils.vals[j];
-        if (!touched[col]) {
-          touched[col] = 1;
-          columns.push_back(col);
-        }
-      }
-    }
+    for (const auto& [src, w] : mask) add_row(src, w);
     std::sort(columns.begin(), columns.end());
+    out.startVec(r);
     for (int col : columns) {
-      out.cols.push_back(col);
-      out.vals.push_back(accumulator[col]);
+      out.insertBack(r, col) = accumulator[col];
       accumulator[col] = 0.0;
       touched[col] = 0;
     }
-    out.offsets.push_back(static_cast<int>(out.cols.size()));
   }
+  out.finalize();
   return out;
 }
 
@@ -228,46 +245,90 @@ Hierarchy::Hierarchy(const mesh::QuadMesh& m0, int max_level) {
   for (int k = 1; k <= max_level; ++k) levels_.push_back(refine_topology(levels_.back()));
 }
 
+// Bilinear subdivision and centroid averaging folded into one pass per kind of vertex
+// (the same weights as OneStepMasks). With c the parent quad's centroid, m_i the midpoint of
+// its edge i, and child quad i = (v_i, m_i, c, m_{i-1}):
+// - a centroid vertex averages the centroids of its four child quads, which is c again;
+// - a non-crease edge's midpoint averages the centroids of the two child quads it has in
+//   each of its k quads; per quad they sum to m + c, so it moves to m/2 + mean(c)/2;
+// - a smooth old vertex of valence n averages one child quad centroid per quad,
+//   (v + m_i + c + m_{i-1})/4 = v/2 + (v_{i+1} + v_{i-1})/8 + c/4;
+// - a vertex on k crease edges averages the midpoints (v + m)/2 of its crease children:
+//   3v/4 + (sum of the other ends)/(4k); a crease edge's midpoint stays the midpoint.
 Positions Hierarchy::refine_once(const Positions& p, int j) const {
   const Level& parent = level(j);
   const Level& child = level(j + 1);
   GENEATLAS_ASSERT(p.rows() == parent.num_vertices, "positions do not match the level");
-  const int nv = parent.num_vertices, ne = parent.num_edges();
+  const int nv = parent.num_vertices, ne = parent.num_edges(), nf = parent.num_quads();
+  // Old-vertex and midpoint rows first accumulate their sums (few large temporaries, as
+  // fresh pages are costly).
+  Positions out(child.num_vertices, 2);
+  out.topRows(nv + ne).setZero();
+  const double* in = p.data();
+  double* o = out.data();
+  double* sum_at_edge = o + 2 * nv;
+  double* centroid = o + 2 * (nv + ne);
+  std::vector<std::uint8_t> edge_quads(ne, 0);
+  std::vector<int> vertex_count(nv, 0);
 
-  Positions bilinear(child.num_vertices, 2);
-  bilinear.topRows(nv) = p;
-  for (int e = 0; e < ne; ++e)
-    bilinear.row(nv + e) = 0.5 * (p.row(parent.edges[e][0]) + p.row(parent.edges[e][1]));
-  for (int f = 0; f < parent.num_quads(); ++f) {
+  for (int f = 0; f < nf; ++f) {
     const auto& q = parent.quads[f];
-    bilinear.row(nv + ne + f) = 0.25 * (p.row(q[0]) + p.row(q[1]) + p.row(q[2]) + p.row(q[3]));
-  }
-
-  Positions sum = Positions::Zero(child.num_vertices, 2);
-  std::vector<int> count(child.num_vertices, 0);
-  for (const auto& q : child.quads) {
-    const Eigen::RowVector2d centroid =
-        0.25 * (bilinear.row(q[0]) + bilinear.row(q[1]) + bilinear.row(q[2]) + bilinear.row(q[3]));
-    for (int c : q)
-      if (child.vertex_rules[c] == VertexRule::kSmooth) {
-        sum.row(c) += centroid;
-        ++count[c];
+    const double cx = 0.25 * (in[2 * q[0]] + in[2 * q[1]] + in[2 * q[2]] + in[2 * q[3]]);
+    const double cy = 0.25 * (in[2 * q[0] + 1] + in[2 * q[1] + 1] + in[2 * q[2] + 1] + in[2 * q[3] + 1]);
+    centroid[2 * f] = cx;
+    centroid[2 * f + 1] = cy;
+    for (int i = 0; i < 4; ++i) {
+      const int e = parent.quad_edges[f][i];
+      if (!parent.edge_is_crease[e]) {
+        sum_at_edge[2 * e] += cx;
+        sum_at_edge[2 * e + 1] += cy;
+        ++edge_quads[e];
       }
-  }
-  for (int e = 0; e < child.num_edges(); ++e) {
-    if (!child.edge_is_crease[e]) continue;
-    const auto [a, b] = child.edges[e];
-    const Eigen::RowVector2d midpoint = 0.5 * (bilinear.row(a) + bilinear.row(b));
-    for (int v : {a, b})
-      if (child.vertex_rules[v] == VertexRule::kCrease) {
-        sum.row(v) += midpoint;
-        ++count[v];
+      const int v = q[i];
+      if (child.vertex_rules[v] == VertexRule::kSmooth) {
+        const int next = q[(i + 1) % 4], prev = q[(i + 3) % 4];
+        o[2 * v] += 0.125 * (in[2 * next] + in[2 * prev]) + 0.25 * cx;
+        o[2 * v + 1] += 0.125 * (in[2 * next + 1] + in[2 * prev + 1]) + 0.25 * cy;
+        ++vertex_count[v];
       }
+    }
   }
-  for (int v = 0; v < child.num_vertices; ++v)
-    if (child.vertex_rules[v] != VertexRule::kCorner && count[v] > 0)
-      bilinear.row(v) = sum.row(v) / count[v];
-  return bilinear;
+  for (int e = 0; e < ne; ++e) {
+    const auto [a, b] = parent.edges[e];
+    const double mx = 0.5 * (in[2 * a] + in[2 * b]), my = 0.5 * (in[2 * a + 1] + in[2 * b + 1]);
+    double* m = sum_at_edge + 2 * e;
+    if (parent.edge_is_crease[e]) {
+      m[0] = mx;
+      m[1] = my;
+      for (const auto& [v, other] : {std::pair{a, b}, std::pair{b, a}})
+        if (child.vertex_rules[v] == VertexRule::kCrease) {
+          o[2 * v] += in[2 * other];
+          o[2 * v + 1] += in[2 * other + 1];
+          ++vertex_count[v];
+        }
+    } else {
+      const double w = 0.5 / edge_quads[e];
+      m[0] = 0.5 * mx + w * m[0];
+      m[1] = 0.5 * my + w * m[1];
+    }
+  }
+  for (int v = 0; v < nv; ++v) {
+    const int n = vertex_count[v];
+    double* out_v = o + 2 * v;
+    const double* in_v = in + 2 * v;
+    // A corner, or an unused input vertex (in no quad), stays where it is.
+    if (n == 0) {
+      out_v[0] = in_v[0];
+      out_v[1] = in_v[1];
+    } else if (child.vertex_rules[v] == VertexRule::kSmooth) {
+      out_v[0] = 0.5 * in_v[0] + out_v[0] / n;
+      out_v[1] = 0.5 * in_v[1] + out_v[1] / n;
+    } else {
+      out_v[0] = 0.75 * in_v[0] + 0.25 * out_v[0] / n;
+      out_v[1] = 0.75 * in_v[1] + 0.25 * out_v[1] / n;
+    }
+  }
+  return out;
 }
 
 Positions Hierarchy::positions(const Positions& level0, int k) const {
@@ -282,17 +343,14 @@ SparseMatrix Hierarchy::subdivision_matrix(int k) const {
   if (k < 0 || k > max_level())
     throw Error(fmt::format("level {} is outside the hierarchy's levels [0, {}]", k, max_level()));
   const int n0 = level(0).num_vertices;
-  Csr stencils;
-  for (int v = 0; v < n0; ++v) {
-    stencils.cols.push_back(v);
-    stencils.vals.push_back(1.0);
-    stencils.offsets.push_back(v + 1);
+  SparseMatrix stencils(n0, n0);
+  stencils.setIdentity();
+  for (int j = 0; j < k; ++j) {
+    // swap: Eigen's SparseMatrix copies on assignment from a returned matrix.
+    SparseMatrix next = compose(OneStepMasks(level(j), level(j + 1)), level(j + 1).num_vertices, stencils);
+    stencils.swap(next);
   }
-  for (int j = 0; j < k; ++j)
-    stencils = compose(one_step_stencils(level(j), level(j + 1)), stencils, n0);
-  return Eigen::Map<const SparseMatrix>(stencils.rows(), n0, static_cast<int>(stencils.cols.size()),
-                                        stencils.offsets.data(), stencils.cols.data(),
-                                        stencils.vals.data());
+  return stencils;
 }
 
 std::array<Vec2, 4> Hierarchy::quad_corners(const Positions& level_k, int k, int q) const {

@@ -122,10 +122,7 @@ Comparison compare_with_osd(const mesh::QuadMesh& m, int max_level) {
   return c;
 }
 
-struct NamedMesh {
-  std::string name;
-  mesh::QuadMesh mesh;
-};
+using test::NamedMesh;
 
 std::vector<NamedMesh> regular_meshes() {
   using namespace test;

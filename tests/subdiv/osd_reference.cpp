@@ -28,19 +28,6 @@ std::vector<PositionRef> row_refs(Positions& positions) {
 
 }  // namespace
 
-mesh::QuadMesh with_crease_junctions_tagged(mesh::QuadMesh mesh) {
-  const mesh::EdgeTopology topo = mesh::build_edge_topology(mesh);
-  std::vector<int> crease_count(mesh.num_vertices(), 0);
-  for (std::size_t e = 0; e < topo.edges.size(); ++e)
-    if (topo.edge_is_crease[e])
-      for (int v : topo.edges[e]) ++crease_count[v];
-  std::vector<std::uint8_t> tagged(mesh.num_vertices(), 0);
-  for (int v : mesh.crease_vertices) tagged[v] = 1;
-  for (int v = 0; v < mesh.num_vertices(); ++v)
-    if (crease_count[v] != 0 && crease_count[v] != 2 && !tagged[v]) mesh.crease_vertices.push_back(v);
-  return mesh;
-}
-
 std::unique_ptr<Far::TopologyRefiner> make_osd_refiner(const mesh::QuadMesh& mesh) {
   std::vector<int> verts_per_face(mesh.quads.size(), 4);
   std::vector<Far::Index> face_verts;

@@ -12,12 +12,6 @@
 
 namespace geneatlas::test {
 
-// The mesh with every vertex where crease curves end, meet or reach the outer boundary
-// (a crease-edge count other than 0 or 2) added to crease_vertices. There the paper's
-// rule (centroid of the crease-edge midpoints) and OpenSubdiv's (dart: smooth; three or
-// more sharp edges: corner) differ, so both sides are told to keep such vertices fixed.
-mesh::QuadMesh with_crease_junctions_tagged(mesh::QuadMesh mesh);
-
 // Catmark, boundary interpolation of edges only, crease edges infinitely sharp, crease
 // vertices infinitely sharp corners. Not yet refined.
 std::unique_ptr<OpenSubdiv::Far::TopologyRefiner> make_osd_refiner(const mesh::QuadMesh& mesh);

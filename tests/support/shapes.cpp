@@ -173,6 +173,19 @@ mesh::QuadMesh jittered(mesh::QuadMesh mesh, double amount, unsigned seed) {
   return mesh;
 }
 
+mesh::QuadMesh with_crease_junctions_tagged(mesh::QuadMesh mesh) {
+  const mesh::EdgeTopology topo = mesh::build_edge_topology(mesh);
+  std::vector<int> crease_count(mesh.num_vertices(), 0);
+  for (std::size_t e = 0; e < topo.edges.size(); ++e)
+    if (topo.edge_is_crease[e])
+      for (int v : topo.edges[e]) ++crease_count[v];
+  std::vector<std::uint8_t> tagged(mesh.num_vertices(), 0);
+  for (int v : mesh.crease_vertices) tagged[v] = 1;
+  for (int v = 0; v < mesh.num_vertices(); ++v)
+    if (crease_count[v] != 0 && crease_count[v] != 2 && !tagged[v]) mesh.crease_vertices.push_back(v);
+  return mesh;
+}
+
 atlas::Atlas as_atlas(mesh::QuadMesh mesh, const std::string& name) {
   atlas::Atlas a;
   a.name = name;

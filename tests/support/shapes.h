@@ -10,6 +10,12 @@
 
 namespace geneatlas::test {
 
+// A shape with the name that test messages print.
+struct NamedMesh {
+  std::string name;
+  mesh::QuadMesh mesh;
+};
+
 // nx x ny unit grid of quads over [0,nx] x [0,ny]; boundary creased, corners tagged as
 // crease vertices, one region.
 mesh::QuadMesh grid(int nx, int ny);
@@ -48,6 +54,13 @@ mesh::QuadMesh crease_network();
 // The mesh with every vertex moved by a pseudo-random offset in [-amount, amount]^2
 // (deterministic for a seed), so that tests do not pass only on a regular grid.
 mesh::QuadMesh jittered(mesh::QuadMesh mesh, double amount, unsigned seed);
+
+// The mesh with every vertex where crease curves end, meet or reach the outer boundary
+// (a crease-edge count other than 0 or 2) added to crease_vertices. The paper's rule moves
+// such a vertex to the centroid of its crease-edge midpoints; OpenSubdiv treats it as a
+// dart (one crease edge) or a corner (three or more), and a crease curve interpolates it
+// only when it is a crease vertex.
+mesh::QuadMesh with_crease_junctions_tagged(mesh::QuadMesh mesh);
 
 // Wraps a mesh into an atlas with a region table for every region id it uses.
 atlas::Atlas as_atlas(mesh::QuadMesh mesh, const std::string& name = "test");

@@ -1,0 +1,1 @@
+geneatlas_add_test(mesh_quad_mesh_test SOURCES quad_mesh_test.cpp DEPS geneatlas_test_shapes geneatlas::mesh)

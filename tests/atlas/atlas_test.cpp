@@ -12,6 +12,7 @@
 
 #include "geneatlas/atlas/subdivided.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas_test_config.h"
 #include "support/shapes.h"
 
 namespace geneatlas::atlas {
@@ -137,6 +138,21 @@ TEST(AtlasJson, ReadsAMinimalAtlasWrittenByAnotherTool) {
   EXPECT_EQ(a.level, 0);
   EXPECT_EQ(a.regions[0].color, "#808080");
   EXPECT_EQ(a.mesh.vertices(2, 0), 100);
+}
+
+TEST(AtlasJson, ReadsTheExampleInTheFormatDocumentation) {
+  std::ifstream doc(fs::path(test::kSourceDir) / "docs" / "formats.md");
+  ASSERT_TRUE(doc) << "docs/formats.md is missing";
+  const std::string text((std::istreambuf_iterator<char>(doc)), std::istreambuf_iterator<char>());
+  const std::size_t begin = text.find("```json\n", text.find("### Example"));
+  ASSERT_NE(begin, std::string::npos);
+  const std::size_t end = text.find("```", begin + 8);
+  const Atlas a = atlas_from_json(nlohmann::json::parse(text.substr(begin + 8, end - begin - 8)), "formats.md");
+  EXPECT_EQ(a.mesh.num_quads(), 3);
+  EXPECT_EQ(a.mesh.crease_edges.size(), 8u);
+  EXPECT_EQ(a.mesh.crease_vertices, std::vector<int>{0});
+  EXPECT_EQ(a.find_region("isocortex")->acronym, "CTX");
+  EXPECT_EQ(a.units, "um");
 }
 
 TEST(AtlasJson, NamesMissingAndMalformedKeys) {

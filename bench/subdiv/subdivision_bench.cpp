@@ -3,7 +3,10 @@
 // StencilTableFactory). main prints the times side by side with their ratios.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <limits>
+#include <malloc.h>
 #include <map>
 #include <string>
 
@@ -32,7 +35,11 @@ const geneatlas::mesh::QuadMesh& atlas_mesh() {
 }
 
 void BM_OursTopology(benchmark::State& state) {
-  for (auto _ : state) benchmark::DoNotOptimize(Hierarchy(atlas_mesh(), kLevel));
+  for (auto _ : state) {
+    const Hierarchy hierarchy(atlas_mesh(), kLevel);
+    benchmark::DoNotOptimize(hierarchy.level(kLevel).quads.data());
+    benchmark::ClobberMemory();
+  }
 }
 
 void BM_OpenSubdivTopology(benchmark::State& state) {
@@ -41,7 +48,11 @@ void BM_OpenSubdivTopology(benchmark::State& state) {
 
 void BM_OursPositions(benchmark::State& state) {
   const Hierarchy hierarchy(atlas_mesh(), kLevel);
-  for (auto _ : state) benchmark::DoNotOptimize(hierarchy.positions(atlas_mesh().vertices, kLevel));
+  for (auto _ : state) {
+    const Positions p = hierarchy.positions(atlas_mesh().vertices, kLevel);
+    benchmark::DoNotOptimize(p.data());
+    benchmark::ClobberMemory();
+  }
   state.counters["vertices"] = hierarchy.level(kLevel).num_vertices;
 }
 
@@ -77,7 +88,11 @@ void BM_OpenSubdivPositions(benchmark::State& state) {
 
 void BM_OursMatrix(benchmark::State& state) {
   const Hierarchy hierarchy(atlas_mesh(), kLevel);
-  for (auto _ : state) benchmark::DoNotOptimize(hierarchy.subdivision_matrix(kLevel));
+  for (auto _ : state) {
+    const geneatlas::SparseMatrix s = hierarchy.subdivision_matrix(kLevel);
+    benchmark::DoNotOptimize(s.valuePtr());
+    benchmark::ClobberMemory();
+  }
   state.counters["nonzeros"] = static_cast<double>(hierarchy.subdivision_matrix(kLevel).nonZeros());
 }
 
@@ -103,16 +118,21 @@ BENCHMARK(BM_OursMatrix)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_OpenSubdivStencils, double)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_OpenSubdivStencils, float)->Unit(benchmark::kMillisecond);
 
-// The console output, plus each benchmark's wall time per iteration (ms) for the summary.
+// The console output, plus each benchmark's best CPU time per iteration (ms) over its
+// repetitions, for the summary. CPU time, because the code is single-threaded on both
+// sides and the machine may be shared; the best, as the least disturbed by other load
+// (run with --benchmark_repetitions=N on a busy machine).
 class SummaryReporter : public benchmark::ConsoleReporter {
  public:
   std::map<std::string, double> milliseconds;
   void ReportRuns(const std::vector<Run>& runs) override {
-    for (const Run& run : runs)
-      if (run.run_type == Run::RT_Iteration)
-        milliseconds[run.benchmark_name()] =
-            run.GetAdjustedRealTime() * benchmark::GetTimeUnitMultiplier(benchmark::kMillisecond) /
-            benchmark::GetTimeUnitMultiplier(run.time_unit);
+    for (const Run& run : runs) {
+      if (run.run_type != Run::RT_Iteration) continue;
+      const double ms = run.GetAdjustedCPUTime() * benchmark::GetTimeUnitMultiplier(benchmark::kMillisecond) /
+                        benchmark::GetTimeUnitMultiplier(run.time_unit);
+      auto [it, inserted] = milliseconds.try_emplace(run.run_name.str(), ms);
+      if (!inserted) it->second = std::min(it->second, ms);
+    }
     ConsoleReporter::ReportRuns(runs);
   }
 };
@@ -120,6 +140,12 @@ class SummaryReporter : public benchmark::ConsoleReporter {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Warm memory for both libraries: freed blocks stay in the heap and are reused, instead of
+  // glibc returning large ones to the system and every iteration paying first-touch page
+  // faults (which on a virtual machine cost more than the arithmetic, and vary with the
+  // allocation history of the benchmarks run before).
+  mallopt(M_MMAP_MAX, 0);
+  mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   SummaryReporter reporter;
@@ -129,7 +155,7 @@ int main(int argc, char** argv) {
   const auto& t = reporter.milliseconds;
   auto line = [&](const char* what, const std::string& ours, const std::string& theirs) {
     if (!t.contains(ours) || !t.contains(theirs)) return;
-    std::printf("%-34s ours %9.3f ms   OpenSubdiv %9.3f ms   ours/OpenSubdiv %.2f\n", what,
+    std::printf("%-34s ours %9.3f ms   OpenSubdiv %9.3f ms   ours/OpenSubdiv %.2f (CPU time)\n", what,
                 t.at(ours), t.at(theirs), t.at(ours) / t.at(theirs));
   };
   std::printf("\n200-quad atlas to level %d (%d vertices):\n", kLevel,

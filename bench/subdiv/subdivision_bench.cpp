@@ -1,6 +1,7 @@
 // Subdivision of a 200-quad atlas to level 5, ours against OpenSubdiv Far on the same mesh
 // in the same run: topology, positions, and the level-5 subdivision matrix (OpenSubdiv:
 // StencilTableFactory). main prints the times side by side with their ratios.
+//   build/bench/subdiv/bench_subdiv --benchmark_repetitions=3
 #include <benchmark/benchmark.h>
 
 #include <algorithm>

@@ -1,0 +1,181 @@
+// `atlas build` and `atlas report`: subdivision atlases from label volumes or images
+// (docs/atlas.md).
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "commands.h"
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/builder/build.h"
+#include "geneatlas/builder/nrrd.h"
+#include "geneatlas/core/error.h"
+
+namespace geneatlas::cli {
+namespace {
+
+struct BuildArgs {
+  std::string volume, ontology, label_image, out, name;
+  std::vector<std::string> groups;
+  int x = -1, section = 0, max_quads = 400;
+};
+
+cv::Mat read_label_png(const std::string& file) {
+  cv::Mat image = cv::imread(file, cv::IMREAD_UNCHANGED);
+  if (image.empty()) throw Error(fmt::format("cannot read label image {}", file));
+  if (image.channels() != 1) throw Error(fmt::format("{}: a label image must have one channel (8 or 16 bit)", file));
+  cv::Mat labels;
+  image.convertTo(labels, CV_32S);
+  return labels;
+}
+
+void add_build_command(CLI::App& atlas_cmd) {
+  auto* cmd = atlas_cmd.add_subcommand("build", "Build an atlas section from a label volume plane or a label image");
+  static BuildArgs args;
+  cmd->add_option("--volume", args.volume, "Label volume (NRRD, ontology ids), e.g. annotation_25.nrrd")->check(CLI::ExistingFile);
+  cmd->add_option("--ontology", args.ontology, "Allen structures.json")->check(CLI::ExistingFile);
+  cmd->add_option("--x", args.x, "Sagittal plane: first-axis index of the volume");
+  cmd->add_option("--label-image", args.label_image, "8/16-bit PNG of labels (ontology ids with --ontology, else region ids)")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--section", args.section, "Section number stored in the atlas (1 lateral .. 11 medial)");
+  cmd->add_option("--out", args.out, "Atlas JSON file to write")->required();
+  cmd->add_option("--groups", args.groups, "Atlas regions as ontology acronyms (default: the 12 major divisions)")->delimiter(',');
+  cmd->add_option("--max-quads", args.max_quads, "Quad budget of M0")->check(CLI::Range(20, 100000));
+  cmd->add_option("--name", args.name, "Atlas name");
+  static builder::BuildOptions options;
+  cmd->add_option("--min-piece-px", options.min_piece_px, "Islands smaller than this (pixels) join their neighbour");
+  cmd->add_option("--min-chain-um", options.min_chain_um, "Boundary pieces shorter than this between junctions collapse");
+  cmd->add_option("--corner-angle", options.corner_angle_deg, "Boundary turns sharper than this (degrees) become crease vertices");
+  cmd->add_option("--min-angle", options.mesh.min_angle_deg, "Minimum triangle angle of the Delaunay refinement (0: none)");
+  cmd->add_flag("!--single-variant", options.try_variants, "Build only the given network settings (faster)");
+  cmd->add_option("--tolerance-um", options.mesh.tolerance_um, "Initial control-polygon tolerance (grows until the quad budget holds)");
+  cmd->callback([] {
+    options.max_quads = args.max_quads;
+    builder::BuildResult result;
+    nlohmann::json provenance;
+    if (!args.volume.empty()) {
+      if (args.ontology.empty()) throw Error("--volume needs --ontology");
+      if (args.x < 0) throw Error("--volume needs --x INDEX (the sagittal plane)");
+      const builder::LabelVolume volume = builder::read_nrrd(args.volume);
+      options.pixel_um = volume.spacing_um[1];
+      const builder::Ontology ontology = builder::Ontology::load(args.ontology);
+      result = builder::build_atlas_from_ontology(builder::sagittal_slice(volume, args.x), ontology, args.groups, options);
+      provenance = {{"volume", std::filesystem::path(args.volume).filename().string()},
+                    {"x_index", args.x},
+                    {"x_um", args.x * volume.spacing_um[0]},
+                    {"image_rows", volume.sizes[2]},
+                    {"image_cols", volume.sizes[1]}};
+    } else if (!args.label_image.empty()) {
+      const cv::Mat labels = read_label_png(args.label_image);
+      if (!args.ontology.empty()) {
+        result = builder::build_atlas_from_ontology(labels, builder::Ontology::load(args.ontology), args.groups, options);
+      } else {
+        std::vector<atlas::Region> regions;
+        double max_label = 0;
+        cv::minMaxLoc(labels, nullptr, &max_label);
+        for (int v = 1; v <= static_cast<int>(max_label); ++v)
+          regions.push_back({v, fmt::format("region {}", v), fmt::format("R{}", v), "#808080", std::nullopt, {}});
+        result = builder::build_atlas(labels, regions, options);
+      }
+      provenance = {{"label_image", std::filesystem::path(args.label_image).filename().string()}};
+    } else {
+      throw Error("give --volume NRRD --x INDEX or --label-image PNG");
+    }
+    atlas::Atlas& a = result.atlas;
+    a.section = args.section;
+    a.name = args.name.empty() ? (args.section > 0 ? fmt::format("CCFv3 sagittal section {}", args.section) : "atlas") : args.name;
+    a.metadata["source"] = provenance;
+    if (!args.volume.empty()) {
+      a.attribution =
+          "Derived from the Allen Mouse Brain Common Coordinate Framework v3 (2017), Allen Institute for Brain "
+          "Science (Wang et al., Cell 2020), used with attribution under the Allen Institute's terms of use.";
+    }
+    atlas::save_atlas(a, args.out);
+    const auto& q = result.quality;
+    std::cerr << fmt::format("wrote {}: {} regions, {} quads, mean Dice {:.3f}, min Dice {:.3f} ({}), curve distance {:.1f} um\n",
+                             args.out, a.regions.size(), q.quads, q.mean_dice, q.min_dice, q.worst_region, q.mean_curve_um);
+    if (q.inverted_quads > 0)
+      std::cerr << fmt::format("warning: {} M0 quads have a descendant that inverts by level 6\n", q.inverted_quads);
+  });
+}
+
+struct ReportArgs {
+  std::string volume, ontology, atlas;
+  bool json = false;
+};
+
+// The figures of one section: recomputed against the volume when one is given, else
+// those recorded in the atlas file when it was built.
+nlohmann::json section_figures(const atlas::Atlas& a, const builder::LabelVolume* volume, const builder::Ontology* ontology) {
+  nlohmann::json quality = a.metadata.value("quality", nlohmann::json::object());
+  const nlohmann::json source = a.metadata.value("source", nlohmann::json::object());
+  if (volume) {
+    if (!source.contains("x_index"))
+      throw Error(fmt::format("atlas section {} records no source plane (metadata.source.x_index)", a.section));
+    std::vector<std::string> groups;
+    for (const auto& g : a.metadata.value("groups", nlohmann::json::array())) groups.push_back(g.get<std::string>());
+    const builder::Grouping grouping = builder::make_grouping(*ontology, groups);
+    const cv::Mat target = builder::region_labels(builder::sagittal_slice(*volume, source["x_index"].get<int>()), grouping);
+    builder::Quality q = builder::measure_quality(a, target, volume->spacing_um[1]);
+    q.inverted_quads = quality.value("inverted_quads_up_to_level_6", 0);
+    quality = builder::to_json(q);
+  }
+  nlohmann::json row = quality;
+  row.erase("regions");
+  row["section"] = a.section;
+  row["regions"] = a.regions.size();
+  if (source.contains("x_index")) {
+    row["x_index"] = source["x_index"];
+    row["x_um"] = source["x_um"];
+  }
+  return row;
+}
+
+void add_report_command(CLI::App& atlas_cmd) {
+  auto* cmd = atlas_cmd.add_subcommand("report", "Quality table of an atlas set (default: the embedded CCFv3 sections)");
+  static ReportArgs args;
+  cmd->add_option("--volume", args.volume, "Recompute against this label volume (NRRD)")->check(CLI::ExistingFile);
+  cmd->add_option("--ontology", args.ontology, "Allen structures.json (with --volume)")->check(CLI::ExistingFile);
+  cmd->add_option("--atlas", args.atlas, "Atlas file or folder (default: the embedded set)");
+  cmd->add_flag("--json", args.json, "Print a JSON list of objects instead of a table");
+  cmd->callback([] {
+    std::optional<builder::LabelVolume> volume;
+    std::optional<builder::Ontology> ontology;
+    if (!args.volume.empty()) {
+      if (args.ontology.empty()) throw Error("--volume needs --ontology");
+      volume = builder::read_nrrd(args.volume);
+      ontology = builder::Ontology::load(args.ontology);
+    }
+    nlohmann::json rows = nlohmann::json::array();
+    for (const atlas::Atlas& a : atlas::atlas_set_or_default(args.atlas))
+      rows.push_back(section_figures(a, volume ? &*volume : nullptr, ontology ? &*ontology : nullptr));
+    if (args.json) {
+      std::cout << rows.dump(1) << '\n';
+      return;
+    }
+    std::cout << fmt::format("{:>7} {:>6} {:>7} {:>5} {:>9} {:>8} {:>10} {:>9} {:>9} {:>20} {:>8}\n", "section", "x_um",
+                             "regions", "quads", "mean_dice", "min_dice", "worst", "dice>1%", "curve_um", "worst_curve(um)",
+                             "inverted");
+    for (const auto& r : rows)
+      std::cout << fmt::format("{:>7} {:>6} {:>7} {:>5} {:>9.3f} {:>8.3f} {:>10} {:>9.3f} {:>9.1f} {:>20} {:>8}\n",
+                               r.value("section", 0), r.value("x_um", 0.0), r.value("regions", 0), r.value("quads", 0),
+                               r.value("mean_dice", 0.0), r.value("min_dice", 0.0), r.value("worst_region", ""),
+                               r.value("min_dice_large_regions", 0.0), r.value("mean_curve_distance_um", 0.0),
+                               fmt::format("{} ({:.1f})", r.value("worst_curve", ""), r.value("worst_curve_mean_distance_um", 0.0)),
+                               r.value("inverted_quads_up_to_level_6", 0));
+  });
+}
+
+void add_atlas_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("atlas", "Build atlases from label images; report their quality");
+  cmd->require_subcommand(1);
+  add_build_command(*cmd);
+  add_report_command(*cmd);
+}
+
+const CommandRegistrar atlas_registrar{30, add_atlas_command};
+
+}  // namespace
+}  // namespace geneatlas::cli

@@ -1,0 +1,141 @@
+#include "geneatlas/builder/nrrd.h"
+
+#include <algorithm>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <zlib.h>
+
+#include "geneatlas/core/error.h"
+
+namespace geneatlas::builder {
+namespace {
+
+std::string trim(const std::string& s) {
+  const auto first = s.find_first_not_of(" \t\r");
+  if (first == std::string::npos) return "";
+  return s.substr(first, s.find_last_not_of(" \t\r") - first + 1);
+}
+
+std::vector<unsigned char> gunzip(const std::vector<unsigned char>& packed, std::size_t expected,
+                                  const std::string& source) {
+  std::vector<unsigned char> out(expected);
+  z_stream stream{};
+  if (inflateInit2(&stream, 15 + 32) != Z_OK) throw Error(source + ": cannot start gzip decoder");
+  stream.next_in = const_cast<unsigned char*>(packed.data());
+  stream.avail_in = static_cast<uInt>(packed.size());
+  stream.next_out = out.data();
+  stream.avail_out = static_cast<uInt>(out.size());
+  const int status = inflate(&stream, Z_FINISH);
+  const std::size_t produced = stream.total_out;
+  inflateEnd(&stream);
+  if ((status != Z_STREAM_END && status != Z_BUF_ERROR) || produced != expected)
+    throw Error(fmt::format("{}: gzip data holds {} bytes, the header promises {} ({})", source,
+                            produced, expected, status == Z_DATA_ERROR ? "corrupt data" : "truncated"));
+  return out;
+}
+
+}  // namespace
+
+LabelVolume read_nrrd(const std::filesystem::path& file) {
+  const std::string source = file.string();
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw Error(fmt::format("cannot open label volume {}", source));
+  std::string line;
+  std::getline(in, line);
+  if (line.rfind("NRRD000", 0) != 0)
+    throw Error(fmt::format("{}: not a NRRD file (first line \"{}\", expected NRRD000N)", source,
+                            trim(line).substr(0, 40)));
+  std::map<std::string, std::string> fields;
+  while (std::getline(in, line)) {
+    line = trim(line);
+    if (line.empty()) break;  // blank line ends the header
+    if (line[0] == '#') continue;
+    const auto colon = line.find(": ");
+    if (colon == std::string::npos) continue;  // "key:=value" key/value pairs are ignored
+    fields[line.substr(0, colon)] = trim(line.substr(colon + 2));
+  }
+  auto field = [&](const char* key) -> const std::string& {
+    auto it = fields.find(key);
+    if (it == fields.end()) throw Error(fmt::format("{}: NRRD header has no \"{}\" field", source, key));
+    return it->second;
+  };
+  if (field("dimension") != "3")
+    throw Error(fmt::format("{}: NRRD dimension is {}, expected 3", source, field("dimension")));
+  const std::string& type = field("type");
+  int sample_bytes = 0;
+  if (type == "uint32" || type == "unsigned int" || type == "uint" || type == "uint32_t") sample_bytes = 4;
+  if (type == "uint16" || type == "unsigned short" || type == "ushort" || type == "uint16_t") sample_bytes = 2;
+  if (sample_bytes == 0)
+    throw Error(fmt::format("{}: NRRD type \"{}\" is not a label type (expected uint32 or uint16)", source, type));
+  if (auto it = fields.find("endian"); it != fields.end() && it->second != "little")
+    throw Error(fmt::format("{}: NRRD endian \"{}\" is not supported (expected little)", source, it->second));
+  const std::string& encoding = field("encoding");
+  if (encoding != "gzip" && encoding != "gz" && encoding != "raw")
+    throw Error(fmt::format("{}: NRRD encoding \"{}\" is not supported (expected gzip or raw)", source, encoding));
+  if (fields.count("data file") || fields.count("datafile"))
+    throw Error(fmt::format("{}: detached NRRD data files are not supported", source));
+
+  LabelVolume volume;
+  {
+    std::istringstream sizes(field("sizes"));
+    for (int& s : volume.sizes)
+      if (!(sizes >> s) || s <= 0 || s > 100000)
+        throw Error(fmt::format("{}: NRRD sizes \"{}\" must be three positive integers", source, field("sizes")));
+  }
+  if (auto it = fields.find("space directions"); it != fields.end()) {
+    std::string text = it->second;
+    std::replace_if(text.begin(), text.end(), [](char c) { return c == '(' || c == ')' || c == ','; }, ' ');
+    std::istringstream numbers(text);
+    std::array<double, 9> m{};
+    for (double& v : m)
+      if (!(numbers >> v)) throw Error(fmt::format("{}: NRRD space directions \"{}\" are not 3 vectors", source, it->second));
+    for (int a = 0; a < 3; ++a)
+      volume.spacing_um[a] = std::sqrt(m[3 * a] * m[3 * a] + m[3 * a + 1] * m[3 * a + 1] + m[3 * a + 2] * m[3 * a + 2]);
+  } else if (auto sp = fields.find("spacings"); sp != fields.end()) {
+    std::istringstream numbers(sp->second);
+    for (double& v : volume.spacing_um)
+      if (!(numbers >> v)) throw Error(fmt::format("{}: NRRD spacings \"{}\" are not 3 numbers", source, sp->second));
+  }
+  const std::size_t count = static_cast<std::size_t>(volume.sizes[0]) * volume.sizes[1] * volume.sizes[2];
+  const std::size_t bytes = count * sample_bytes;
+  std::vector<unsigned char> payload((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (encoding == "raw") {
+    if (payload.size() != bytes)
+      throw Error(fmt::format("{}: raw data holds {} bytes, the header promises {}", source, payload.size(), bytes));
+  } else {
+    payload = gunzip(payload, bytes, source);
+  }
+  volume.labels.resize(count);
+  for (std::size_t i = 0; i < count; ++i) {
+    if (sample_bytes == 4) {
+      std::uint32_t v;
+      std::memcpy(&v, payload.data() + 4 * i, 4);
+      volume.labels[i] = v;
+    } else {
+      std::uint16_t v;
+      std::memcpy(&v, payload.data() + 2 * i, 2);
+      volume.labels[i] = v;
+    }
+  }
+  return volume;
+}
+
+cv::Mat sagittal_slice(const LabelVolume& volume, int x) {
+  if (x < 0 || x >= volume.sizes[0])
+    throw Error(fmt::format("sagittal plane x = {} is outside the volume (0 .. {})", x, volume.sizes[0] - 1));
+  const int width = volume.sizes[1], height = volume.sizes[2];
+  cv::Mat slice(height, width, CV_32S);
+  for (int r = 0; r < height; ++r)
+    for (int c = 0; c < width; ++c) {
+      const std::uint32_t label = volume.at(x, width - 1 - c, height - 1 - r);
+      if (label > 0x7fffffffu) throw Error(fmt::format("label {} at plane x = {} does not fit 31 bits", label, x));
+      slice.at<int>(r, c) = static_cast<int>(label);
+    }
+  return slice;
+}
+
+}  // namespace geneatlas::builder

@@ -1,0 +1,33 @@
+#pragma once
+// Reading label volumes: NRRD (version <= 5, raw or gzip encoding, uint32 or uint16
+// samples, little endian), as the Allen CCFv3 annotation files are distributed.
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace geneatlas::builder {
+
+struct LabelVolume {
+  std::array<int, 3> sizes{0, 0, 0};              // first axis fastest
+  std::array<double, 3> spacing_um{1.0, 1.0, 1.0};  // from "space directions" or "spacings"
+  std::vector<std::uint32_t> labels;              // sizes[0] * sizes[1] * sizes[2]
+
+  std::uint32_t at(int i, int j, int k) const {
+    return labels[(static_cast<std::size_t>(k) * sizes[1] + j) * sizes[0] + i];
+  }
+};
+
+// Throws geneatlas::Error naming the file and the header field that is wrong or missing.
+LabelVolume read_nrrd(const std::filesystem::path& file);
+
+// The sagittal plane of constant first index `x` as a CV_32S image of ontology ids, in
+// the atlas orientation (docs/atlas.md): column c is second index sizes[1]-1-c (the
+// second axis grows toward anterior on CCFv3, so anterior is left) and row r is third
+// index sizes[2]-1-r (the third axis grows dorsal, so dorsal is up). Labels above
+// INT32_MAX are rejected. Throws geneatlas::Error when x is outside the volume.
+cv::Mat sagittal_slice(const LabelVolume& volume, int x);
+
+}  // namespace geneatlas::builder

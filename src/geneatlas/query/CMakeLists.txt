@@ -1,0 +1,3 @@
+geneatlas_add_module(query
+  SOURCES source.cpp memory_source.cpp region.cpp norms.cpp engine.cpp packed_file.cpp
+  DEPS geneatlas::atlas fmt::fmt)

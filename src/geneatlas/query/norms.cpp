@@ -1,0 +1,93 @@
+#include "geneatlas/query/norms.h"
+
+#include <cstdlib>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace geneatlas::query {
+namespace {
+
+#if defined(__SSE2__)
+// Four accumulators so that psadbw latency does not bound the loop.
+template <class LoadB>
+std::uint64_t sad_sse2(const std::uint8_t* a, std::size_t n, LoadB load_b) {
+  __m128i acc0 = _mm_setzero_si128(), acc1 = acc0, acc2 = acc0, acc3 = acc0;
+  std::size_t i = 0;
+  const auto load = [](const std::uint8_t* p) {
+    return _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+  };
+  for (; i + 64 <= n; i += 64) {
+    acc0 = _mm_add_epi64(acc0, _mm_sad_epu8(load(a + i), load_b(i)));
+    acc1 = _mm_add_epi64(acc1, _mm_sad_epu8(load(a + i + 16), load_b(i + 16)));
+    acc2 = _mm_add_epi64(acc2, _mm_sad_epu8(load(a + i + 32), load_b(i + 32)));
+    acc3 = _mm_add_epi64(acc3, _mm_sad_epu8(load(a + i + 48), load_b(i + 48)));
+  }
+  for (; i + 16 <= n; i += 16) acc0 = _mm_add_epi64(acc0, _mm_sad_epu8(load(a + i), load_b(i)));
+  const __m128i acc = _mm_add_epi64(_mm_add_epi64(acc0, acc1), _mm_add_epi64(acc2, acc3));
+  alignas(16) std::uint64_t lanes[2];
+  _mm_store_si128(reinterpret_cast<__m128i*>(lanes), acc);
+  return lanes[0] + lanes[1];
+}
+#endif
+
+}  // namespace
+
+std::uint64_t sum_abs_diff(const std::uint8_t* a, const std::uint8_t* b, std::size_t n) {
+  std::uint64_t sum = 0;
+  std::size_t i = 0;
+#if defined(__SSE2__)
+  sum = sad_sse2(a, n & ~std::size_t{15}, [b](std::size_t k) {
+    return _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + k));
+  });
+  i = n & ~std::size_t{15};
+#endif
+  for (; i < n; ++i) sum += static_cast<std::uint64_t>(std::abs(int{a[i]} - int{b[i]}));
+  return sum;
+}
+
+std::uint64_t sum_abs_diff(const std::uint8_t* a, std::uint8_t c, std::size_t n) {
+  std::uint64_t sum = 0;
+  std::size_t i = 0;
+#if defined(__SSE2__)
+  const __m128i cc = _mm_set1_epi8(static_cast<char>(c));
+  sum = sad_sse2(a, n & ~std::size_t{15}, [cc](std::size_t) { return cc; });
+  i = n & ~std::size_t{15};
+#endif
+  for (; i < n; ++i) sum += static_cast<std::uint64_t>(std::abs(int{a[i]} - int{c}));
+  return sum;
+}
+
+Counts4 as_counts(const QuadCounts& c) {
+  return {double(c.high), double(c.medium), double(c.low), double(c.none)};
+}
+
+Counts4 as_counts(const CountSums& c) {
+  return {double(c.count[0]), double(c.count[1]), double(c.count[2]), double(c.count[3])};
+}
+
+double chi2_distance(const Counts4& x, const Counts4& y) {
+  double sum = 0;
+  for (int c = 0; c < 4; ++c) {
+    const double s = x[c] + y[c];
+    if (s > 0) sum += (x[c] - y[c]) * (x[c] - y[c]) / s;
+  }
+  return sum;
+}
+
+double chi2_to_level(const Counts4& x, Level level) {
+  const double cells = x[0] + x[1] + x[2] + x[3];
+  if (cells == 0) return 0;
+  const double at = x[count_index(level)];
+  return 2 * cells * (cells - at) / (cells + at);
+}
+
+double chi2_distance_lower(const Counts4& x, const Counts4& y) {
+  double sum = 0;
+  for (int c = 0; c < 4; ++c)
+    if (y[c] > x[c]) sum += (y[c] - x[c]) * (y[c] - x[c]) / (x[c] + y[c]);
+  return sum;
+}
+
+}  // namespace geneatlas::query

@@ -1,0 +1,226 @@
+#include "geneatlas/query/packed_file.h"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+
+#include <fmt/format.h>
+
+#include "geneatlas/core/error.h"
+#include "geneatlas/query/memory_source.h"
+
+namespace geneatlas::query {
+namespace {
+
+constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '1'};
+constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kWithCounts = 1;
+
+struct Header {
+  char magic[8];
+  std::uint32_t version, flags, num_level0_quads, num_genes, level_mask, reserved;
+  std::uint64_t names_offset, names_bytes, data_offset, gene_bytes;
+};
+static_assert(sizeof(Header) == 64);
+
+constexpr std::uint64_t round_up(std::uint64_t v, std::uint64_t to) { return (v + to - 1) / to * to; }
+
+// Offsets inside one gene's block.
+struct Layout {
+  std::vector<std::uint64_t> band_offset, count_offset;  // per level 0..4
+  std::uint64_t codes = 0, counts = 0, gene_bytes = 0;
+};
+
+Layout layout(int n0, std::span<const int> levels, bool with_counts) {
+  Layout l;
+  l.band_offset.assign(kFinestLevel, 0);
+  l.count_offset.assign(kFinestLevel, 0);
+  std::uint64_t at = 0;
+  for (int level : levels) {
+    l.band_offset[level] = at;
+    at += quads_at_level(n0, level) * sizeof(BandSums);
+  }
+  if (with_counts)
+    for (int level : levels) {
+      l.count_offset[level] = at;
+      at += quads_at_level(n0, level) * sizeof(CountSums);
+    }
+  l.codes = at;
+  at = round_up(at + quads_at_level(n0, kFinestLevel), 8);
+  l.counts = at;
+  if (with_counts) at += quads_at_level(n0, kFinestLevel) * sizeof(QuadCounts);
+  l.gene_bytes = round_up(at, 64);
+  return l;
+}
+
+std::uint32_t level_mask(std::span<const int> levels) {
+  std::uint32_t mask = 0;
+  for (int level : levels) mask |= 1u << level;
+  return mask;
+}
+
+void write_all(int fd, const void* data, std::size_t bytes, std::uint64_t offset,
+               const std::filesystem::path& file) {
+  const auto* p = static_cast<const char*>(data);
+  while (bytes > 0) {
+    const ssize_t n = ::pwrite(fd, p, bytes, static_cast<off_t>(offset));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) throw Error(fmt::format("{}: write failed: {}", file.string(), std::strerror(errno)));
+    p += n;
+    bytes -= static_cast<std::size_t>(n);
+    offset += static_cast<std::uint64_t>(n);
+  }
+}
+
+template <class T>
+void write_vector(int fd, const std::vector<T>& v, std::uint64_t offset, const std::filesystem::path& file) {
+  write_all(fd, v.data(), v.size() * sizeof(T), offset, file);
+}
+
+}  // namespace
+
+PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, int num_level0_quads,
+                                   std::vector<std::string> gene_names,
+                                   std::vector<int> summary_levels, bool with_counts)
+    : file_(file), num_level0_quads_(num_level0_quads),
+      summary_levels_(std::move(summary_levels)), with_counts_(with_counts) {
+  check_summary_levels(summary_levels_, file.string());
+  for (std::size_t i = 0; i < gene_names.size(); ++i) {
+    if (gene_names[i].empty() || gene_names[i].find('\n') != std::string::npos)
+      throw Error(fmt::format("{}: gene name {} is empty or has a line break", file.string(), i));
+    if (i > 0 && !(gene_names[i - 1] < gene_names[i]))
+      throw Error(fmt::format("{}: gene names must be unique and ascending (\"{}\" after \"{}\")",
+                              file.string(), gene_names[i], gene_names[i - 1]));
+  }
+  std::string names;
+  for (const std::string& name : gene_names) names += name + '\n';
+  const Layout l = layout(num_level0_quads, summary_levels_, with_counts_);
+  Header h{};
+  std::memcpy(h.magic, kMagic, sizeof kMagic);
+  h.version = kVersion;
+  h.flags = with_counts_ ? kWithCounts : 0;
+  h.num_level0_quads = static_cast<std::uint32_t>(num_level0_quads);
+  h.num_genes = static_cast<std::uint32_t>(gene_names.size());
+  h.level_mask = level_mask(summary_levels_);
+  h.names_offset = sizeof(Header);
+  h.names_bytes = names.size();
+  h.data_offset = round_up(h.names_offset + h.names_bytes, 4096);
+  h.gene_bytes = l.gene_bytes;
+  data_offset_ = h.data_offset;
+  gene_bytes_ = h.gene_bytes;
+  num_genes_ = h.num_genes;
+  fd_ = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd_ < 0) throw Error(fmt::format("{}: cannot create: {}", file.string(), std::strerror(errno)));
+  write_all(fd_, &h, sizeof h, 0, file_);
+  write_all(fd_, names.data(), names.size(), h.names_offset, file_);
+  if (::ftruncate(fd_, static_cast<off_t>(file_bytes())) != 0)
+    throw Error(fmt::format("{}: cannot size the file: {}", file.string(), std::strerror(errno)));
+}
+
+PackedFileWriter::~PackedFileWriter() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+std::uint64_t PackedFileWriter::file_bytes() const { return data_offset_ + num_genes_ * gene_bytes_; }
+
+void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
+  if (gene < 0 || static_cast<std::uint64_t>(gene) >= num_genes_)
+    throw Error(fmt::format("{}: gene {} is outside 0..{}", file_.string(), gene, num_genes_ - 1));
+  if (static_cast<std::int64_t>(finest.size()) != quads_at_level(num_level0_quads_, kFinestLevel))
+    throw Error(fmt::format("{}: gene {} has {} level-5 quads, expected {}", file_.string(), gene,
+                            finest.size(), quads_at_level(num_level0_quads_, kFinestLevel)));
+  const GeneSummaries s = summarize(finest, num_level0_quads_);
+  const Layout l = layout(num_level0_quads_, summary_levels_, with_counts_);
+  const std::uint64_t base = data_offset_ + static_cast<std::uint64_t>(gene) * gene_bytes_;
+  for (int level : summary_levels_) {
+    write_vector(fd_, s.bands[level], base + l.band_offset[level], file_);
+    if (with_counts_) write_vector(fd_, s.counts[level], base + l.count_offset[level], file_);
+  }
+  write_vector(fd_, s.codes, base + l.codes, file_);
+  if (with_counts_) write_all(fd_, finest.data(), finest.size_bytes(), base + l.counts, file_);
+}
+
+PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::path& file)
+    : atlas_(std::move(atlas)), file_(file.string()) {
+  const int fd = ::open(file.c_str(), O_RDONLY);
+  if (fd < 0) throw Error(fmt::format("{}: cannot open: {}", file_, std::strerror(errno)));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || st.st_size < static_cast<off_t>(sizeof(Header))) {
+    ::close(fd);
+    throw Error(fmt::format("{}: not a packed expression file (too short)", file_));
+  }
+  map_bytes_ = static_cast<std::size_t>(st.st_size);
+  void* map = ::mmap(nullptr, map_bytes_, PROT_READ, MAP_SHARED, fd, 0);
+  ::close(fd);
+  if (map == MAP_FAILED) throw Error(fmt::format("{}: cannot map: {}", file_, std::strerror(errno)));
+  map_ = static_cast<const std::byte*>(map);
+  Header h;
+  std::memcpy(&h, map_, sizeof h);
+  const auto fail = [this](const std::string& what) {
+    ::munmap(const_cast<std::byte*>(map_), map_bytes_);
+    throw Error(fmt::format("{}: {}", file_, what));
+  };
+  if (std::memcmp(h.magic, kMagic, sizeof kMagic) != 0) fail("not a packed expression file");
+  if (h.version != kVersion) fail(fmt::format("file version {}, this build reads {}", h.version, kVersion));
+  if (static_cast<int>(h.num_level0_quads) != atlas_.mesh.num_quads())
+    fail(fmt::format("{} level-0 quads, the atlas has {}", h.num_level0_quads, atlas_.mesh.num_quads()));
+  for (int level = 0; level < kFinestLevel; ++level)
+    if (h.level_mask & (1u << level)) summary_levels_.push_back(level);
+  if (summary_levels_.empty() || summary_levels_.front() != 0 || h.level_mask >> kFinestLevel)
+    fail("bad summary level mask");
+  with_counts_ = (h.flags & kWithCounts) != 0;
+  const Layout l = layout(static_cast<int>(h.num_level0_quads), summary_levels_, with_counts_);
+  if (l.gene_bytes != h.gene_bytes || h.names_offset + h.names_bytes > map_bytes_ ||
+      h.data_offset + h.num_genes * h.gene_bytes > map_bytes_)
+    fail("truncated or inconsistent layout");
+  const auto* names = reinterpret_cast<const char*>(map_ + h.names_offset);
+  for (std::uint64_t at = 0; at < h.names_bytes;) {
+    const auto* end = static_cast<const char*>(std::memchr(names + at, '\n', h.names_bytes - at));
+    if (!end) fail("gene names are not ended by line breaks");
+    names_.emplace_back(names + at, end);
+    at = static_cast<std::uint64_t>(end - names) + 1;
+  }
+  if (names_.size() != h.num_genes) fail("gene name count differs from the header");
+  data_offset_ = h.data_offset;
+  gene_bytes_ = h.gene_bytes;
+  band_offset_ = l.band_offset;
+  count_offset_ = l.count_offset;
+  codes_offset_ = l.codes;
+  counts_offset_ = l.counts;
+}
+
+PackedFileSource::~PackedFileSource() { ::munmap(const_cast<std::byte*>(map_), map_bytes_); }
+
+void PackedFileSource::require_counts() const {
+  if (!with_counts_)
+    throw Error(fmt::format("{}: holds no cell counts, so it answers L1 queries only", file_));
+}
+
+std::span<const BandSums> PackedFileSource::band_sums(int gene, int level, QuadRange r) const {
+  const auto* p = reinterpret_cast<const BandSums*>(gene_data(gene) + band_offset_[level]);
+  return {p + r.first, static_cast<std::size_t>(r.count)};
+}
+
+std::span<const CountSums> PackedFileSource::count_sums(int gene, int level, QuadRange r) const {
+  require_counts();
+  const auto* p = reinterpret_cast<const CountSums*>(gene_data(gene) + count_offset_[level]);
+  return {p + r.first, static_cast<std::size_t>(r.count)};
+}
+
+std::span<const std::uint8_t> PackedFileSource::finest_codes(int gene, QuadRange r) const {
+  const auto* p = reinterpret_cast<const std::uint8_t*>(gene_data(gene) + codes_offset_);
+  return {p + r.first, static_cast<std::size_t>(r.count)};
+}
+
+std::span<const QuadCounts> PackedFileSource::finest_counts(int gene, QuadRange r) const {
+  require_counts();
+  const auto* p = reinterpret_cast<const QuadCounts*>(gene_data(gene) + counts_offset_);
+  return {p + r.first, static_cast<std::size_t>(r.count)};
+}
+
+}  // namespace geneatlas::query

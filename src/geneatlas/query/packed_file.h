@@ -1,0 +1,82 @@
+#pragma once
+// A packed, memory-mapped file of one section's expression data, so that a database larger
+// than RAM can be queried: the engine touches only the pages it reads (summaries, and
+// level-5 data of candidate genes). Layout (all little-endian, docs/query.md):
+//   header (64 bytes): magic "GAQPACK1", u32 version = 1, u32 flags (1 = with counts),
+//     u32 level-0 quads, u32 genes, u32 summary level mask, u32 0, u64 names offset,
+//     u64 names bytes, u64 data offset, u64 bytes per gene
+//   gene names, each ended by '\n', ascending
+//   per gene, at data offset + gene * bytes per gene: band sums (3 x u32 per quad) of each
+//     summary level ascending; with counts, count sums (4 x u32 per quad) of each summary
+//     level; level-5 codes (1 byte per quad), padded to 8 bytes; with counts, level-5
+//     counts (4 x u16 per quad, high medium low none).
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "geneatlas/query/source.h"
+
+namespace geneatlas::query {
+
+class PackedFileWriter {
+ public:
+  // `gene_names` ascending and unique; `summary_levels` ascending, from 0, below 5.
+  // Throws geneatlas::Error when the file cannot be created or the arguments are invalid.
+  PackedFileWriter(const std::filesystem::path& file, int num_level0_quads,
+                   std::vector<std::string> gene_names, std::vector<int> summary_levels,
+                   bool with_counts);
+  ~PackedFileWriter();
+  PackedFileWriter(const PackedFileWriter&) = delete;
+  PackedFileWriter& operator=(const PackedFileWriter&) = delete;
+
+  // Writes gene `gene`'s data (any order; every gene once). Throws geneatlas::Error on a
+  // size mismatch, a count above 65535 or a failed write.
+  void write(int gene, std::span<const QuadCounts> finest);
+  std::uint64_t file_bytes() const;
+
+ private:
+  std::filesystem::path file_;
+  int fd_ = -1;
+  int num_level0_quads_;
+  std::vector<int> summary_levels_;
+  bool with_counts_;
+  std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0;
+};
+
+class PackedFileSource final : public ExpressionSource {
+ public:
+  // Maps `file`; throws geneatlas::Error when it is not a packed expression file, is
+  // truncated, or has a level-0 quad count other than the atlas's. Without counts in the
+  // file the chi-squared accessors throw.
+  PackedFileSource(atlas::Atlas atlas, const std::filesystem::path& file);
+  ~PackedFileSource() override;
+  PackedFileSource(const PackedFileSource&) = delete;
+  PackedFileSource& operator=(const PackedFileSource&) = delete;
+
+  const atlas::Atlas& atlas() const override { return atlas_; }
+  int num_genes() const override { return static_cast<int>(names_.size()); }
+  const std::string& gene_name(int gene) const override { return names_[gene]; }
+  std::span<const int> summary_levels() const override { return summary_levels_; }
+  std::span<const BandSums> band_sums(int gene, int level, QuadRange range) const override;
+  std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
+  std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
+  std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
+
+ private:
+  const std::byte* gene_data(int gene) const { return map_ + data_offset_ + gene * gene_bytes_; }
+  void require_counts() const;
+
+  atlas::Atlas atlas_;
+  std::string file_;
+  const std::byte* map_ = nullptr;
+  std::size_t map_bytes_ = 0;
+  std::vector<std::string> names_;
+  std::vector<int> summary_levels_;
+  bool with_counts_ = false;
+  std::uint64_t data_offset_ = 0, gene_bytes_ = 0;
+  std::vector<std::uint64_t> band_offset_, count_offset_;  // per level 0..4, in a gene block
+  std::uint64_t codes_offset_ = 0, counts_offset_ = 0;
+};
+
+}  // namespace geneatlas::query

@@ -1,0 +1,114 @@
+#pragma once
+// What the query engine reads: per-gene expression data of one atlas section at the finest
+// level (5) and coarse summaries at some of the levels 0..4. The store (SQLite) implements
+// ExpressionSource; InMemorySource (memory_source.h) and PackedFileSource (packed_file.h)
+// are the implementations for tests and benchmarks. Definitions: docs/query.md.
+//
+// Quads are numbered in quad-tree order: the level-j ancestor of level-5 quad q is
+// q >> (2 * (5 - j)), so the descendants of a level-j quad at level j' > j are a contiguous
+// run. A level-j array of a gene has num_level0_quads * 4^j entries.
+#include <array>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "geneatlas/atlas/atlas.h"
+
+namespace geneatlas::query {
+
+inline constexpr int kFinestLevel = 5;
+
+// Number of quads at `level` of an atlas with `num_level0_quads` quads at level 0.
+constexpr std::int64_t quads_at_level(std::int64_t num_level0_quads, int level) {
+  return num_level0_quads << (2 * level);
+}
+
+// Expression levels, with the values the L1 norm gives them (paper eq. 3).
+enum class Level : std::uint8_t { none = 0, low = 1, medium = 2, high = 3 };
+
+// Cells of one level-5 quad at each expression level.
+struct QuadCounts {
+  std::uint16_t high = 0, medium = 0, low = 0, none = 0;
+  std::uint32_t total() const { return std::uint32_t{high} + medium + low + none; }
+  std::uint16_t at(Level level) const;
+};
+
+// The per-quad average level of paper eq. 3 in units of 1/85 of a level, so that 0..255
+// spans none..high and a level-5 quad needs one byte: round(85 * (3h + 2m + l) / N),
+// halves rounded up; a quad with no cells (N = 0) has code 0 (no expression detected).
+inline constexpr int kCodesPerLevel = 85;
+std::uint8_t average_level_code(const QuadCounts& counts);
+constexpr std::uint8_t level_code(Level level) {
+  return static_cast<std::uint8_t>(kCodesPerLevel * static_cast<int>(level));
+}
+
+// The L1 summary of a coarse quad: for each band i = 0, 1, 2 (codes [85 i, 85 (i + 1)]),
+// the sum over its level-5 descendants of clamp(code - 85 i, 0, 85). The three bands of
+// one quad add up to its code. docs/query.md proves that the L1 distance of band sums is a
+// lower bound of the level-5 L1 error, and exact where the target is constant.
+inline constexpr int kBands = 3;
+struct BandSums {
+  std::array<std::uint32_t, kBands> band{};
+};
+std::array<std::uint32_t, kBands> code_bands(std::uint8_t code);
+
+// The chi-squared summary of a coarse quad: the cell counts summed over its level-5
+// descendants, in the order high, medium, low, none.
+struct CountSums {
+  std::array<std::uint32_t, 4> count{};
+};
+
+// A run of quads [first, first + count) at one level.
+struct QuadRange {
+  std::int64_t first = 0;
+  std::int64_t count = 0;
+};
+
+// One atlas section's expression data. Gene ids are 0 .. num_genes() - 1 in ascending
+// byte-wise order of their names, which are unique; the engine breaks ties by gene id.
+// The spans returned stay valid until the next call on the same object (an
+// implementation may decode into one buffer); the engine copies what it keeps. The ranges
+// asked for always lie inside the level's array. Implementations throw geneatlas::Error
+// when the data cannot be read.
+class ExpressionSource {
+ public:
+  virtual ~ExpressionSource() = default;
+
+  // The level-0 atlas of this section: region table and mesh.quad_regions.
+  virtual const atlas::Atlas& atlas() const = 0;
+  virtual int num_genes() const = 0;
+  virtual const std::string& gene_name(int gene) const = 0;
+  // Levels (ascending, a subset of 0..4 that includes 0) that have band and count sums.
+  virtual std::span<const int> summary_levels() const = 0;
+
+  virtual std::span<const BandSums> band_sums(int gene, int level, QuadRange range) const = 0;
+  virtual std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const = 0;
+  // Level-5 data: average level codes (L1) and cell counts (chi-squared).
+  virtual std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const = 0;
+  virtual std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const = 0;
+
+  int num_level0_quads() const { return atlas().mesh.num_quads(); }
+  // Id of the gene named `name` (exact, case-sensitive), or -1. Binary search on the order.
+  int find_gene(const std::string& name) const;
+};
+
+// The sections of a database.
+class ExpressionStore {
+ public:
+  virtual ~ExpressionStore() = default;
+  virtual std::vector<int> sections() const = 0;
+  // Throws geneatlas::Error naming the section when the store does not hold it.
+  virtual const ExpressionSource& section(int section) const = 0;
+};
+
+// Summaries of one gene computed from its level-5 data, for implementations and tests:
+// levels[j] has quads_at_level(n0, j) entries for j = 0..4.
+struct GeneSummaries {
+  std::vector<std::uint8_t> codes;  // level 5
+  std::array<std::vector<BandSums>, kFinestLevel> bands;
+  std::array<std::vector<CountSums>, kFinestLevel> counts;
+};
+GeneSummaries summarize(std::span<const QuadCounts> finest, int num_level0_quads);
+
+}  // namespace geneatlas::query

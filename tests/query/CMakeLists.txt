@@ -1,0 +1,7 @@
+add_library(geneatlas_query_fixtures STATIC fixtures.cpp)
+target_link_libraries(geneatlas_query_fixtures PUBLIC geneatlas::query geneatlas_test_shapes)
+
+geneatlas_add_test(query_norms_test SOURCES norms_test.cpp DEPS geneatlas_query_fixtures)
+geneatlas_add_test(query_region_test SOURCES region_test.cpp DEPS geneatlas_query_fixtures)
+geneatlas_add_test(query_engine_test SOURCES engine_test.cpp DEPS geneatlas_query_fixtures)
+geneatlas_add_test(query_packed_file_test SOURCES packed_file_test.cpp DEPS geneatlas_query_fixtures)

@@ -1,0 +1,315 @@
+#include "geneatlas/query/query.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <random>
+
+#include <fmt/format.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "geneatlas/core/error.h"
+#include "query/fixtures.h"
+
+namespace geneatlas::query {
+namespace {
+
+constexpr std::int64_t kQuadsPerLevel0 = 1024;
+
+std::vector<QuadCounts> filled(int n0, const std::vector<QuadCounts>& per_level0_quad) {
+  std::vector<QuadCounts> out;
+  for (int q = 0; q < n0; ++q) out.insert(out.end(), kQuadsPerLevel0, per_level0_quad[q]);
+  return out;
+}
+
+// alpha: one high cell per level-5 quad of quad 0; beta: one medium cell there and one high
+// cell in quad 1; gamma: no cells in quad 0.
+InMemorySource hand_made() {
+  std::vector<GeneCounts> genes;
+  genes.push_back({"gamma", filled(2, {{}, {0, 0, 0, 2}})});
+  genes.push_back({"alpha", filled(2, {{1, 0, 0, 0}, {}})});
+  genes.push_back({"beta", filled(2, {{0, 1, 0, 0}, {1, 0, 0, 0}})});
+  return InMemorySource(test::strip_atlas({0, 1}), std::move(genes));
+}
+
+std::vector<std::pair<std::string, double>> answer(const QueryResult& r) {
+  std::vector<std::pair<std::string, double>> out;
+  for (const Match& m : r.matches) out.emplace_back(m.gene, m.error);
+  return out;
+}
+
+using testing::ElementsAre;
+using testing::Pair;
+
+Query query_on(std::vector<std::string> regions, Target target, Norm norm) {
+  Query q;
+  q.section = 3;
+  q.regions = std::move(regions);
+  q.target = std::move(target);
+  q.norm = norm;
+  return q;
+}
+
+TEST(RunQuery, HandComputedAnswersBothEngines) {
+  const InMemorySource source = hand_made();
+  for (bool exhaustive : {true, false}) {
+    Query q = query_on({"R0"}, UniformTarget{Level::high}, Norm::l1);
+    q.exhaustive = exhaustive;
+    EXPECT_THAT(answer(run_query(source, q)),
+                ElementsAre(Pair("alpha", 0.0), Pair("beta", 1024.0), Pair("gamma", 3072.0)));
+    // chi2 with a uniform target: a quad without cells adds nothing, so gamma ties alpha.
+    q.norm = Norm::chi2;
+    EXPECT_THAT(answer(run_query(source, q)),
+                ElementsAre(Pair("alpha", 0.0), Pair("gamma", 0.0), Pair("beta", 2048.0)));
+    q.target = GeneTarget{"alpha"};
+    EXPECT_THAT(answer(run_query(source, q)), ElementsAre(Pair("gamma", 1024.0), Pair("beta", 2048.0)));
+    q.norm = Norm::l1;
+    EXPECT_THAT(answer(run_query(source, q)), ElementsAre(Pair("beta", 1024.0), Pair("gamma", 3072.0)));
+    q.top_k = 1;
+    EXPECT_THAT(answer(run_query(source, q)), ElementsAre(Pair("beta", 1024.0)));
+    // Painted: high on the first level-1 quad of quad 0, none on the rest of R0.
+    q = query_on({"R0"}, PaintedTarget{{{{1, {0}}, Level::high}}, Level::none}, Norm::l1);
+    q.exhaustive = exhaustive;
+    EXPECT_THAT(answer(run_query(source, q)),
+                ElementsAre(Pair("gamma", 768.0), Pair("beta", 256.0 + 768 * 2), Pair("alpha", 768.0 * 3)));
+  }
+}
+
+TEST(RunQuery, TiesByNameAndTargetLeftOut) {
+  std::vector<GeneCounts> genes;
+  for (const char* name : {"d", "b", "c", "a"}) genes.push_back({name, filled(1, {{1, 2, 0, 0}})});
+  const InMemorySource source(test::strip_atlas({0}), std::move(genes));
+  for (bool exhaustive : {true, false}) {
+    Query q = query_on({"R0"}, GeneTarget{"b"}, Norm::chi2);
+    q.exhaustive = exhaustive;
+    EXPECT_THAT(answer(run_query(source, q)), ElementsAre(Pair("a", 0.0), Pair("c", 0.0), Pair("d", 0.0)));
+  }
+}
+
+TEST(RunQuery, ClearErrors) {
+  SectionStore store;
+  store.add(3, std::make_unique<InMemorySource>(hand_made()));
+  const auto expect_error = [&](const Query& q, const std::string& message) {
+    try {
+      run_query(store, q);
+      ADD_FAILURE() << "no error for " << message;
+    } catch (const Error& e) {
+      EXPECT_THAT(e.what(), testing::HasSubstr(message));
+    }
+  };
+  Query q = query_on({"R0"}, UniformTarget{}, Norm::l1);
+  q.section = 4;
+  expect_error(q, "unknown section 4");
+  expect_error(query_on({"hippocampus"}, UniformTarget{}, Norm::l1), "no region named \"hippocampus\"");
+  expect_error(query_on({"R0"}, GeneTarget{"delta"}, Norm::chi2), "no gene named \"delta\"");
+  q = query_on({}, UniformTarget{}, Norm::l1);
+  q.painted = {{3, {}}};
+  expect_error(q, "no quads are painted");
+  q = query_on({}, UniformTarget{}, Norm::l1);
+  expect_error(q, "give a region name or a painted set");
+  q = query_on({"R0"}, UniformTarget{}, Norm::l1);
+  q.top_k = 0;
+  expect_error(q, "top k must be at least 1");
+  q.top_k = -3;
+  expect_error(q, "top k must be at least 1");
+  expect_error(query_on({"R0"}, PaintedTarget{{{{0, {1}}, Level::high}}, Level::none}, Norm::l1),
+               "no stroke touches the query region");
+  expect_error(query_on({"R0"}, PaintedTarget{{{{0, {}}, Level::high}}, Level::none}, Norm::l1),
+               "no quads are painted");
+  expect_error(query_on({"R0"}, PaintedTarget{{{{2, {99}}, Level::high}}, Level::none}, Norm::l1),
+               "quad 99 is outside level 2");
+}
+
+TEST(RunQuery, ExactSummariesAnswerUniformAndCoarselyPaintedL1WithoutLevel5Reads) {
+  std::mt19937 rng(2);
+  const InMemorySource source(test::strip_atlas({0, 1, 0}), test::adversarial_genes(3, 20, rng));
+  Query q = query_on({"R0"}, UniformTarget{Level::medium}, Norm::l1);
+  const QueryResult multi = run_query(source, q);
+  EXPECT_EQ(multi.stats.genes_at_level[0], 20);
+  EXPECT_EQ(multi.stats.genes_at_level[5], 0);
+  EXPECT_EQ(multi.stats.finest_bytes_read, 0);
+  EXPECT_EQ(multi.stats.region_quads, 2048);
+  q.exhaustive = true;
+  const QueryResult full = run_query(source, q);
+  EXPECT_EQ(full.stats.genes_at_level[5], 20);
+  EXPECT_EQ(full.stats.finest_bytes_read, 20 * 2048);
+  EXPECT_EQ(answer(multi), answer(full));
+  // Painted on level-2 quads: exact from level 2 on.
+  q = query_on({"R0"}, PaintedTarget{{{{2, {1, 2, 40}}, Level::high}}, Level::low}, Norm::l1);
+  const QueryResult painted = run_query(source, q);
+  EXPECT_EQ(painted.stats.genes_at_level[5], 0);
+  EXPECT_GT(painted.stats.genes_at_level[2], 0);
+  q.exhaustive = true;
+  EXPECT_EQ(answer(painted), answer(run_query(source, q)));
+}
+
+// An independent evaluation of a random query: region and target per level-5 quad straight
+// from the query, errors from the reference formulas.
+struct Reference {
+  std::vector<std::int64_t> quads;
+  std::vector<int> target_levels;  // uniform and painted targets
+};
+
+Reference reference_plan(const atlas::Atlas& atlas, const std::vector<std::vector<int>>& named_ids,
+                         const Query& q) {
+  Reference ref;
+  const std::int64_t n5 = atlas.mesh.num_quads() * kQuadsPerLevel0;
+  const auto in_set = [](const QuadSet& s, std::int64_t q5) {
+    return std::find(s.quads.begin(), s.quads.end(), q5 >> (2 * (5 - s.level))) != s.quads.end();
+  };
+  for (std::int64_t q5 = 0; q5 < n5; ++q5) {
+    bool named = false, painted = false;
+    for (const auto& ids : named_ids)
+      named = named || std::find(ids.begin(), ids.end(), atlas.mesh.quad_regions[q5 / kQuadsPerLevel0]) != ids.end();
+    for (const QuadSet& s : q.painted) painted = painted || in_set(s, q5);
+    const bool in = q.regions.empty() ? painted : q.painted.empty() ? named : named && painted;
+    if (!in) continue;
+    ref.quads.push_back(q5);
+    int level = 0;
+    if (const auto* u = std::get_if<UniformTarget>(&q.target)) level = static_cast<int>(u->level);
+    if (const auto* p = std::get_if<PaintedTarget>(&q.target)) {
+      level = static_cast<int>(p->background);
+      for (const PaintStroke& s : p->strokes)
+        if (in_set(s.quads, q5)) level = static_cast<int>(s.level);
+    }
+    ref.target_levels.push_back(level);
+  }
+  return ref;
+}
+
+std::vector<std::pair<double, std::string>> reference_answer(const std::vector<GeneCounts>& genes,
+                                                             const Reference& ref, const Query& q) {
+  const GeneCounts* target = nullptr;
+  if (const auto* g = std::get_if<GeneTarget>(&q.target))
+    for (const GeneCounts& gene : genes)
+      if (gene.name == g->gene) target = &gene;
+  std::vector<std::pair<double, std::string>> all;
+  for (const GeneCounts& gene : genes) {
+    if (&gene == target) continue;
+    std::vector<int> codes;
+    std::vector<std::array<double, 4>> counts;
+    for (std::size_t i = 0; i < ref.quads.size(); ++i) {
+      const QuadCounts& own = gene.finest[ref.quads[i]];
+      if (target) {
+        const QuadCounts& t = target->finest[ref.quads[i]];
+        codes.push_back(average_level_code(t));
+        counts.push_back({double(t.high), double(t.medium), double(t.low), double(t.none)});
+      } else {
+        codes.push_back(85 * ref.target_levels[i]);
+        std::array<double, 4> c{};
+        c[3 - ref.target_levels[i]] = own.high + own.medium + own.low + own.none;
+        counts.push_back(c);
+      }
+    }
+    all.emplace_back(q.norm == Norm::l1 ? test::reference_l1(gene.finest, ref.quads, codes)
+                                        : test::reference_chi2(gene.finest, ref.quads, counts),
+                     gene.name);
+  }
+  std::sort(all.begin(), all.end());
+  all.resize(std::min<std::size_t>(all.size(), q.top_k));
+  return all;
+}
+
+std::vector<std::int64_t> random_quads(std::mt19937& rng, std::int64_t n, int count) {
+  std::vector<std::int64_t> quads;
+  for (int i = 0; i < count; ++i) quads.push_back(std::uniform_int_distribution<std::int64_t>(0, n - 1)(rng));
+  return quads;
+}
+
+QuadSet random_set(std::mt19937& rng, int n0) {
+  QuadSet s;
+  s.level = std::uniform_int_distribution<int>(0, 5)(rng);
+  const std::int64_t n = std::int64_t{n0} << (2 * s.level);
+  s.quads = random_quads(rng, n, std::uniform_int_distribution<int>(1, s.level < 3 ? 3 : 60)(rng));
+  if (s.level >= 3 && rng() % 2) {  // a contiguous blob, cutting coarse quads
+    const std::int64_t first = std::uniform_int_distribution<std::int64_t>(0, n - 1)(rng);
+    for (std::int64_t q = first; q < std::min(n, first + 300); ++q) s.quads.push_back(q);
+  }
+  return s;
+}
+
+TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
+  std::mt19937 rng(2026);
+  const Level levels[] = {Level::none, Level::low, Level::medium, Level::high};
+  int compared = 0, errors = 0, nonempty = 0;
+  for (int dataset = 0; dataset < 30; ++dataset) {
+    const int n0 = std::uniform_int_distribution<int>(1, 3)(rng);
+    std::vector<int> region_of;
+    for (int q = 0; q < n0; ++q) region_of.push_back(std::uniform_int_distribution<int>(0, 2)(rng));
+    const atlas::Atlas atlas = test::strip_atlas(region_of);
+    const int num_genes = std::uniform_int_distribution<int>(8, 20)(rng);
+    const std::vector<GeneCounts> genes = test::adversarial_genes(n0, num_genes, rng);
+    std::vector<int> summary_levels{0};
+    for (int level = 1; level < 5; ++level)
+      if (rng() % 2) summary_levels.push_back(level);
+    const InMemorySource source(atlas, genes, summary_levels);
+    for (int trial = 0; trial < 100; ++trial) {
+      Query q;
+      q.norm = rng() % 2 ? Norm::l1 : Norm::chi2;
+      q.top_k = std::uniform_int_distribution<int>(1, 25)(rng);
+      const int region_kind = std::uniform_int_distribution<int>(0, 2)(rng);
+      std::vector<std::vector<int>> named_ids;
+      if (region_kind != 1) {
+        const int id = region_of[std::uniform_int_distribution<int>(0, n0 - 1)(rng)];
+        const int form = std::uniform_int_distribution<int>(0, 2)(rng);
+        if (form == 2) {
+          q.regions.push_back(fmt::format("Structure {}", id % 2));
+          std::vector<int> ids;
+          for (int r : region_of)
+            if (r % 2 == id % 2) ids.push_back(r);
+          named_ids.push_back(ids);
+        } else {
+          q.regions.push_back(form == 0 ? fmt::format("region {}", id) : fmt::format("r{}", id));
+          named_ids.push_back({id});
+        }
+      }
+      if (region_kind != 0)
+        for (int i = std::uniform_int_distribution<int>(1, 3)(rng); i > 0; --i) q.painted.push_back(random_set(rng, n0));
+      const int target_kind = std::uniform_int_distribution<int>(0, 2)(rng);
+      if (target_kind == 0) {
+        q.target = UniformTarget{levels[rng() % 4]};
+      } else if (target_kind == 1) {
+        PaintedTarget p;
+        p.background = levels[rng() % 4];
+        for (int i = std::uniform_int_distribution<int>(1, 3)(rng); i > 0; --i)
+          p.strokes.push_back({random_set(rng, n0), levels[rng() % 4]});
+        q.target = p;
+      } else {
+        q.target = GeneTarget{genes[rng() % genes.size()].name};
+      }
+      QueryResult full, multi;
+      try {
+        q.exhaustive = true;
+        full = run_query(source, q);
+      } catch (const Error&) {
+        q.exhaustive = false;
+        EXPECT_THROW(run_query(source, q), Error);
+        ++errors;
+        continue;
+      }
+      q.exhaustive = false;
+      multi = run_query(source, q);
+      ASSERT_EQ(answer(multi), answer(full)) << "dataset " << dataset << " trial " << trial;
+      ++compared;
+      nonempty += multi.stats.genes_at_level[5] < full.stats.genes_at_level[5];
+      const auto expected = reference_answer(genes, reference_plan(atlas, named_ids, q), q);
+      ASSERT_EQ(expected.size(), full.matches.size());
+      for (std::size_t i = 0; i < expected.size(); ++i) {
+        const double tolerance = 1e-9 * std::max(1.0, expected[i].first);
+        EXPECT_NEAR(full.matches[i].error, expected[i].first, tolerance) << "dataset " << dataset << " trial " << trial;
+        const bool tied = (i > 0 && std::abs(expected[i - 1].first - expected[i].first) <= tolerance) ||
+                          (i + 1 < expected.size() && std::abs(expected[i + 1].first - expected[i].first) <= tolerance);
+        if (!tied || q.norm == Norm::l1) {
+          EXPECT_EQ(full.matches[i].gene, expected[i].second) << dataset << " " << trial;
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 2000);
+  EXPECT_GT(nonempty, compared / 4);  // the search skipped level-5 work in many queries
+  EXPECT_LT(errors, 500);
+}
+
+}  // namespace
+}  // namespace geneatlas::query

@@ -33,13 +33,88 @@ struct FinestPlan {
 struct CoarsePlan {
   int level = 0;
   Runs runs;
+  std::vector<std::int32_t> in;                                  // level-5 quads of R cap Q
   std::vector<std::array<std::int32_t, kBands>> target_bands;  // L1: band sums over R cap Q
-  std::vector<std::int32_t> slack;       // 85 * (level-5 quads of Q outside R)
-  std::vector<std::int8_t> target_level;  // chi2: the target's level on Q inside R, or -1
+  std::vector<std::int8_t> target_level;  // chi2: the target's level on all of Q, or -1
   std::vector<Counts4> target_counts;    // chi2 gene target: counts over R cap Q
-  std::vector<std::uint8_t> inside;      // Q inside R
   bool exact = true;                     // L1: the bound equals the level-5 error
+
+  std::int32_t full() const { return 1 << (2 * (kFinestLevel - level)); }
+  // Starts the entry of coarse quad q (quads come in ascending order).
+  void open(std::int64_t q, bool with_counts) {
+    if (!runs.empty() && runs.back().first + runs.back().count == q) ++runs.back().count;
+    else runs.push_back({q, 1});
+    in.push_back(0);
+    target_bands.push_back({});
+    target_level.push_back(-2);  // no quad yet
+    if (with_counts) target_counts.push_back({});
+  }
+  void add_level(std::int8_t level) {
+    std::int8_t& t = target_level.back();
+    t = t == -2 || t == level ? level : -1;
+  }
+  // Called when every entry is complete.
+  void finish() {
+    for (std::size_t e = 0; e < in.size(); ++e) {
+      const bool inside = in[e] == full();
+      if (!inside) target_level[e] = -1;
+      for (std::int32_t d : target_bands[e])
+        exact = exact && inside && (d == 0 || d == kCodesPerLevel * in[e]);
+    }
+  }
 };
+
+CoarsePlan plan_from_finest(const FinestPlan& finest, int level) {
+  CoarsePlan plan;
+  plan.level = level;
+  const int shift = 2 * (kFinestLevel - level);
+  const bool gene_counts = !finest.target_counts.empty();
+  std::array<std::array<std::int32_t, kBands>, 256> bands{};
+  for (int code = 0; code < 256; ++code)
+    for (int i = 0; i < kBands; ++i)
+      bands[code][i] = static_cast<std::int32_t>(code_bands(static_cast<std::uint8_t>(code))[i]);
+  std::size_t at = 0;
+  for (const QuadRange& r : finest.runs) {
+    for (std::int64_t q = r.first; q < r.first + r.count; ++q, ++at) {
+      if (plan.runs.empty() || (q >> shift) != plan.runs.back().first + plan.runs.back().count - 1)
+        plan.open(q >> shift, gene_counts);
+      ++plan.in.back();
+      if (!finest.target_codes.empty()) {
+        const std::uint8_t code = finest.target_codes[at];
+        for (int i = 0; i < kBands; ++i) plan.target_bands.back()[i] += bands[code][i];
+        plan.add_level(finest.target_gene >= 0 ? std::int8_t{-1} : static_cast<std::int8_t>(code / kCodesPerLevel));
+      } else {
+        plan.add_level(-1);
+      }
+      if (gene_counts)
+        for (int c = 0; c < 4; ++c) plan.target_counts.back()[c] += finest.target_counts[at][c];
+    }
+  }
+  plan.finish();
+  return plan;
+}
+
+// The plan at a coarser level, by adding up the entries of a finer one.
+CoarsePlan coarsen(const CoarsePlan& finer, int level) {
+  CoarsePlan plan;
+  plan.level = level;
+  const int shift = 2 * (finer.level - level);
+  const bool gene_counts = !finer.target_counts.empty();
+  std::size_t e = 0;
+  for (const QuadRange& r : finer.runs) {
+    for (std::int64_t q = r.first; q < r.first + r.count; ++q, ++e) {
+      if (plan.runs.empty() || (q >> shift) != plan.runs.back().first + plan.runs.back().count - 1)
+        plan.open(q >> shift, gene_counts);
+      plan.in.back() += finer.in[e];
+      for (int i = 0; i < kBands; ++i) plan.target_bands.back()[i] += finer.target_bands[e][i];
+      plan.add_level(finer.target_level[e]);
+      if (gene_counts)
+        for (int c = 0; c < 4; ++c) plan.target_counts.back()[c] += finer.target_counts[e][c];
+    }
+  }
+  plan.finish();
+  return plan;
+}
 
 // Offset of level-5 quad q in the region's arrays; q lies in the region.
 std::int64_t region_position(const Runs& runs, const std::vector<std::int64_t>& offsets,
@@ -94,57 +169,6 @@ FinestPlan plan_finest(const ExpressionSource& source, const Query& query, Query
   return plan;
 }
 
-CoarsePlan plan_coarse(const FinestPlan& finest, int level) {
-  CoarsePlan plan;
-  plan.level = level;
-  const int shift = 2 * (kFinestLevel - level);
-  const std::int32_t full = 1 << shift;
-  const bool gene_target = finest.target_gene >= 0;
-  std::int32_t in = 0;
-  std::int8_t target_level = -1;
-  auto close = [&] {
-    const bool inside = in == full;
-    plan.inside.push_back(inside);
-    plan.slack.push_back(kCodesPerLevel * (full - in));
-    if (!gene_target) plan.target_level.back() = inside ? target_level : -1;
-    for (std::int32_t d : plan.target_bands.back())
-      plan.exact = plan.exact && inside && (d == 0 || d == kCodesPerLevel * in);
-  };
-  std::size_t at = 0;
-  std::int64_t current = -1;
-  for (const QuadRange& r : finest.runs) {
-    for (std::int64_t q = r.first; q < r.first + r.count; ++q, ++at) {
-      const std::int64_t coarse = q >> shift;
-      const std::int8_t quad_level = static_cast<std::int8_t>(finest.target_codes.empty()
-                                                                  ? -1
-                                                                  : finest.target_codes[at] / kCodesPerLevel);
-      if (coarse != current) {
-        if (current >= 0) close();
-        current = coarse;
-        in = 0;
-        target_level = quad_level;
-        if (!plan.runs.empty() && plan.runs.back().first + plan.runs.back().count == coarse)
-          ++plan.runs.back().count;
-        else
-          plan.runs.push_back({coarse, 1});
-        plan.target_bands.push_back({});
-        if (gene_target) plan.target_counts.push_back({});
-        else plan.target_level.push_back(-1);
-      }
-      ++in;
-      if (quad_level != target_level) target_level = -1;
-      if (!finest.target_codes.empty()) {
-        const auto bands = code_bands(finest.target_codes[at]);
-        for (int i = 0; i < kBands; ++i) plan.target_bands.back()[i] += static_cast<std::int32_t>(bands[i]);
-      }
-      if (!finest.target_counts.empty())
-        for (int c = 0; c < 4; ++c) plan.target_counts.back()[c] += finest.target_counts[at][c];
-    }
-  }
-  if (current >= 0) close();
-  return plan;
-}
-
 class Search {
  public:
   Search(const ExpressionSource& source, const Query& query, QueryStats& stats)
@@ -163,11 +187,17 @@ class Search {
   }
 
   QueryResult multiresolution() {
-    std::vector<CoarsePlan> coarse;
-    for (int level : source_.summary_levels()) {
-      coarse.push_back(plan_coarse(finest_, level));
-      if (query_.norm == Norm::l1 && coarse.back().exact) break;
-    }
+    // Plans from the finest summary level up, then cut after the first exact level.
+    const std::span<const int> levels = source_.summary_levels();
+    std::vector<CoarsePlan> coarse(levels.size());
+    for (std::size_t i = levels.size(); i-- > 0;)
+      coarse[i] = i + 1 == levels.size() ? plan_from_finest(finest_, levels[i]) : coarsen(coarse[i + 1], levels[i]);
+    if (query_.norm == Norm::l1)
+      for (std::size_t i = 0; i < coarse.size(); ++i)
+        if (coarse[i].exact) {
+          coarse.resize(i + 1);
+          break;
+        }
     // Stage s < coarse.size() bounds from coarse[s]; stage coarse.size() is level 5. The
     // last stage is final: level 5, or a coarse level where the L1 bound is exact.
     const int last = coarse.back().exact && query_.norm == Norm::l1
@@ -179,10 +209,11 @@ class Search {
       int gene;
       int stage;
     };
-    // Min-heap on (bound, final, gene): at equal bounds an unfinished gene is refined
-    // before a finished one is reported, so ties come out by gene id, i.e. by name.
+    // Min-heap on (bound, gene). When a final node (e, g) is at the top, every other node
+    // has bound > e, or bound = e and a larger id: its final error is >= e and ranks after
+    // g. So the answer comes out by error, then gene id, i.e. name.
     const auto later = [](const Node& a, const Node& b) {
-      return std::tie(a.bound, a.final, a.gene) > std::tie(b.bound, b.final, b.gene);
+      return std::tie(a.bound, a.gene) > std::tie(b.bound, b.gene);
     };
     std::vector<Node> heap;
     heap.reserve(source_.num_genes());
@@ -257,8 +288,9 @@ class Search {
       std::int64_t sum = 0;
       for (const QuadRange& r : plan.runs) {
         for (const BandSums& s : source_.band_sums(gene, plan.level, r)) {
+          const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[at]);
           for (int i = 0; i < kBands; ++i)
-            sum += band_lower_bound(s.band[i], plan.target_bands[at][i], plan.slack[at]);
+            sum += band_lower_bound(s.band[i], plan.target_bands[at][i], slack);
           ++at;
         }
         stats_.summary_bytes_read += r.count * std::int64_t{sizeof(BandSums)};
@@ -271,7 +303,7 @@ class Search {
       for (const CountSums& s : source_.count_sums(gene, plan.level, r)) {
         const Counts4 x = as_counts(s);
         if (gene_target)
-          sum += plan.inside[at] ? chi2_distance(x, plan.target_counts[at])
+          sum += plan.in[at] == plan.full() ? chi2_distance(x, plan.target_counts[at])
                                  : chi2_distance_lower(x, plan.target_counts[at]);
         else if (plan.target_level[at] >= 0)
           sum += chi2_to_level(x, Level(plan.target_level[at]));

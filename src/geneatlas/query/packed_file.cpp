@@ -134,7 +134,8 @@ void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
   if (static_cast<std::int64_t>(finest.size()) != quads_at_level(num_level0_quads_, kFinestLevel))
     throw Error(fmt::format("{}: gene {} has {} level-5 quads, expected {}", file_.string(), gene,
                             finest.size(), quads_at_level(num_level0_quads_, kFinestLevel)));
-  const GeneSummaries s = summarize(finest, num_level0_quads_);
+  summarize(finest, num_level0_quads_, summaries_);
+  const GeneSummaries& s = summaries_;
   const Layout l = layout(num_level0_quads_, summary_levels_, with_counts_);
   const std::uint64_t base = data_offset_ + static_cast<std::uint64_t>(gene) * gene_bytes_;
   for (int level : summary_levels_) {

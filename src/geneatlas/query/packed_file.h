@@ -42,6 +42,7 @@ class PackedFileWriter {
   std::vector<int> summary_levels_;
   bool with_counts_;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0;
+  GeneSummaries summaries_;  // reused from gene to gene
 };
 
 class PackedFileSource final : public ExpressionSource {

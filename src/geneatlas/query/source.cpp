@@ -17,9 +17,10 @@ std::uint16_t QuadCounts::at(Level level) const {
 }
 
 std::uint8_t average_level_code(const QuadCounts& c) {
-  const std::uint64_t cells = c.total();
+  // 32 bits suffice: 2 * 85 * 3 * 4 * 65535 < 2^32.
+  const std::uint32_t cells = c.total();
   if (cells == 0) return 0;
-  const std::uint64_t weighted = 3ull * c.high + 2ull * c.medium + c.low;
+  const std::uint32_t weighted = 3u * c.high + 2u * c.medium + c.low;
   // round(85 * weighted / cells) with halves up, in integers so every implementation agrees.
   return static_cast<std::uint8_t>((2 * kCodesPerLevel * weighted + cells) / (2 * cells));
 }
@@ -41,32 +42,59 @@ int ExpressionSource::find_gene(const std::string& name) const {
 }
 
 GeneSummaries summarize(std::span<const QuadCounts> finest, int num_level0_quads) {
+  GeneSummaries s;
+  summarize(finest, num_level0_quads, s);
+  return s;
+}
+
+void summarize(std::span<const QuadCounts> finest, int num_level0_quads, GeneSummaries& s) {
   GENEATLAS_ASSERT(static_cast<std::int64_t>(finest.size()) ==
                        quads_at_level(num_level0_quads, kFinestLevel),
                    "level-5 data has the wrong size");
-  GeneSummaries s;
+  // Codes of quads with few cells from a table (most quads have 0..3 cells).
+  constexpr int kTableCells = 16;
+  static const auto table = [] {
+    std::array<std::array<std::uint8_t, 3 * kTableCells + 1>, kTableCells> t{};
+    for (int n = 0; n < kTableCells; ++n)
+      for (int w = 0; w <= 3 * n; ++w)
+        t[n][w] = average_level_code({static_cast<std::uint16_t>(w / 3), static_cast<std::uint16_t>(w % 3 / 2),
+                                      static_cast<std::uint16_t>(w % 3 % 2), static_cast<std::uint16_t>(n - w / 3 - w % 3 / 2 - w % 3 % 2)});
+    return t;
+  }();
+  static const auto bands = [] {
+    std::array<std::array<std::uint32_t, kBands>, 256> b{};
+    for (int code = 0; code < 256; ++code) b[code] = code_bands(static_cast<std::uint8_t>(code));
+    return b;
+  }();
   s.codes.resize(finest.size());
-  for (std::size_t q = 0; q < finest.size(); ++q) s.codes[q] = average_level_code(finest[q]);
+  for (std::size_t q = 0; q < finest.size(); ++q) {
+    const QuadCounts& c = finest[q];
+    const std::uint32_t cells = c.total();
+    s.codes[q] = cells < kTableCells ? table[cells][3u * c.high + 2u * c.medium + c.low]
+                                     : average_level_code(c);
+  }
   // Level 4 from level 5, then each level from the next finer one (quad-tree order).
   for (int level = kFinestLevel - 1; level >= 0; --level) {
     const auto n = static_cast<std::size_t>(quads_at_level(num_level0_quads, level));
-    s.bands[level].assign(n, {});
-    s.counts[level].assign(n, {});
-    for (std::size_t q = 0; q < 4 * n; ++q) {
-      BandSums& b = s.bands[level][q / 4];
-      CountSums& c = s.counts[level][q / 4];
-      if (level == kFinestLevel - 1) {
-        const auto bands = code_bands(s.codes[q]);
-        for (int i = 0; i < kBands; ++i) b.band[i] += bands[i];
-        const QuadCounts& f = finest[q];
-        c.count[0] += f.high; c.count[1] += f.medium; c.count[2] += f.low; c.count[3] += f.none;
-      } else {
-        for (int i = 0; i < kBands; ++i) b.band[i] += s.bands[level + 1][q].band[i];
-        for (int i = 0; i < 4; ++i) c.count[i] += s.counts[level + 1][q].count[i];
+    s.bands[level].resize(n);
+    s.counts[level].resize(n);
+    for (std::size_t parent = 0; parent < n; ++parent) {
+      BandSums b{};
+      CountSums c{};
+      for (std::size_t q = 4 * parent; q < 4 * parent + 4; ++q) {
+        if (level == kFinestLevel - 1) {
+          for (int i = 0; i < kBands; ++i) b.band[i] += bands[s.codes[q]][i];
+          const QuadCounts& f = finest[q];
+          c.count[0] += f.high; c.count[1] += f.medium; c.count[2] += f.low; c.count[3] += f.none;
+        } else {
+          for (int i = 0; i < kBands; ++i) b.band[i] += s.bands[level + 1][q].band[i];
+          for (int i = 0; i < 4; ++i) c.count[i] += s.counts[level + 1][q].count[i];
+        }
       }
+      s.bands[level][parent] = b;
+      s.counts[level][parent] = c;
     }
   }
-  return s;
 }
 
 }  // namespace geneatlas::query

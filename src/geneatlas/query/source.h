@@ -110,5 +110,7 @@ struct GeneSummaries {
   std::array<std::vector<CountSums>, kFinestLevel> counts;
 };
 GeneSummaries summarize(std::span<const QuadCounts> finest, int num_level0_quads);
+// The same into `out`, reusing its memory (for writers that summarize many genes).
+void summarize(std::span<const QuadCounts> finest, int num_level0_quads, GeneSummaries& out);
 
 }  // namespace geneatlas::query

@@ -1,0 +1,260 @@
+// Query latency on a synthetic 400-quad section at level 5 (synthetic_section.h), one core:
+// full scan against exact multi-resolution search for
+//   (a) a uniform target (high) over the thalamus,
+//   (b) a painted hot spot (high in a disc at the thalamus's lower-left, none elsewhere),
+//   (c) genes similar to a cortical-layer gene over the isocortex,
+// with 110 and 30,000 genes, read from packed memory-mapped files (generated on the first
+// run into --data, default ./query_bench_data). Prints a table with medians, ratios, the
+// memory-bandwidth floor of a full scan (bytes it must read / streaming-read bandwidth
+// measured here), level-5 bytes read per query and peak RSS.
+//
+//   query_bench [--genes=110,30000] [--data=DIR] [--benchmark_... flags]
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <numeric>
+#include <sstream>
+
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+
+#include "geneatlas/core/error.h"
+#include "geneatlas/query/packed_file.h"
+#include "geneatlas/query/query.h"
+#include "synthetic_section.h"
+
+namespace geneatlas::query::bench {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct Library {
+  int genes = 0;
+  bool with_counts = false;
+  std::filesystem::path file;
+  std::unique_ptr<PackedFileSource> source;
+};
+
+std::unique_ptr<PackedFileSource> open_or_generate(const atlas::Atlas& atlas, const QuadCentres& centres,
+                                                   const std::filesystem::path& file, int genes, bool with_counts) {
+  try {
+    auto source = std::make_unique<PackedFileSource>(atlas, file);
+    if (source->num_genes() == genes) return source;
+  } catch (const geneatlas::Error&) {  // absent or unreadable: generate it
+  }
+  std::filesystem::create_directories(file.parent_path());
+  std::vector<std::string> names;
+  for (int g = 0; g < genes; ++g) names.push_back(synthetic_gene_name(g));
+  const auto start = Clock::now();
+  {
+    PackedFileWriter writer(file, atlas.mesh.num_quads(), names, {0, 1, 2}, with_counts);
+    std::vector<QuadCounts> finest;
+    for (int g = 0; g < genes; ++g) {
+      synthetic_gene(atlas, centres, g, finest);
+      writer.write(g, finest);
+      if ((g + 1) % 2000 == 0) fmt::print(stderr, "  {} / {} genes\n", g + 1, genes);
+    }
+    fmt::print(stderr, "generated {} ({:.2f} GB) in {:.0f} s\n", file.string(), writer.file_bytes() / 1e9,
+               std::chrono::duration<double>(Clock::now() - start).count());
+  }
+  return std::make_unique<PackedFileSource>(atlas, file);
+}
+
+// Streaming read bandwidth of one core: the best of several sums over a 1 GiB buffer.
+double read_bandwidth() {
+  const std::size_t n = (std::size_t{1} << 30) / sizeof(std::uint64_t);
+  std::vector<std::uint64_t> buffer(n);
+  std::iota(buffer.begin(), buffer.end(), 0);
+  double best = 0;
+  for (int pass = 0; pass < 5; ++pass) {
+    const auto start = Clock::now();
+    std::uint64_t s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    for (std::size_t i = 0; i < n; i += 4) {
+      s0 += buffer[i];
+      s1 += buffer[i + 1];
+      s2 += buffer[i + 2];
+      s3 += buffer[i + 3];
+    }
+    benchmark::DoNotOptimize(s0 + s1 + s2 + s3);
+    best = std::max(best, n * sizeof(std::uint64_t) / std::chrono::duration<double>(Clock::now() - start).count());
+  }
+  return best;
+}
+
+std::string proc_status(const char* key) {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(key, 0) == 0) {
+      std::istringstream fields(line.substr(std::strlen(key) + 1));
+      long kb = 0;
+      fields >> kb;
+      return fmt::format("{:.0f} MB", kb / 1024.0);
+    }
+  return "?";
+}
+
+struct Case {
+  std::string label;  // "(a) uniform, thalamus"
+  Query query;
+};
+
+struct Record {
+  std::vector<double> ms;
+  QueryStats stats;
+  std::vector<Match> matches;
+  double median() const {
+    std::vector<double> v = ms;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  }
+};
+
+// A disc of level-5 quads at the lower-left (anterior, ventral) part of the thalamus.
+PaintedTarget thalamus_hot_spot(const atlas::Atlas& atlas, const QuadCentres& centres) {
+  const int thalamus = atlas.find_region("thalamus")->id;
+  float x_min = 1e9f, y_min = 1e9f, x_max = -1e9f, y_max = -1e9f;
+  for (std::size_t q = 0; q < centres.x.size(); ++q)
+    if (atlas.mesh.quad_regions[q >> 10] == thalamus) {
+      x_min = std::min(x_min, centres.x[q]), x_max = std::max(x_max, centres.x[q]);
+      y_min = std::min(y_min, centres.y[q]), y_max = std::max(y_max, centres.y[q]);
+    }
+  const float cx = x_min + 0.25f * (x_max - x_min), cy = y_min + 0.3f * (y_max - y_min);
+  const float r = 0.3f * std::min(x_max - x_min, y_max - y_min);
+  PaintStroke spot{{kFinestLevel, {}}, Level::high};
+  for (std::size_t q = 0; q < centres.x.size(); ++q)
+    if ((centres.x[q] - cx) * (centres.x[q] - cx) + (centres.y[q] - cy) * (centres.y[q] - cy) < r * r)
+      spot.quads.quads.push_back(static_cast<std::int64_t>(q));
+  return PaintedTarget{{spot}, Level::none};
+}
+
+std::vector<Case> cases(const atlas::Atlas& atlas, const QuadCentres& centres, bool with_chi2) {
+  int layer_gene = 0;
+  std::vector<QuadCounts> finest;
+  while (synthetic_gene(atlas, centres, layer_gene, finest) != Pattern::layer) ++layer_gene;
+  std::vector<Case> out;
+  for (Norm norm : {Norm::l1, Norm::chi2}) {
+    if (norm == Norm::chi2 && !with_chi2) continue;
+    const char* n = norm == Norm::l1 ? "l1" : "chi2";
+    Query a;
+    a.regions = {"thalamus"};
+    a.target = UniformTarget{Level::high};
+    a.norm = norm;
+    out.push_back({fmt::format("(a) uniform high, thalamus, {}", n), a});
+    Query b = a;
+    b.target = thalamus_hot_spot(atlas, centres);
+    out.push_back({fmt::format("(b) painted hot spot, thalamus, {}", n), b});
+    Query c = a;
+    c.regions = {"isocortex"};
+    c.target = GeneTarget{synthetic_gene_name(layer_gene)};
+    out.push_back({fmt::format("(c) like {}, isocortex, {}", synthetic_gene_name(layer_gene), n), c});
+  }
+  return out;
+}
+
+std::vector<int> parse_genes(int& argc, char** argv, std::filesystem::path& data) {
+  std::vector<int> genes{110, 30000};
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg.rfind("--genes=", 0) == 0) {
+      genes.clear();
+      std::istringstream list(arg.substr(8));
+      for (std::string item; std::getline(list, item, ',');) genes.push_back(std::stoi(item));
+    } else if (arg.rfind("--data=", 0) == 0) {
+      data = arg.substr(7);
+    } else {
+      argv[kept++] = argv[i];
+    }
+  }
+  argc = kept;
+  return genes;
+}
+
+}  // namespace
+}  // namespace geneatlas::query::bench
+
+int main(int argc, char** argv) {
+  using namespace geneatlas::query;
+  using namespace geneatlas::query::bench;
+  std::filesystem::path data = "query_bench_data";
+  const std::vector<int> gene_counts = parse_genes(argc, argv, data);
+  benchmark::Initialize(&argc, argv);
+  const geneatlas::atlas::Atlas atlas = synthetic_atlas();
+  const QuadCentres centres = quad_centres();
+
+  std::vector<std::unique_ptr<Library>> libraries;
+  for (int genes : gene_counts) {
+    auto lib = std::make_unique<Library>();
+    lib->genes = genes;
+    lib->with_counts = genes <= 1000;  // counts take 8 bytes per level-5 quad
+    lib->file = data / fmt::format("synthetic_v1_genes{}{}.pack", genes, lib->with_counts ? "_counts" : "");
+    lib->source = open_or_generate(atlas, centres, lib->file, genes, lib->with_counts);
+    libraries.push_back(std::move(lib));
+  }
+  const double bandwidth = read_bandwidth();
+  const std::vector<Case> all_cases = cases(atlas, centres, true);
+
+  std::map<std::string, Record> records;
+  for (const auto& lib : libraries) {
+    for (const Case& c : all_cases) {
+      if (c.query.norm == Norm::chi2 && !lib->with_counts) continue;
+      // Both engines must agree before anything is timed.
+      Query full = c.query, multi = c.query;
+      full.exhaustive = true;
+      const QueryResult rf = run_query(*lib->source, full), rm = run_query(*lib->source, multi);
+      bool same = rf.matches.size() == rm.matches.size();
+      for (std::size_t i = 0; same && i < rf.matches.size(); ++i)
+        same = rf.matches[i].gene == rm.matches[i].gene && rf.matches[i].error == rm.matches[i].error;
+      if (!same) {
+        fmt::print(stderr, "MISMATCH between full scan and multi-resolution: {} genes, {}\n", lib->genes, c.label);
+        return 1;
+      }
+      for (const auto& [engine, query] : {std::pair{"full", full}, std::pair{"multi", multi}}) {
+        const std::string name = fmt::format("{} genes/{}/{}", lib->genes, c.label, engine);
+        Record* record = &records[name];
+        const ExpressionSource* source = lib->source.get();
+        const bool slow = query.exhaustive && lib->genes > 1000;
+        benchmark::RegisterBenchmark(name.c_str(), [record, source, query](benchmark::State& state) {
+          for (auto _ : state) {
+            const auto start = Clock::now();
+            QueryResult r = run_query(*source, query);
+            record->ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - start).count());
+            record->stats = r.stats;
+            record->matches = std::move(r.matches);
+            benchmark::DoNotOptimize(record->matches.data());
+          }
+          state.counters["L5_MB_read"] = record->stats.finest_bytes_read / 1e6;
+        })->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(slow ? 9 : 41);
+      }
+    }
+  }
+  benchmark::RunSpecifiedBenchmarks();
+
+  fmt::print("\nread bandwidth (streaming sum, one core): {:.1f} GB/s\n", bandwidth / 1e9);
+  fmt::print("{:>6} | {:<44} | {:>9} | {:>9} | {:>7} | {:>9} | {:>10} | {:>10} | {}\n", "genes", "query", "full ms",
+             "multi ms", "ratio", "floor ms", "full L5 MB", "multi L5 B", "genes at levels 0,1,2,5 (multi)");
+  for (const auto& lib : libraries)
+    for (const Case& c : all_cases) {
+      const std::string key = fmt::format("{} genes/{}/", lib->genes, c.label);
+      if (!records.count(key + "full") || records[key + "full"].ms.empty()) continue;
+      const Record& f = records[key + "full"];
+      const Record& m = records[key + "multi"];
+      const double floor_ms = f.stats.finest_bytes_read / bandwidth * 1e3;
+      const auto& at = m.stats.genes_at_level;
+      fmt::print("{:>6} | {:<44} | {:>9.3f} | {:>9.3f} | {:>6.1f}x | {:>9.3f} | {:>10.1f} | {:>10} | {},{},{},{}\n",
+                 lib->genes, c.label, f.median(), m.median(), f.median() / m.median(), floor_ms,
+                 f.stats.finest_bytes_read / 1e6, m.stats.finest_bytes_read, at[0], at[1], at[2], at[5]);
+      fmt::print("{:>6} | {:<44} | best: {}\n", "", "", m.matches.empty() ? "" : fmt::format("{} {:.3f}, {} region quads",
+                 m.matches.front().gene, m.matches.front().error, m.stats.region_quads));
+    }
+  fmt::print("peak RSS {} (now: anonymous {}, mapped file pages {}); files:", proc_status("VmHWM:"),
+             proc_status("RssAnon:"), proc_status("RssFile:"));
+  for (const auto& lib : libraries)
+    fmt::print(" {} {:.2f} GB", lib->file.filename().string(), std::filesystem::file_size(lib->file) / 1e9);
+  fmt::print("\n");
+  return 0;
+}

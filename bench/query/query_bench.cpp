@@ -11,6 +11,7 @@
 //   query_bench [--genes=110,30000] [--data=DIR] [--benchmark_... flags]
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -102,15 +103,23 @@ struct Case {
   Query query;
 };
 
+double thread_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+}
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Wall-clock and thread CPU time per query: on a shared machine the wall clock also counts
+// time the benchmark was not running.
 struct Record {
-  std::vector<double> ms;
+  std::vector<double> ms, cpu_ms;
   QueryStats stats;
   std::vector<Match> matches;
-  double median() const {
-    std::vector<double> v = ms;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  }
 };
 
 // A disc of level-5 quads at the lower-left (anterior, ventral) part of the thalamus.
@@ -217,11 +226,13 @@ int main(int argc, char** argv) {
         const std::string name = fmt::format("{} genes/{}/{}", lib->genes, c.label, engine);
         Record* record = &records[name];
         const ExpressionSource* source = lib->source.get();
-        const bool slow = query.exhaustive && lib->genes > 1000;
+        const bool slow = query.exhaustive && (lib->genes > 1000 || query.norm == Norm::chi2);
         benchmark::RegisterBenchmark(name.c_str(), [record, source, query](benchmark::State& state) {
           for (auto _ : state) {
             const auto start = Clock::now();
+            const double cpu_start = thread_cpu_ms();
             QueryResult r = run_query(*source, query);
+            record->cpu_ms.push_back(thread_cpu_ms() - cpu_start);
             record->ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - start).count());
             record->stats = r.stats;
             record->matches = std::move(r.matches);
@@ -235,8 +246,9 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks();
 
   fmt::print("\nread bandwidth (streaming sum, one core): {:.1f} GB/s\n", bandwidth / 1e9);
-  fmt::print("{:>6} | {:<44} | {:>9} | {:>9} | {:>7} | {:>9} | {:>10} | {:>10} | {}\n", "genes", "query", "full ms",
-             "multi ms", "ratio", "floor ms", "full L5 MB", "multi L5 B", "genes at levels 0,1,2,5 (multi)");
+  fmt::print("median ms per query, wall clock (thread CPU time)\n");
+  fmt::print("{:>6} | {:<40} | {:>17} | {:>17} | {:>13} | {:>8} | {:>10} | {:>10} | {}\n", "genes", "query", "full scan",
+             "multi-resolution", "ratio", "floor", "full L5 MB", "multi L5 B", "genes at levels 0,1,2,5 (multi)");
   for (const auto& lib : libraries)
     for (const Case& c : all_cases) {
       const std::string key = fmt::format("{} genes/{}/", lib->genes, c.label);
@@ -245,10 +257,11 @@ int main(int argc, char** argv) {
       const Record& m = records[key + "multi"];
       const double floor_ms = f.stats.finest_bytes_read / bandwidth * 1e3;
       const auto& at = m.stats.genes_at_level;
-      fmt::print("{:>6} | {:<44} | {:>9.3f} | {:>9.3f} | {:>6.1f}x | {:>9.3f} | {:>10.1f} | {:>10} | {},{},{},{}\n",
-                 lib->genes, c.label, f.median(), m.median(), f.median() / m.median(), floor_ms,
+      const double fw = median(f.ms), fc = median(f.cpu_ms), mw = median(m.ms), mc = median(m.cpu_ms);
+      fmt::print("{:>6} | {:<40} | {:>7.3f} ({:>7.3f}) | {:>7.3f} ({:>7.3f}) | {:>5.1f}x ({:>4.1f}x) | {:>8.3f} | {:>10.1f} | {:>10} | {},{},{},{}\n",
+                 lib->genes, c.label, fw, fc, mw, mc, fw / mw, fc / mc, floor_ms,
                  f.stats.finest_bytes_read / 1e6, m.stats.finest_bytes_read, at[0], at[1], at[2], at[5]);
-      fmt::print("{:>6} | {:<44} | best: {}\n", "", "", m.matches.empty() ? "" : fmt::format("{} {:.3f}, {} region quads",
+      fmt::print("{:>6} | {:<40} | best: {}\n", "", "", m.matches.empty() ? "" : fmt::format("{} {:.3f}, {} region quads",
                  m.matches.front().gene, m.matches.front().error, m.stats.region_quads));
     }
   fmt::print("peak RSS {} (now: anonymous {}, mapped file pages {}); files:", proc_status("VmHWM:"),

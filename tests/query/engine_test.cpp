@@ -229,6 +229,23 @@ QuadSet random_set(std::mt19937& rng, int n0) {
   return s;
 }
 
+// The same data without quad-major level-0 summaries, so the engine reads gene by gene.
+class PerGeneOnly final : public ExpressionSource {
+ public:
+  explicit PerGeneOnly(const ExpressionSource& s) : s_(s) {}
+  const atlas::Atlas& atlas() const override { return s_.atlas(); }
+  int num_genes() const override { return s_.num_genes(); }
+  const std::string& gene_name(int g) const override { return s_.gene_name(g); }
+  std::span<const int> summary_levels() const override { return s_.summary_levels(); }
+  std::span<const BandSums> band_sums(int g, int l, QuadRange r) const override { return s_.band_sums(g, l, r); }
+  std::span<const CountSums> count_sums(int g, int l, QuadRange r) const override { return s_.count_sums(g, l, r); }
+  std::span<const std::uint8_t> finest_codes(int g, QuadRange r) const override { return s_.finest_codes(g, r); }
+  std::span<const QuadCounts> finest_counts(int g, QuadRange r) const override { return s_.finest_counts(g, r); }
+
+ private:
+  const ExpressionSource& s_;
+};
+
 TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
   std::mt19937 rng(2026);
   const Level levels[] = {Level::none, Level::low, Level::medium, Level::high};
@@ -244,6 +261,7 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
     for (int level = 1; level < 5; ++level)
       if (rng() % 2) summary_levels.push_back(level);
     const InMemorySource source(atlas, genes, summary_levels);
+    const PerGeneOnly per_gene(source);
     for (int trial = 0; trial < 100; ++trial) {
       Query q;
       q.norm = rng() % 2 ? Norm::l1 : Norm::chi2;
@@ -291,6 +309,11 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
       q.exhaustive = false;
       multi = run_query(source, q);
       ASSERT_EQ(answer(multi), answer(full)) << "dataset " << dataset << " trial " << trial;
+      if (trial % 4 == 0) {
+        const QueryResult gene_by_gene = run_query(per_gene, q);
+        ASSERT_EQ(answer(gene_by_gene), answer(full)) << "dataset " << dataset << " trial " << trial;
+        EXPECT_EQ(gene_by_gene.stats.genes_at_level, multi.stats.genes_at_level);
+      }
       ++compared;
       nonempty += multi.stats.genes_at_level[5] < full.stats.genes_at_level[5];
       const auto expected = reference_answer(genes, reference_plan(atlas, named_ids, q), q);

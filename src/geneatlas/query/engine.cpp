@@ -217,9 +217,10 @@ class Search {
     };
     std::vector<Node> heap;
     heap.reserve(source_.num_genes());
+    const std::vector<double> first = all_genes_bounds(coarse[0]);
     for (int gene = 0; gene < source_.num_genes(); ++gene)
       if (gene != finest_.target_gene)
-        heap.push_back({coarse_bound(gene, coarse[0]), last == 0, gene, 0});
+        heap.push_back({first.empty() ? coarse_bound(gene, coarse[0]) : first[gene], last == 0, gene, 0});
     std::make_heap(heap.begin(), heap.end(), later);
     std::vector<std::pair<double, int>> found;
     while (static_cast<int>(found.size()) < query_.top_k && !heap.empty()) {
@@ -281,6 +282,47 @@ class Search {
     return sum;
   }
 
+  // Every gene's bound at the plan's level from quad-major summaries, adding per gene in the
+  // same quad order as coarse_bound; empty when the source does not hold them.
+  std::vector<double> all_genes_bounds(const CoarsePlan& plan) {
+    const auto genes = static_cast<std::size_t>(source_.num_genes());
+    std::vector<double> bounds(genes, 0.0);
+    std::size_t at = 0;
+    const bool l1 = query_.norm == Norm::l1;
+    for (const QuadRange& r : plan.runs)
+      for (std::int64_t q = r.first; q < r.first + r.count; ++q, ++at) {
+        if (l1) {
+          const auto s = source_.band_sums_of_all_genes(plan.level, q);
+          if (s.size() != genes) return {};
+          const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[at]);
+          const auto& d = plan.target_bands[at];
+          for (std::size_t g = 0; g < genes; ++g) {
+            std::int64_t sum = 0;
+            for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s[g].band[i], d[i], slack);
+            bounds[g] += static_cast<double>(sum);  // integers below 2^53: exact
+          }
+          stats_.summary_bytes_read += static_cast<std::int64_t>(s.size_bytes());
+        } else {
+          const auto s = source_.count_sums_of_all_genes(plan.level, q);
+          if (s.size() != genes) return {};
+          for (std::size_t g = 0; g < genes; ++g) bounds[g] += chi2_quad_bound(as_counts(s[g]), plan, at);
+          stats_.summary_bytes_read += static_cast<std::int64_t>(s.size_bytes());
+        }
+      }
+    if (!l1)
+      for (double& b : bounds) b *= 1 - kChi2BoundDeflation;
+    stats_.genes_at_level[plan.level] += static_cast<std::int64_t>(genes) - (finest_.target_gene >= 0);
+    return bounds;
+  }
+
+  // The chi-squared bound of one coarse quad (docs/query.md).
+  double chi2_quad_bound(const Counts4& x, const CoarsePlan& plan, std::size_t at) const {
+    if (finest_.target_gene >= 0)
+      return plan.in[at] == plan.full() ? chi2_distance(x, plan.target_counts[at])
+                                        : chi2_distance_lower(x, plan.target_counts[at]);
+    return plan.target_level[at] >= 0 ? chi2_to_level(x, Level(plan.target_level[at])) : 0.0;
+  }
+
   double coarse_bound(int gene, const CoarsePlan& plan) {
     ++stats_.genes_at_level[plan.level];
     std::size_t at = 0;
@@ -298,17 +340,8 @@ class Search {
       return static_cast<double>(sum);
     }
     double sum = 0;
-    const bool gene_target = finest_.target_gene >= 0;
     for (const QuadRange& r : plan.runs) {
-      for (const CountSums& s : source_.count_sums(gene, plan.level, r)) {
-        const Counts4 x = as_counts(s);
-        if (gene_target)
-          sum += plan.in[at] == plan.full() ? chi2_distance(x, plan.target_counts[at])
-                                 : chi2_distance_lower(x, plan.target_counts[at]);
-        else if (plan.target_level[at] >= 0)
-          sum += chi2_to_level(x, Level(plan.target_level[at]));
-        ++at;
-      }
+      for (const CountSums& s : source_.count_sums(gene, plan.level, r)) sum += chi2_quad_bound(as_counts(s), plan, at++);
       stats_.summary_bytes_read += r.count * std::int64_t{sizeof(CountSums)};
     }
     return sum * (1 - kChi2BoundDeflation);

@@ -40,6 +40,7 @@ InMemorySource::InMemorySource(atlas::Atlas atlas, std::vector<GeneCounts> genes
       }
     genes_.push_back({std::move(g.name), std::move(g.finest), std::move(s)});
   }
+  level0_.build(*this, true);
 }
 
 std::span<const BandSums> InMemorySource::band_sums(int gene, int level, QuadRange r) const {

@@ -30,6 +30,12 @@ class InMemorySource final : public ExpressionSource {
   std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
   std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
   std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
+  std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const override {
+    return level == 0 ? level0_.bands(quad) : std::span<const BandSums>{};
+  }
+  std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
+    return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
+  }
 
  private:
   struct Gene {
@@ -40,6 +46,7 @@ class InMemorySource final : public ExpressionSource {
   atlas::Atlas atlas_;
   std::vector<Gene> genes_;
   std::vector<int> summary_levels_;
+  QuadMajorLevel0 level0_;
 };
 
 // Sections by number, each with its own source.

@@ -193,6 +193,7 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   count_offset_ = l.count_offset;
   codes_offset_ = l.codes;
   counts_offset_ = l.counts;
+  level0_.build(*this, with_counts_);
 }
 
 PackedFileSource::~PackedFileSource() { ::munmap(const_cast<std::byte*>(map_), map_bytes_); }

@@ -63,6 +63,12 @@ class PackedFileSource final : public ExpressionSource {
   std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
   std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
   std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
+  std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const override {
+    return level == 0 ? level0_.bands(quad) : std::span<const BandSums>{};
+  }
+  std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
+    return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
+  }
 
  private:
   const std::byte* gene_data(int gene) const { return map_ + data_offset_ + gene * gene_bytes_; }
@@ -74,6 +80,7 @@ class PackedFileSource final : public ExpressionSource {
   std::size_t map_bytes_ = 0;
   std::vector<std::string> names_;
   std::vector<int> summary_levels_;
+  QuadMajorLevel0 level0_;
   bool with_counts_ = false;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0;
   std::vector<std::uint64_t> band_offset_, count_offset_;  // per level 0..4, in a gene block

@@ -41,6 +41,32 @@ int ExpressionSource::find_gene(const std::string& name) const {
   return lo < num_genes() && gene_name(lo) == name ? lo : -1;
 }
 
+std::span<const BandSums> ExpressionSource::band_sums_of_all_genes(int, std::int64_t) const { return {}; }
+std::span<const CountSums> ExpressionSource::count_sums_of_all_genes(int, std::int64_t) const { return {}; }
+
+void QuadMajorLevel0::build(const ExpressionSource& source, bool with_counts) {
+  genes_ = static_cast<std::size_t>(source.num_genes());
+  const auto n0 = static_cast<std::size_t>(source.num_level0_quads());
+  bands_.resize(n0 * genes_);
+  counts_.resize(with_counts ? n0 * genes_ : 0);
+  const QuadRange all{0, static_cast<std::int64_t>(n0)};
+  for (std::size_t g = 0; g < genes_; ++g) {
+    const auto b = source.band_sums(static_cast<int>(g), 0, all);
+    for (std::size_t q = 0; q < n0; ++q) bands_[q * genes_ + g] = b[q];
+    if (!with_counts) continue;
+    const auto c = source.count_sums(static_cast<int>(g), 0, all);
+    for (std::size_t q = 0; q < n0; ++q) counts_[q * genes_ + g] = c[q];
+  }
+}
+
+std::span<const BandSums> QuadMajorLevel0::bands(std::int64_t quad) const {
+  return bands_.empty() ? std::span<const BandSums>{} : std::span(bands_).subspan(quad * genes_, genes_);
+}
+
+std::span<const CountSums> QuadMajorLevel0::counts(std::int64_t quad) const {
+  return counts_.empty() ? std::span<const CountSums>{} : std::span(counts_).subspan(quad * genes_, genes_);
+}
+
 GeneSummaries summarize(std::span<const QuadCounts> finest, int num_level0_quads) {
   GeneSummaries s;
   summarize(finest, num_level0_quads, s);

@@ -88,6 +88,12 @@ class ExpressionSource {
   virtual std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const = 0;
   virtual std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const = 0;
 
+  // Optional, for the first pass over all genes: the level-`level` band (count) sums of
+  // every gene at one quad, indexed by gene id, where the source holds that level in memory
+  // quad by quad; an empty span where it does not (the engine then reads gene by gene).
+  virtual std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const;
+  virtual std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const;
+
   int num_level0_quads() const { return atlas().mesh.num_quads(); }
   // Id of the gene named `name` (exact, case-sensitive), or -1. Binary search on the order.
   int find_gene(const std::string& name) const;
@@ -100,6 +106,20 @@ class ExpressionStore {
   virtual std::vector<int> sections() const = 0;
   // Throws geneatlas::Error naming the section when the store does not hold it.
   virtual const ExpressionSource& section(int section) const = 0;
+};
+
+// Level-0 summaries of every gene, quad-major (the engine's first pass streams them), for
+// sources to hold. build() reads them through the source's per-gene accessors.
+class QuadMajorLevel0 {
+ public:
+  void build(const ExpressionSource& source, bool with_counts);
+  std::span<const BandSums> bands(std::int64_t quad) const;
+  std::span<const CountSums> counts(std::int64_t quad) const;
+
+ private:
+  std::size_t genes_ = 0;
+  std::vector<BandSums> bands_;
+  std::vector<CountSums> counts_;
 };
 
 // Summaries of one gene computed from its level-5 data, for implementations and tests:

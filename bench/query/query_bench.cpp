@@ -8,9 +8,12 @@
 // memory-bandwidth floor of a full scan (bytes it must read / streaming-read bandwidth
 // measured here), level-5 bytes read per query and peak RSS.
 //
-//   query_bench [--genes=110,30000] [--data=DIR] [--benchmark_... flags]
+//   query_bench [--genes=110,30000] [--data=DIR] [--multi-only] [--benchmark_... flags]
+// --multi-only runs no full scan (neither the check nor the timing), so that the peak RSS
+// printed is that of the multi-resolution search alone.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <ctime>
 #include <cstring>
 #include <filesystem>
@@ -164,7 +167,7 @@ std::vector<Case> cases(const atlas::Atlas& atlas, const QuadCentres& centres, b
   return out;
 }
 
-std::vector<int> parse_genes(int& argc, char** argv, std::filesystem::path& data) {
+std::vector<int> parse_args(int& argc, char** argv, std::filesystem::path& data, bool& multi_only) {
   std::vector<int> genes{110, 30000};
   int kept = 1;
   for (int i = 1; i < argc; ++i) {
@@ -173,6 +176,8 @@ std::vector<int> parse_genes(int& argc, char** argv, std::filesystem::path& data
       genes.clear();
       std::istringstream list(arg.substr(8));
       for (std::string item; std::getline(list, item, ',');) genes.push_back(std::stoi(item));
+    } else if (arg == "--multi-only") {
+      multi_only = true;
     } else if (arg.rfind("--data=", 0) == 0) {
       data = arg.substr(7);
     } else {
@@ -190,7 +195,8 @@ int main(int argc, char** argv) {
   using namespace geneatlas::query;
   using namespace geneatlas::query::bench;
   std::filesystem::path data = "query_bench_data";
-  const std::vector<int> gene_counts = parse_genes(argc, argv, data);
+  bool multi_only = false;
+  const std::vector<int> gene_counts = parse_args(argc, argv, data, multi_only);
   benchmark::Initialize(&argc, argv);
   const geneatlas::atlas::Atlas atlas = synthetic_atlas();
   const QuadCentres centres = quad_centres();
@@ -214,7 +220,8 @@ int main(int argc, char** argv) {
       // Both engines must agree before anything is timed.
       Query full = c.query, multi = c.query;
       full.exhaustive = true;
-      const QueryResult rf = run_query(*lib->source, full), rm = run_query(*lib->source, multi);
+      const QueryResult rm = run_query(*lib->source, multi);
+      const QueryResult rf = multi_only ? rm : run_query(*lib->source, full);
       bool same = rf.matches.size() == rm.matches.size();
       for (std::size_t i = 0; same && i < rf.matches.size(); ++i)
         same = rf.matches[i].gene == rm.matches[i].gene && rf.matches[i].error == rm.matches[i].error;
@@ -223,6 +230,7 @@ int main(int argc, char** argv) {
         return 1;
       }
       for (const auto& [engine, query] : {std::pair{"full", full}, std::pair{"multi", multi}}) {
+        if (multi_only && query.exhaustive) continue;
         const std::string name = fmt::format("{} genes/{}/{}", lib->genes, c.label, engine);
         Record* record = &records[name];
         const ExpressionSource* source = lib->source.get();
@@ -252,7 +260,8 @@ int main(int argc, char** argv) {
   for (const auto& lib : libraries)
     for (const Case& c : all_cases) {
       const std::string key = fmt::format("{} genes/{}/", lib->genes, c.label);
-      if (!records.count(key + "full") || records[key + "full"].ms.empty()) continue;
+      if (!records.count(key + "multi") || records[key + "multi"].ms.empty()) continue;
+      if (records[key + "full"].ms.empty()) records[key + "full"].ms = records[key + "full"].cpu_ms = {NAN};
       const Record& f = records[key + "full"];
       const Record& m = records[key + "multi"];
       const double floor_ms = f.stats.finest_bytes_read / bandwidth * 1e3;

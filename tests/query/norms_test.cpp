@@ -5,8 +5,18 @@
 
 #include <gtest/gtest.h>
 
+#include "geneatlas/core/error.h"
+
 namespace geneatlas::query {
 namespace {
+
+TEST(Levels, NamesRoundTripAndUnknownNamesFail) {
+  for (Level level : {Level::none, Level::low, Level::medium, Level::high})
+    EXPECT_EQ(parse_level(level_name(level)), level);
+  EXPECT_EQ(parse_level("HIGH"), Level::high);
+  EXPECT_EQ(level_code(Level::medium), 170);
+  EXPECT_THROW(parse_level("strong"), Error);
+}
 
 TEST(AverageLevelCode, DefinitionIncludingEmptyQuadsAndRounding) {
   EXPECT_EQ(average_level_code({}), 0);  // no cells: no expression detected

@@ -1,10 +1,34 @@
 #include "geneatlas/query/source.h"
 
 #include <algorithm>
+#include <cctype>
+
+#include <fmt/format.h>
 
 #include "geneatlas/core/error.h"
 
 namespace geneatlas::query {
+
+Level parse_level(std::string_view name) {
+  for (Level level : {Level::none, Level::low, Level::medium, Level::high}) {
+    const std::string_view known = level_name(level);
+    if (name.size() == known.size() &&
+        std::equal(name.begin(), name.end(), known.begin(),
+                   [](char a, char b) { return std::tolower(static_cast<unsigned char>(a)) == b; }))
+      return level;
+  }
+  throw Error(fmt::format("unknown expression level \"{}\" (expected high, medium, low or none)", name));
+}
+
+const char* level_name(Level level) {
+  switch (level) {
+    case Level::high: return "high";
+    case Level::medium: return "medium";
+    case Level::low: return "low";
+    case Level::none: return "none";
+  }
+  GENEATLAS_ASSERT(false, "unknown expression level");
+}
 
 std::uint16_t QuadCounts::at(Level level) const {
   switch (level) {

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "geneatlas/atlas/atlas.h"
@@ -26,6 +27,11 @@ constexpr std::int64_t quads_at_level(std::int64_t num_level0_quads, int level) 
 
 // Expression levels, with the values the L1 norm gives them (paper eq. 3).
 enum class Level : std::uint8_t { none = 0, low = 1, medium = 2, high = 3 };
+
+// "high", "medium", "low", "none" (case-insensitive) and back; throws geneatlas::Error
+// naming the text for anything else.
+Level parse_level(std::string_view name);
+const char* level_name(Level level);
 
 // Cells of one level-5 quad at each expression level.
 struct QuadCounts {

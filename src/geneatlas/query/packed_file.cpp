@@ -160,8 +160,6 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   ::close(fd);
   if (map == MAP_FAILED) throw Error(fmt::format("{}: cannot map: {}", file_, std::strerror(errno)));
   map_ = static_cast<const std::byte*>(map);
-  // No read-ahead or fault-around: a query touches only the pages it reads.
-  ::madvise(map, map_bytes_, MADV_RANDOM);
   Header h;
   std::memcpy(&h, map_, sizeof h);
   const auto fail = [this](const std::string& what) {

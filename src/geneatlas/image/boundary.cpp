@@ -1,0 +1,217 @@
+#include "geneatlas/image/boundary.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <unordered_map>
+
+#include <opencv2/imgproc.hpp>
+
+#include "geneatlas/core/error.h"
+
+namespace geneatlas::image {
+
+namespace {
+
+constexpr double kDenseStepPx = 0.5;
+
+// The closed contour resampled at equal arc-length steps of about `step` pixels.
+std::vector<Vec2> resample_closed(const std::vector<cv::Point>& contour, double step) {
+  const std::size_t n = contour.size();
+  std::vector<double> cumulative(n + 1, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const cv::Point d = contour[(i + 1) % n] - contour[i];
+    cumulative[i + 1] = cumulative[i] + std::hypot(d.x, d.y);
+  }
+  const double length = cumulative[n];
+  const int count = std::max(8, static_cast<int>(std::lround(length / step)));
+  std::vector<Vec2> out(count);
+  std::size_t segment = 0;
+  for (int k = 0; k < count; ++k) {
+    const double s = length * k / count;
+    while (segment + 1 < n && cumulative[segment + 1] <= s) ++segment;
+    const double span = cumulative[segment + 1] - cumulative[segment];
+    const double t = span > 0 ? (s - cumulative[segment]) / span : 0.0;
+    const cv::Point a = contour[segment], b = contour[(segment + 1) % n];
+    out[k] = Vec2(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y));
+  }
+  return out;
+}
+
+std::vector<double> gaussian_weights(double sigma_samples, std::size_t max_radius) {
+  const auto radius = std::min<std::size_t>(max_radius, static_cast<std::size_t>(std::ceil(3 * sigma_samples)));
+  std::vector<double> w(radius + 1);
+  double total = 0;
+  for (std::size_t k = 0; k <= radius; ++k) {
+    w[k] = sigma_samples > 0 ? std::exp(-0.5 * k * k / (sigma_samples * sigma_samples)) : (k == 0 ? 1.0 : 0.0);
+    total += k == 0 ? w[k] : 2 * w[k];
+  }
+  for (double& x : w) x /= total;
+  return w;
+}
+
+// Gaussian average of a closed sequence around index i (weights from gaussian_weights).
+Vec2 smoothed_at(const std::vector<Vec2>& p, long i, const std::vector<double>& w) {
+  const long n = static_cast<long>(p.size());
+  Vec2 sum = w[0] * p[((i % n) + n) % n];
+  for (long k = 1; k < static_cast<long>(w.size()); ++k)
+    sum += w[k] * (p[(((i + k) % n) + n) % n] + p[(((i - k) % n) + n) % n]);
+  return sum;
+}
+
+double signed_area(const std::vector<Vec2>& p) {
+  double a = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const Vec2& u = p[i];
+    const Vec2& v = p[(i + 1) % p.size()];
+    a += u.x() * v.y() - v.x() * u.y();
+  }
+  return 0.5 * a;
+}
+
+float bilinear(const cv::Mat& field, double x, double y) {
+  x = std::clamp(x, 0.0, field.cols - 1.0);
+  y = std::clamp(y, 0.0, field.rows - 1.0);
+  const int x0 = std::min(static_cast<int>(x), field.cols - 2 < 0 ? 0 : field.cols - 2);
+  const int y0 = std::min(static_cast<int>(y), field.rows - 2 < 0 ? 0 : field.rows - 2);
+  const int x1 = std::min(x0 + 1, field.cols - 1), y1 = std::min(y0 + 1, field.rows - 1);
+  const double fx = x - x0, fy = y - y0;
+  const float* r0 = field.ptr<float>(y0);
+  const float* r1 = field.ptr<float>(y1);
+  return static_cast<float>((1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x1]));
+}
+
+// Offset along the outward normal where the field falls through the threshold, the
+// crossing nearest the start; 0.5 px (the edge between the boundary pixel and the next
+// one outside) when there is none.
+double threshold_crossing(const cv::Mat& field, double threshold, const Vec2& p, const Vec2& n) {
+  constexpr double kStep = 0.25, kInside = -2.0, kOutside = 3.0;
+  double best = 0.5, best_distance = 1e9;
+  double t_prev = kInside;
+  float f_prev = bilinear(field, p.x() + t_prev * n.x(), p.y() + t_prev * n.y());
+  for (double t = kInside + kStep; t <= kOutside + 1e-9; t += kStep) {
+    const float f = bilinear(field, p.x() + t * n.x(), p.y() + t * n.y());
+    if (f_prev >= threshold && f < threshold) {
+      const double crossing = t_prev + kStep * (f_prev - threshold) / (f_prev - f);
+      if (std::abs(crossing) < best_distance) {
+        best_distance = std::abs(crossing);
+        best = crossing;
+      }
+    }
+    t_prev = t;
+    f_prev = f;
+  }
+  return best;
+}
+
+}  // namespace
+
+BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_size_um, const BoundaryOptions& options) {
+  GENEATLAS_ASSERT(pixel_size_um > 0, "pixel size must be positive");
+  std::vector<Vec2> points, normals;
+  std::vector<int> piece;
+  for (std::size_t o = 0; o < segmentation.outlines.size(); ++o) {
+    const auto& contour = segmentation.outlines[o];
+    if (contour.size() < 3) continue;
+    const std::vector<Vec2> dense = resample_closed(contour, kDenseStepPx);
+    const long m = static_cast<long>(dense.size());
+    const auto half = static_cast<std::size_t>(m / 2 - 1);
+    const auto position_w = gaussian_weights(options.position_smoothing_um / pixel_size_um / kDenseStepPx, half);
+    const auto normal_w = gaussian_weights(options.normal_smoothing_um / pixel_size_um / kDenseStepPx, half);
+    const double outward_sign = signed_area(dense) > 0 ? 1.0 : -1.0;
+    const double length = m * kDenseStepPx;
+    const long count = std::max(3L, std::lround(length / (options.spacing_um / pixel_size_um)));
+    for (long k = 0; k < count; ++k) {
+      const long i = (k * m) / count;
+      const Vec2 tangent = smoothed_at(dense, i + 1, normal_w) - smoothed_at(dense, i - 1, normal_w);
+      if (tangent.norm() < 1e-12) continue;
+      const Vec2 normal = outward_sign * Vec2(tangent.y(), -tangent.x()).normalized();
+      Vec2 p = smoothed_at(dense, i, position_w);
+      if (options.refine_subpixel && !segmentation.smoothed_od.empty())
+        p += threshold_crossing(segmentation.smoothed_od, segmentation.threshold_od, p, normal) * normal;
+      points.push_back(p);
+      normals.push_back(normal);
+      piece.push_back(static_cast<int>(o));
+    }
+  }
+  BoundaryPoints out;
+  out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
+  out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    out.points.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
+    out.normals.row(static_cast<Eigen::Index>(i)) = normals[i].transpose();
+  }
+  out.piece = std::move(piece);
+  return out;
+}
+
+BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmentation, double pixel_size_um,
+                              const InternalEdgeOptions& options) {
+  GENEATLAS_ASSERT(flat_od.type() == CV_32F && flat_od.size() == segmentation.mask.size(), "flattened OD expected");
+  BoundaryPoints out;
+  if (segmentation.outlines.empty()) return out;
+  // Cells are small dark peaks; a grey opening a little larger than a cell removes them.
+  const int cell_px = std::max(3, static_cast<int>(std::lround(15.0 / pixel_size_um)) | 1);
+  cv::Mat field;
+  cv::morphologyEx(flat_od, field, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {cell_px, cell_px}));
+  const double sigma = options.smoothing_um / pixel_size_um;
+  cv::GaussianBlur(field, field, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+  cv::Mat gx, gy;
+  cv::Sobel(field, gx, CV_32F, 1, 0, 3, 1.0 / 8);
+  cv::Sobel(field, gy, CV_32F, 0, 1, 3, 1.0 / 8);
+  // A blurred step of height h has peak gradient h / (sigma sqrt(2 pi)).
+  const double min_gradient = options.min_step_od / (sigma * std::sqrt(2 * std::numbers::pi));
+  const double scale = 1000.0 / min_gradient;
+  cv::Mat dx, dy, edges;
+  gx.convertTo(dx, CV_16S, scale);
+  gy.convertTo(dy, CV_16S, scale);
+  cv::Canny(dx, dy, edges, 500, 1000, true);
+  const int margin = std::max(1, static_cast<int>(std::lround(options.border_margin_um / pixel_size_um)));
+  cv::Mat inner;
+  cv::erode(segmentation.mask, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  edges &= inner;
+  cv::Mat labels;
+  const int count = cv::connectedComponents(edges, labels, 8, CV_32S);
+  std::vector<int> sizes(count, 0);
+  for (int y = 0; y < labels.rows; ++y)
+    for (int x = 0; x < labels.cols; ++x) ++sizes[labels.at<int>(y, x)];
+  const double min_pixels = options.min_length_um / pixel_size_um;
+  const double spacing = options.spacing_um / pixel_size_um;
+  // Thin each long edge to points about `spacing` apart with a hash grid of that cell size.
+  std::unordered_map<long long, std::vector<Vec2>> grid;
+  const auto key = [](long gx_, long gy_) { return (gx_ << 32) ^ (gy_ & 0xffffffffL); };
+  std::vector<Vec2> points, normals;
+  for (int y = 0; y < labels.rows; ++y)
+    for (int x = 0; x < labels.cols; ++x) {
+      const int label = labels.at<int>(y, x);
+      if (label == 0 || sizes[label] < min_pixels) continue;
+      const Vec2 p(x, y);
+      const long cx = static_cast<long>(x / spacing), cy = static_cast<long>(y / spacing);
+      bool near = false;
+      for (long dyc = -1; dyc <= 1 && !near; ++dyc)
+        for (long dxc = -1; dxc <= 1 && !near; ++dxc) {
+          const auto it = grid.find(key(cx + dxc, cy + dyc));
+          if (it == grid.end()) continue;
+          for (const Vec2& q : it->second)
+            if ((q - p).norm() < spacing) near = true;
+        }
+      if (near) continue;
+      const Vec2 gradient(gx.at<float>(y, x), gy.at<float>(y, x));
+      if (gradient.norm() < 1e-12) continue;
+      grid[key(cx, cy)].push_back(p);
+      points.push_back(p);
+      normals.push_back(-gradient.normalized());  // OD falls toward the lighter side
+    }
+  out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
+  out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    out.points.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
+    out.normals.row(static_cast<Eigen::Index>(i)) = normals[i].transpose();
+  }
+  out.piece.assign(points.size(), -1);
+  return out;
+}
+
+Positions to_um(const Positions& pixels, double pixel_size_um) { return pixels * pixel_size_um; }
+
+}  // namespace geneatlas::image

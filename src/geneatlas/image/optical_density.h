@@ -1,0 +1,52 @@
+#pragma once
+// Brightfield images as optical density (OD) above the white background.
+//
+// A stain absorbs light, so OD = -log10(transmitted / incident) is additive over stains
+// and independent of the lamp's brightness. Averaging OD over the colour channels makes
+// any stain colour count (violet tissue, blue-purple cells, brown contamination). The
+// incident light is not uniform (vignetting, gradients), so it is estimated from the
+// background and divided out: a flattened image is 0 on clean glass everywhere.
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+namespace geneatlas::image {
+
+// Mean over channels of -log10(sample / full scale), CV_32F, same size as `image`
+// (CV_8U or CV_16U, 1 or 3 channels). A black sample counts as half a level.
+cv::Mat raw_optical_density(const cv::Mat& image);
+
+// The background's OD as a quadratic polynomial of the pixel position, in coordinates
+// normalised by the image size (u = x / width, v = y / height; pixels, y down).
+struct BackgroundField {
+  Eigen::Matrix<double, 6, 1> coefficients = Eigen::Matrix<double, 6, 1>::Zero();  // 1 u v u^2 uv v^2
+  int width = 1, height = 1;
+  double at(double x, double y) const;
+};
+
+struct FlattenOptions {
+  double block_um = 50;  // size of the blocks the background is estimated from
+};
+
+struct FlatImage {
+  cv::Mat od;  // CV_32F: OD above the local background, 0 on clean glass
+  BackgroundField background;
+  // Spread of the background OD across the image (field max - min over the image), a
+  // measure of how uneven the illumination was.
+  double illumination_range_od = 0;
+};
+
+// Estimates the background field from blocks that look like clean glass (starting from
+// the image's outer ring, then iterating an Otsu split of the residual) and subtracts
+// it. Works on the raw OD of raw_optical_density.
+FlatImage flatten_background(const cv::Mat& raw_od, double pixel_size_um, const FlattenOptions& options = {});
+
+// Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
+// min and max). Returns the min for a constant sample.
+double otsu_threshold(const std::vector<float>& values);
+
+// q-quantile (0..1) of a sample, by partial sort; the sample is reordered.
+double quantile(std::vector<float>& values, double q);
+
+}  // namespace geneatlas::image

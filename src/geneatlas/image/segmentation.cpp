@@ -1,0 +1,172 @@
+#include "geneatlas/image/segmentation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "geneatlas/core/error.h"
+#include "geneatlas/image/optical_density.h"
+
+namespace geneatlas::image {
+
+const char* to_string(QualityFlag flag) {
+  switch (flag) {
+    case QualityFlag::no_tissue: return "no_tissue";
+    case QualityFlag::touches_border: return "touches_border";
+    case QualityFlag::several_large_pieces: return "several_large_pieces";
+    case QualityFlag::heavy_contamination: return "heavy_contamination";
+    case QualityFlag::irregular_outline: return "irregular_outline";
+  }
+  return "?";
+}
+
+bool Quality::has(QualityFlag flag) const {
+  return std::any_of(issues.begin(), issues.end(), [&](const QualityIssue& i) { return i.flag == flag; });
+}
+
+namespace {
+
+// Every k-th pixel of every k-th row, k chosen for about 250,000 samples.
+std::vector<float> sample_pixels(const cv::Mat& field) {
+  const int stride = std::max(1, static_cast<int>(std::sqrt(field.total() / 250000.0)));
+  std::vector<float> samples;
+  samples.reserve(field.total() / (stride * stride) + field.rows);
+  for (int y = stride / 2; y < field.rows; y += stride) {
+    const float* row = field.ptr<float>(y);
+    for (int x = stride / 2; x < field.cols; x += stride) samples.push_back(row[x]);
+  }
+  return samples;
+}
+
+int gap_px(const cv::Rect& a, const cv::Rect& b) {
+  const int dx = std::max({0, a.x - (b.x + b.width), b.x - (a.x + a.width)});
+  const int dy = std::max({0, a.y - (b.y + b.height), b.y - (a.y + a.height)});
+  return std::max(dx, dy);
+}
+
+// Pixel count of a contour's piece, from its polygon area (through the boundary pixels'
+// centres) plus the half pixel outside it.
+double pixel_area(const std::vector<cv::Point>& contour) {
+  return cv::contourArea(contour) + 0.5 * cv::arcLength(contour, true) + 1.0;
+}
+
+int border_pixels(const cv::Mat& mask) {
+  const int last_row = mask.rows - 1, last_col = mask.cols - 1;
+  int count = cv::countNonZero(mask.row(0)) + (last_row > 0 ? cv::countNonZero(mask.row(last_row)) : 0);
+  if (mask.rows > 2) {
+    const cv::Mat inner = mask.rowRange(1, last_row);
+    count += cv::countNonZero(inner.col(0)) + (last_col > 0 ? cv::countNonZero(inner.col(last_col)) : 0);
+  }
+  return count;
+}
+
+}  // namespace
+
+Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const SegmentationOptions& options) {
+  GENEATLAS_ASSERT(flat_od.type() == CV_32F && !flat_od.empty(), "flattened OD image expected");
+  GENEATLAS_ASSERT(pixel_size_um > 0, "pixel size must be positive");
+  const double px_area_um2 = pixel_size_um * pixel_size_um;
+  const double px_area_mm2 = px_area_um2 * 1e-6;
+  Segmentation seg;
+  seg.mask = cv::Mat::zeros(flat_od.size(), CV_8U);
+  seg.tissue = cv::Mat::zeros(flat_od.size(), CV_8U);
+  const double sigma = options.smoothing_um / pixel_size_um;
+  cv::GaussianBlur(flat_od, seg.smoothed_od, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
+
+  // Levels: background and tissue are the two classes of an Otsu split (the darkest
+  // tail clipped so stained cells and stains do not pull the split up).
+  std::vector<float> samples = sample_pixels(seg.smoothed_od);
+  std::vector<float> sorted = samples;
+  const auto clip = static_cast<float>(quantile(sorted, 0.99));
+  for (float& s : samples) s = std::min(s, clip);
+  const double split = otsu_threshold(samples);
+  std::vector<float> below, above;
+  for (float s : samples) (s < split ? below : above).push_back(s);
+  seg.background_od = quantile(below, 0.5);
+  for (float& s : below) s = std::abs(s - static_cast<float>(seg.background_od));
+  seg.background_noise_od = 1.4826 * quantile(below, 0.5);
+  seg.tissue_od = above.empty() ? seg.background_od : quantile(above, 0.25);
+  const double contrast = seg.tissue_od - seg.background_od;
+  if (contrast < options.min_contrast_od) {
+    seg.threshold_od = seg.background_od + options.min_contrast_od;
+    seg.quality.issues.push_back({QualityFlag::no_tissue,
+                                  fmt::format("tissue is only {:.3f} OD darker than the background (at least {:.3f} needed)",
+                                              contrast, options.min_contrast_od)});
+    return seg;
+  }
+  seg.threshold_od = std::max(seg.background_od + 0.5 * contrast,
+                              seg.background_od + options.noise_sigmas * seg.background_noise_od);
+
+  cv::Mat foreground;
+  cv::compare(seg.smoothed_od, seg.threshold_od, foreground, cv::CMP_GT);
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(foreground, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+
+  double foreground_um2 = 0;
+  std::vector<int> order;  // non-dust contours
+  std::vector<double> areas(contours.size());
+  for (std::size_t i = 0; i < contours.size(); ++i) {
+    areas[i] = pixel_area(contours[i]);
+    foreground_um2 += areas[i] * px_area_um2;
+    if (areas[i] * px_area_mm2 >= options.min_piece_area_mm2) order.push_back(static_cast<int>(i));
+  }
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return areas[a] > areas[b]; });
+  const double largest_mm2 = order.empty() ? 0 : areas[order[0]] * px_area_mm2;
+  if (largest_mm2 < options.min_tissue_area_mm2) {
+    seg.contamination_um2 = foreground_um2;
+    seg.quality.issues.push_back({QualityFlag::no_tissue,
+                                  fmt::format("largest piece is {:.3f} mm² (at least {:.3f} mm² needed)", largest_mm2,
+                                              options.min_tissue_area_mm2)});
+    return seg;
+  }
+
+  const cv::Rect main_bounds = cv::boundingRect(contours[order[0]]);
+  const double max_gap_px = options.max_piece_gap_um / pixel_size_um;
+  double kept_um2 = 0;
+  for (int index : order) {
+    TissuePiece piece;
+    piece.area_um2 = areas[index] * px_area_um2;
+    piece.bounds = cv::boundingRect(contours[index]);
+    piece.kept = index == order[0] || (areas[index] >= options.min_piece_fraction * areas[order[0]] &&
+                                       gap_px(piece.bounds, main_bounds) <= max_gap_px);
+    if (piece.kept) {
+      seg.outlines.push_back(contours[index]);
+      kept_um2 += piece.area_um2;
+    }
+    seg.pieces.push_back(piece);
+  }
+  cv::drawContours(seg.mask, seg.outlines, -1, cv::Scalar(255), cv::FILLED);
+  cv::bitwise_and(seg.mask, foreground, seg.tissue);
+  seg.area_um2 = cv::countNonZero(seg.mask) * px_area_um2;
+  seg.tissue_area_um2 = cv::countNonZero(seg.tissue) * px_area_um2;
+  seg.contamination_um2 = std::max(0.0, foreground_um2 - kept_um2);
+
+  auto& issues = seg.quality.issues;
+  const double border_um = border_pixels(seg.mask) * pixel_size_um;
+  if (border_um > options.border_touch_um)
+    issues.push_back({QualityFlag::touches_border,
+                      fmt::format("tissue runs {:.0f} µm along the image border (limit {:.0f} µm)", border_um,
+                                  options.border_touch_um)});
+  if (seg.pieces.size() > 1 && seg.pieces[1].area_um2 >= options.similar_piece_ratio * seg.pieces[0].area_um2)
+    issues.push_back({QualityFlag::several_large_pieces,
+                      fmt::format("second piece is {:.0f}% of the largest (limit {:.0f}%)",
+                                  100 * seg.pieces[1].area_um2 / seg.pieces[0].area_um2, 100 * options.similar_piece_ratio)});
+  const double contamination = seg.contamination_um2 / seg.area_um2;
+  if (contamination > options.contamination_fraction)
+    issues.push_back({QualityFlag::heavy_contamination,
+                      fmt::format("dark material outside the tissue covers {:.1f}% of the tissue area (limit {:.1f}%)",
+                                  100 * contamination, 100 * options.contamination_fraction)});
+  std::vector<cv::Point> hull;
+  cv::convexHull(seg.outlines[0], hull);
+  seg.solidity = cv::contourArea(seg.outlines[0]) / std::max(1.0, cv::contourArea(hull));
+  if (seg.solidity < options.min_solidity)
+    issues.push_back({QualityFlag::irregular_outline,
+                      fmt::format("tissue fills {:.0f}% of its convex hull (at least {:.0f}% expected)",
+                                  100 * seg.solidity, 100 * options.min_solidity)});
+  return seg;
+}
+
+}  // namespace geneatlas::image

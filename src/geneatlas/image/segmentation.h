@@ -1,0 +1,77 @@
+#pragma once
+// Tissue versus background (the paper's sec. 3.1, figure 7 middle), with quality flags.
+//
+// On the flattened OD image (optical_density.h): smooth, threshold half way between the
+// background level and the unstained tissue level (the 50% point of the blurred edge),
+// take the outer contours of the foreground, keep the largest piece and the pieces near
+// it that are not dust (a detached olfactory bulb), fill their holes. All sizes are
+// physical (µm) and converted with the pixel size.
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace geneatlas::image {
+
+struct SegmentationOptions {
+  double smoothing_um = 3.3;           // Gaussian sigma applied before thresholding
+  double min_piece_area_mm2 = 0.01;    // smaller foreground pieces are dust
+  double min_piece_fraction = 0.005;   // a kept extra piece has at least this share of the largest
+  double max_piece_gap_um = 1000;      // ... and lies at most this far from it (bounding boxes)
+  double min_contrast_od = 0.02;       // tissue must be this much darker than the background
+  double min_tissue_area_mm2 = 0.5;    // less tissue than this: no tissue
+  double similar_piece_ratio = 0.5;    // a second piece this large relative to the first: flagged
+  double border_touch_um = 100;        // tissue along the image border longer than this: flagged
+  double contamination_fraction = 0.03;  // dark area outside the tissue / tissue area: flagged above
+  double min_solidity = 0.7;           // tissue area / convex hull area below this: flagged
+  double noise_sigmas = 5;             // threshold at least this many background noise sigmas
+};
+
+enum class QualityFlag {
+  no_tissue,             // nothing tissue-like, or too little contrast
+  touches_border,        // the section is cut by the image border
+  several_large_pieces,  // two or more pieces of similar size (two sections, or a broken one)
+  heavy_contamination,   // much dark material outside the tissue
+  irregular_outline,     // the tissue is far from convex (contamination attached, torn section)
+};
+
+const char* to_string(QualityFlag flag);
+
+struct QualityIssue {
+  QualityFlag flag;
+  std::string reason;  // human-readable, with the measured value and the limit
+};
+
+struct Quality {
+  std::vector<QualityIssue> issues;
+  bool ok() const { return issues.empty(); }
+  bool has(QualityFlag flag) const;
+};
+
+struct TissuePiece {
+  double area_um2 = 0;  // inside its outer contour, holes included
+  cv::Rect bounds;      // pixels
+  bool kept = false;    // part of the tissue mask
+};
+
+struct Segmentation {
+  cv::Mat mask;    // CV_8U, 255 inside the section's outline (holes filled), else 0
+  cv::Mat tissue;  // CV_8U, 255 where the section has tissue: mask without holes (ventricles, tears)
+  double area_um2 = 0;         // of mask
+  double tissue_area_um2 = 0;  // of tissue
+  std::vector<std::vector<cv::Point>> outlines;  // outer contours of the kept pieces (pixels)
+  std::vector<TissuePiece> pieces;               // every foreground piece not counted as dust, largest first
+  cv::Mat smoothed_od;          // CV_32F, the field the threshold was applied to
+  double threshold_od = 0;      // OD above background
+  double background_od = 0;     // median background level after flattening
+  double background_noise_od = 0;  // robust sigma of the smoothed background
+  double tissue_od = 0;         // unstained tissue level (lower quartile of the tissue class)
+  double contamination_um2 = 0;  // foreground outside the kept pieces
+  double solidity = 1;
+  Quality quality;
+};
+
+// `flat_od`: CV_32F OD above the background (flatten_background). Pixels, y down.
+Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const SegmentationOptions& options = {});
+
+}  // namespace geneatlas::image

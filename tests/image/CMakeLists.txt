@@ -1,5 +1,5 @@
 # Synthetic sections with known truth, shared by the image tests and bench/image.
-add_library(geneatlas_image_synthetic STATIC synthetic_section.cpp)
+add_library(geneatlas_image_synthetic STATIC synthetic_section.cpp truth.cpp)
 target_link_libraries(geneatlas_image_synthetic PUBLIC geneatlas::image)
 target_include_directories(geneatlas_image_synthetic PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 

@@ -1,1 +1,112 @@
+#include "geneatlas/image/cells.h"
+
 #include <gtest/gtest.h>
+
+#include "geneatlas/image/analysis.h"
+#include "synthetic_section.h"
+#include "truth.h"
+
+namespace geneatlas::image {
+namespace {
+
+// Matching radius: one cell radius (the drawn cells are 3 to 4 px across).
+constexpr double kMatchPx = 2.0;
+
+void print(const char* what, const test::CellScore& s) {
+  std::printf("%s: truth %d detected %d matched %d, F1 %.4f, level accuracy %.4f\n", what, s.truth, s.detected, s.matched,
+              s.f1(), s.level_accuracy());
+}
+
+TEST(Cells, DetectionAndLevelsMatchTruth) {
+  const auto section = test::draw_section(test::typical_section());
+  const ImageAnalysis a = analyze_image(section.image);
+  const auto score = test::score_cells(a.cells.cells, section.cells, kMatchPx);
+  print("typical section", score);
+  EXPECT_GE(score.f1(), 0.9);
+  EXPECT_GE(score.level_accuracy(), 0.9);
+}
+
+TEST(Cells, DenseHighExpressionKeepsItsLevel) {
+  auto spec = test::typical_section(700, 450, 4);
+  spec.expressing_per_mm2 = 4000;
+  spec.level_mix = {0.1, 0.2, 1.0};
+  const auto section = test::draw_section(spec);
+  const ImageAnalysis a = analyze_image(section.image);
+  const auto score = test::score_cells(a.cells.cells, section.cells, kMatchPx);
+  print("dense high expression", score);
+  EXPECT_GE(score.f1(), 0.9);
+  EXPECT_GE(score.level_accuracy(), 0.9);
+}
+
+TEST(Cells, SlideWideBrightnessAndTintDoNotShiftLevels) {
+  auto spec = test::typical_section(700, 450, 6);
+  const auto reference = test::draw_section(spec);
+  spec.white = 0.78;      // a dimmer lamp or shorter exposure
+  spec.tissue_od += 0.04;  // a darker background stain of the whole slide
+  spec.tissue_absorption = {1.1, 1.0, 0.9};
+  const auto shifted = test::draw_section(spec);
+  for (const auto* section : {&reference, &shifted}) {
+    const auto score = test::score_cells(analyze_image(section->image).cells.cells, section->cells, kMatchPx);
+    print(section == &reference ? "reference slide" : "dim, tinted slide", score);
+    EXPECT_GE(score.f1(), 0.9);
+    EXPECT_GE(score.level_accuracy(), 0.9);
+  }
+}
+
+TEST(Cells, UnexpressedGeneGivesAlmostNoCells) {
+  auto spec = test::typical_section(700, 450, 7);
+  spec.expressing_per_mm2 = 0;
+  const auto section = test::draw_section(spec);
+  const ImageAnalysis a = analyze_image(section.image);
+  const double area_mm2 = a.segmentation.tissue_area_um2 * 1e-6;
+  EXPECT_LT(a.cells.cells.size() / area_mm2, 5.0) << a.cells.cells.size() << " false cells";
+}
+
+TEST(Cells, NoneEstimateIsDensityTimesAreaMinusExpressing) {
+  EXPECT_DOUBLE_EQ(estimate_none_cells(2e6, 500, 4000), 7500);
+  EXPECT_DOUBLE_EQ(estimate_none_cells(1e5, 500, 4000), 0) << "floored at 0";
+  EXPECT_DOUBLE_EQ(estimate_none_cells(0, 0, 4000), 0);
+}
+
+TEST(Cells, CounterAgreesWithBruteForceInPolygons) {
+  const auto section = test::draw_section(test::typical_section(700, 450, 8));
+  const ImageAnalysis a = analyze_image(section.image);
+  const CellCounter counter(a.segmentation.tissue, a.cells.cells, kDefaultPixelSizeUm, 4000);
+  // A square fully inside the tissue, a tilted quad across the outline, a quad outside.
+  Positions inside(4, 2), across(4, 2), outside(4, 2);
+  inside << 250, 260, 310, 260, 310, 320, 250, 320;
+  across << 80, 200, 200, 170, 230, 290, 100, 300;
+  outside << 2, 2, 40, 2, 40, 30, 2, 30;
+  for (const Positions* quad : {&inside, &across, &outside}) {
+    const LevelCounts counts = counter.count(*quad);
+    LevelCounts brute{0, 0, 0, 0};
+    for (const Cell& c : a.cells.cells) {
+      // Convex quads: inside when on the same side of all four edges.
+      int positive = 0, negative = 0;
+      for (int k = 0; k < 4; ++k) {
+        const double s = cross(quad->row(k).transpose(), quad->row((k + 1) % 4).transpose(), c.position);
+        (s > 0 ? positive : negative)++;
+      }
+      if (positive == 4 || negative == 4) ++brute[static_cast<int>(c.level)];
+    }
+    long pixels = 0;
+    for (int y = 0; y < a.segmentation.tissue.rows; ++y)
+      for (int x = 0; x < a.segmentation.tissue.cols; ++x) {
+        if (!a.segmentation.tissue.at<std::uint8_t>(y, x)) continue;
+        int positive = 0, negative = 0;
+        for (int k = 0; k < 4; ++k)
+          (cross(quad->row(k).transpose(), quad->row((k + 1) % 4).transpose(), Vec2(x, y)) > 0 ? positive : negative)++;
+        if (positive == 4 || negative == 4) ++pixels;
+      }
+    for (int level = 1; level <= 3; ++level) EXPECT_EQ(counts[level], brute[level]) << "level " << level;
+    const double area = counter.tissue_area_um2(*quad);
+    const double brute_area = pixels * kDefaultPixelSizeUm * kDefaultPixelSizeUm;
+    EXPECT_NEAR(area, brute_area, 0.03 * brute_area + 60 * kDefaultPixelSizeUm * kDefaultPixelSizeUm);
+    EXPECT_EQ(counts[0], std::lround(estimate_none_cells(area, static_cast<int>(brute[1] + brute[2] + brute[3]), 4000)));
+  }
+  EXPECT_EQ(counter.count(outside)[0], 0);
+  EXPECT_NEAR(counter.tissue_area_um2(inside), 60 * 60 * kDefaultPixelSizeUm * kDefaultPixelSizeUm, 200);
+}
+
+}  // namespace
+}  // namespace geneatlas::image

@@ -11,26 +11,108 @@ namespace {
 using test::draw_section;
 using test::typical_section;
 
-ImageAnalysis analyze(const test::SyntheticSection& section) {
-  AnalysisOptions options;
-  options.pixel_size_um = section.spec.pixel_size_um;
-  return analyze_image(section.image, options);
+std::string issues(const Segmentation& s) {
+  std::string text;
+  for (const auto& issue : s.quality.issues) text += std::string(to_string(issue.flag)) + ": " + issue.reason + "; ";
+  return text;
+}
+
+void expect_matches_truth(const test::SyntheticSection& section, const char* what) {
+  const Segmentation s = analyze_image(section.image).segmentation;
+  const double outline_dice = test::dice(s.mask, section.outline_mask);
+  const double tissue_dice = test::dice(s.tissue, section.tissue_mask);
+  std::printf("%s: outline Dice %.4f, tissue Dice %.4f, threshold %.3f OD over tissue %.3f OD\n", what, outline_dice,
+              tissue_dice, s.threshold_od, s.tissue_od);
+  EXPECT_TRUE(s.quality.ok()) << what << ": " << issues(s);
+  EXPECT_GE(outline_dice, 0.99) << what;
+  EXPECT_GE(tissue_dice, 0.99) << what;
+  EXPECT_EQ(s.outlines.size(), section.spec.pieces.size()) << what << ": every piece belongs to the section";
 }
 
 TEST(Segmentation, TypicalSectionMatchesTruth) {
   const auto section = draw_section(typical_section());
-  const ImageAnalysis a = analyze(section);
-  const Segmentation& s = a.segmentation;
-  EXPECT_TRUE(s.quality.ok()) << (s.quality.ok() ? "" : s.quality.issues[0].reason);
-  const double outline_dice = test::dice(s.mask, section.outline_mask);
-  const double tissue_dice = test::dice(s.tissue, section.tissue_mask);
-  std::printf("typical section: outline Dice %.4f, tissue Dice %.4f, threshold %.3f OD, tissue %.3f OD, noise %.4f\n",
-              outline_dice, tissue_dice, s.threshold_od, s.tissue_od, s.background_noise_od);
-  EXPECT_GE(outline_dice, 0.99);
-  EXPECT_GE(tissue_dice, 0.99);
-  EXPECT_EQ(s.outlines.size(), 2u) << "the detached bulb belongs to the section";
+  expect_matches_truth(section, "typical section");
+  const Segmentation s = analyze_image(section.image).segmentation;
   const double px2 = section.spec.pixel_size_um * section.spec.pixel_size_um;
   EXPECT_NEAR(s.area_um2, cv::countNonZero(section.outline_mask) * px2, 0.01 * s.area_um2);
+  EXPECT_NEAR(s.tissue_area_um2, cv::countNonZero(section.tissue_mask) * px2, 0.01 * s.tissue_area_um2);
+  EXPECT_GT(s.area_um2, s.tissue_area_um2) << "the ventricle is a hole in the tissue, not in the outline";
+}
+
+TEST(Segmentation, RobustToStainColourStrengthAndIllumination) {
+  struct Variant {
+    const char* name;
+    void (*change)(test::SectionSpec&);
+  };
+  const Variant variants[] = {
+      {"brown stain", [](test::SectionSpec& s) { s.tissue_absorption = {1.5, 1.0, 0.5}; }},
+      {"faint tissue", [](test::SectionSpec& s) { s.tissue_od = 0.035; s.texture_od = 0.006; }},
+      {"strong tissue", [](test::SectionSpec& s) { s.tissue_od = 0.3; s.texture_od = 0.03; }},
+      {"strong vignette and gradient", [](test::SectionSpec& s) { s.vignette = 0.45; s.gradient = 0.35; }},
+      {"flat light, no dust", [](test::SectionSpec& s) { s.vignette = 0; s.gradient = 0; s.dust_specks = 0; }},
+      {"noisy", [](test::SectionSpec& s) { s.noise = 6; }},
+  };
+  unsigned seed = 20;
+  for (const Variant& v : variants) {
+    auto spec = typical_section(700, 450, seed++);
+    v.change(spec);
+    expect_matches_truth(draw_section(spec), v.name);
+  }
+}
+
+Segmentation segment(const test::SectionSpec& spec) { return analyze_image(draw_section(spec).image).segmentation; }
+
+TEST(Quality, EmptySlideHasNoTissue) {
+  auto spec = typical_section(600, 400, 30);
+  spec.pieces.clear();
+  spec.holes.clear();
+  spec.dust_specks = 60;
+  const Segmentation s = segment(spec);
+  EXPECT_TRUE(s.quality.has(QualityFlag::no_tissue)) << issues(s);
+  EXPECT_EQ(cv::countNonZero(s.mask), 0);
+  spec.dust_specks = 0;
+  EXPECT_TRUE(segment(spec).quality.has(QualityFlag::no_tissue));
+}
+
+TEST(Quality, SectionCutByTheBorderIsFlagged) {
+  auto spec = typical_section(600, 400, 31);
+  spec.pieces = {{{120, 200}, 220, 150, 0.1}};
+  spec.holes.clear();
+  const Segmentation s = segment(spec);
+  EXPECT_TRUE(s.quality.has(QualityFlag::touches_border)) << issues(s);
+}
+
+TEST(Quality, TwoEqualPiecesAreFlagged) {
+  auto spec = typical_section(800, 400, 32);
+  spec.pieces = {{{200, 200}, 150, 110, 0.2}, {{590, 200}, 140, 115, -0.1}};
+  spec.holes.clear();
+  const Segmentation s = segment(spec);
+  EXPECT_TRUE(s.quality.has(QualityFlag::several_large_pieces)) << issues(s);
+}
+
+TEST(Quality, HeavyContaminationIsFlagged) {
+  auto spec = typical_section(700, 450, 33);
+  spec.contamination_blobs = 40;
+  const Segmentation s = segment(spec);
+  EXPECT_TRUE(s.quality.has(QualityFlag::heavy_contamination)) << issues(s);
+  // The contamination stays out of the mask.
+  EXPECT_GE(test::dice(s.mask, draw_section(spec).outline_mask), 0.99);
+}
+
+TEST(Quality, IrregularOutlineIsFlagged) {
+  auto spec = typical_section(700, 450, 34);
+  // A crescent: the section with a large bite out of one side.
+  spec.pieces = {{{350, 225}, 250, 170, 0}};
+  spec.holes = {{{350, 120}, 200, 130, 0}};
+  const Segmentation s = segment(spec);
+  EXPECT_TRUE(s.quality.has(QualityFlag::irregular_outline)) << issues(s);
+}
+
+TEST(Quality, NormalSectionsAreNotFlagged) {
+  for (unsigned seed = 40; seed < 44; ++seed) {
+    const Segmentation s = segment(typical_section(700, 450, seed));
+    EXPECT_TRUE(s.quality.ok()) << "seed " << seed << ": " << issues(s);
+  }
 }
 
 }  // namespace

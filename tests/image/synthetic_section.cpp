@@ -40,6 +40,7 @@ double implicit(const Ellipse& e, const Vec2& p) {
 
 // Fraction of the pixel at p inside the ellipse (a one-pixel linear ramp across the outline).
 double coverage(const Ellipse& e, const Vec2& p) {
+  if ((p - e.centre).squaredNorm() > (std::max(e.a, e.b) + 2) * (std::max(e.a, e.b) + 2)) return 0.0;
   const double f = implicit(e, p);
   if (f * std::min(e.a, e.b) > 2.0) return 0.0;
   if (f < 0 && -f * std::min(e.a, e.b) > 2.0) return 1.0;

@@ -15,27 +15,29 @@ namespace {
 
 constexpr double kDenseStepPx = 0.5;
 
-// The closed contour resampled at equal arc-length steps of about `step` pixels.
-std::vector<Vec2> resample_closed(const std::vector<cv::Point>& contour, double step) {
-  const std::size_t n = contour.size();
+// A closed polyline resampled at `count` points equally spaced in arc length.
+std::vector<Vec2> resample_closed(const std::vector<Vec2>& line, long count) {
+  const std::size_t n = line.size();
+  const auto at = [&](std::size_t i) { return line[i % n]; };
   std::vector<double> cumulative(n + 1, 0.0);
-  for (std::size_t i = 0; i < n; ++i) {
-    const cv::Point d = contour[(i + 1) % n] - contour[i];
-    cumulative[i + 1] = cumulative[i] + std::hypot(d.x, d.y);
-  }
+  for (std::size_t i = 0; i < n; ++i) cumulative[i + 1] = cumulative[i] + (at(i + 1) - at(i)).norm();
   const double length = cumulative[n];
-  const int count = std::max(8, static_cast<int>(std::lround(length / step)));
-  std::vector<Vec2> out(count);
+  std::vector<Vec2> out(static_cast<std::size_t>(count));
   std::size_t segment = 0;
-  for (int k = 0; k < count; ++k) {
+  for (long k = 0; k < count; ++k) {
     const double s = length * k / count;
     while (segment + 1 < n && cumulative[segment + 1] <= s) ++segment;
     const double span = cumulative[segment + 1] - cumulative[segment];
     const double t = span > 0 ? (s - cumulative[segment]) / span : 0.0;
-    const cv::Point a = contour[segment], b = contour[(segment + 1) % n];
-    out[k] = Vec2(a.x + t * (b.x - a.x), a.y + t * (b.y - a.y));
+    out[k] = at(segment) + t * (at(segment + 1) - at(segment));
   }
   return out;
+}
+
+double closed_length(const std::vector<Vec2>& line) {
+  double length = 0;
+  for (std::size_t i = 0; i < line.size(); ++i) length += (line[(i + 1) % line.size()] - line[i]).norm();
+  return length;
 }
 
 std::vector<double> gaussian_weights(double sigma_samples, std::size_t max_radius) {
@@ -57,6 +59,12 @@ Vec2 smoothed_at(const std::vector<Vec2>& p, long i, const std::vector<double>& 
   for (long k = 1; k < static_cast<long>(w.size()); ++k)
     sum += w[k] * (p[(((i + k) % n) + n) % n] + p[(((i - k) % n) + n) % n]);
   return sum;
+}
+
+std::vector<Vec2> smoothed_closed(const std::vector<Vec2>& p, const std::vector<double>& w) {
+  std::vector<Vec2> out(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) out[i] = smoothed_at(p, static_cast<long>(i), w);
+  return out;
 }
 
 double signed_area(const std::vector<Vec2>& p) {
@@ -113,20 +121,26 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
   for (std::size_t o = 0; o < segmentation.outlines.size(); ++o) {
     const auto& contour = segmentation.outlines[o];
     if (contour.size() < 3) continue;
-    const std::vector<Vec2> dense = resample_closed(contour, kDenseStepPx);
-    const long m = static_cast<long>(dense.size());
-    const auto half = static_cast<std::size_t>(m / 2 - 1);
+    // A dense, evenly spaced copy of the pixel chain, smoothed twice: lightly for the
+    // positions, more for the tangents. Spacing is measured along the smoothed curve (the
+    // staircase of the pixel chain is ~5% longer than the outline it follows).
+    std::vector<Vec2> chain(contour.size());
+    for (std::size_t i = 0; i < contour.size(); ++i) chain[i] = Vec2(contour[i].x, contour[i].y);
+    const std::vector<Vec2> dense = resample_closed(chain, std::max(8L, std::lround(closed_length(chain) / kDenseStepPx)));
+    const auto half = dense.size() / 2 - 1;
     const auto position_w = gaussian_weights(options.position_smoothing_um / pixel_size_um / kDenseStepPx, half);
     const auto normal_w = gaussian_weights(options.normal_smoothing_um / pixel_size_um / kDenseStepPx, half);
+    const std::vector<Vec2> smooth = smoothed_closed(dense, position_w);
+    const std::vector<Vec2> smoother = smoothed_closed(dense, normal_w);
     const double outward_sign = signed_area(dense) > 0 ? 1.0 : -1.0;
-    const double length = m * kDenseStepPx;
-    const long count = std::max(3L, std::lround(length / (options.spacing_um / pixel_size_um)));
+    const long count = std::max(3L, std::lround(closed_length(smooth) / (options.spacing_um / pixel_size_um)));
+    const std::vector<Vec2> samples = resample_closed(smooth, count);
+    const std::vector<Vec2> tangent_samples = resample_closed(smoother, 2 * count);
     for (long k = 0; k < count; ++k) {
-      const long i = (k * m) / count;
-      const Vec2 tangent = smoothed_at(dense, i + 1, normal_w) - smoothed_at(dense, i - 1, normal_w);
+      const Vec2 tangent = tangent_samples[2 * k + 1] - tangent_samples[(2 * k + 2 * count - 1) % (2 * count)];
       if (tangent.norm() < 1e-12) continue;
       const Vec2 normal = outward_sign * Vec2(tangent.y(), -tangent.x()).normalized();
-      Vec2 p = smoothed_at(dense, i, position_w);
+      Vec2 p = samples[k];
       if (options.refine_subpixel && !segmentation.smoothed_od.empty())
         p += threshold_crossing(segmentation.smoothed_od, segmentation.threshold_od, p, normal) * normal;
       points.push_back(p);
@@ -151,7 +165,7 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
   BoundaryPoints out;
   if (segmentation.outlines.empty()) return out;
   // Cells are small dark peaks; a grey opening a little larger than a cell removes them.
-  const int cell_px = std::max(3, static_cast<int>(std::lround(15.0 / pixel_size_um)) | 1);
+  const int cell_px = std::max(3, static_cast<int>(std::lround(options.cell_removal_um / pixel_size_um)) | 1);
   cv::Mat field;
   cv::morphologyEx(flat_od, field, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {cell_px, cell_px}));
   const double sigma = options.smoothing_um / pixel_size_um;
@@ -168,14 +182,23 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
   cv::Canny(dx, dy, edges, 500, 1000, true);
   const int margin = std::max(1, static_cast<int>(std::lround(options.border_margin_um / pixel_size_um)));
   cv::Mat inner;
-  cv::erode(segmentation.mask, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  cv::erode(segmentation.tissue, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
   edges &= inner;
   cv::Mat labels;
   const int count = cv::connectedComponents(edges, labels, 8, CV_32S);
+  // Long curves only: enough pixels, and spread out (a ring around a clump of cells is
+  // compact).
   std::vector<int> sizes(count, 0);
+  std::vector<cv::Rect> extents(count);
   for (int y = 0; y < labels.rows; ++y)
-    for (int x = 0; x < labels.cols; ++x) ++sizes[labels.at<int>(y, x)];
+    for (int x = 0; x < labels.cols; ++x) {
+      const int label = labels.at<int>(y, x);
+      extents[label] = sizes[label]++ ? (extents[label] | cv::Rect(x, y, 1, 1)) : cv::Rect(x, y, 1, 1);
+    }
   const double min_pixels = options.min_length_um / pixel_size_um;
+  std::vector<char> long_edge(count, 0);
+  for (int label = 1; label < count; ++label)
+    long_edge[label] = sizes[label] >= min_pixels && std::max(extents[label].width, extents[label].height) >= 0.5 * min_pixels;
   const double spacing = options.spacing_um / pixel_size_um;
   // Thin each long edge to points about `spacing` apart with a hash grid of that cell size.
   std::unordered_map<long long, std::vector<Vec2>> grid;
@@ -184,7 +207,7 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
   for (int y = 0; y < labels.rows; ++y)
     for (int x = 0; x < labels.cols; ++x) {
       const int label = labels.at<int>(y, x);
-      if (label == 0 || sizes[label] < min_pixels) continue;
+      if (!long_edge[label]) continue;
       const Vec2 p(x, y);
       const long cx = static_cast<long>(x / spacing), cy = static_cast<long>(y / spacing);
       bool near = false;

@@ -33,16 +33,18 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
                               const BoundaryOptions& options = {});
 
 struct InternalEdgeOptions {
-  double smoothing_um = 10;       // Gaussian sigma before the gradient (suppresses cells)
+  double cell_removal_um = 25;    // grey opening this wide removes stained cells first
+  double smoothing_um = 10;       // Gaussian sigma before the gradient
   double min_length_um = 300;     // shorter edge curves are dropped
-  double min_step_od = 0.02;      // edge strength: OD step across the edge
-  double border_margin_um = 60;   // edges this close to the outer boundary are ignored
+  double min_step_od = 0.03;      // edge strength: OD step across the edge
+  double border_margin_um = 60;   // edges this close to non-tissue (outline, holes) are ignored
   double spacing_um = 10;
 };
 
 // Long, strong intensity edges inside the tissue (e.g. cerebellar or hippocampal
-// borders) as points with unit normals pointing toward the lighter side. `flat_od` is the
-// flattened OD image the segmentation was computed from.
+// borders) as points with unit normals pointing toward the lighter side, unordered.
+// Outlines of holes are not included (they are tissue/background edges, see
+// Segmentation::tissue). `flat_od` is the flattened OD image segmented.
 BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmentation, double pixel_size_um,
                               const InternalEdgeOptions& options = {});
 

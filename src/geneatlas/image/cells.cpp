@@ -178,15 +178,26 @@ double CellCounter::tissue_area_um2(const Positions& polygon) const {
   GENEATLAS_ASSERT(polygon.rows() >= 3, "a polygon needs three vertices");
   const cv::Rect box = polygon_bounds(polygon, tissue_.size());
   if (box.area() == 0) return 0;
-  constexpr int kShift = 8;  // fillPoly takes fixed-point vertices with this many fraction bits
-  std::vector<cv::Point> vertices(static_cast<std::size_t>(polygon.rows()));
-  for (Eigen::Index i = 0; i < polygon.rows(); ++i)
-    vertices[i] = cv::Point(static_cast<int>(std::lround((polygon(i, 0) - box.x) * (1 << kShift))),
-                            static_cast<int>(std::lround((polygon(i, 1) - box.y) * (1 << kShift))));
-  cv::Mat inside = cv::Mat::zeros(box.size(), CV_8U);
-  cv::fillPoly(inside, std::vector<std::vector<cv::Point>>{vertices}, cv::Scalar(255), cv::LINE_8, kShift);
-  inside &= tissue_(box);
-  return cv::countNonZero(inside) * pixel_size_um_ * pixel_size_um_;
+  // Scanlines through pixel centres with inside_polygon's crossing rule, so that a pixel
+  // counts exactly when its centre is inside: on row y the inside spans are [x1, x2),
+  // [x3, x4), ... between the sorted crossings.
+  long pixels = 0;
+  std::vector<double> crossings;
+  for (int y = box.y; y < box.y + box.height; ++y) {
+    crossings.clear();
+    for (Eigen::Index i = 0, j = polygon.rows() - 1; i < polygon.rows(); j = i++) {
+      const double xi = polygon(i, 0), yi = polygon(i, 1), xj = polygon(j, 0), yj = polygon(j, 1);
+      if ((yi > y) != (yj > y)) crossings.push_back((xj - xi) * (y - yi) / (yj - yi) + xi);
+    }
+    std::sort(crossings.begin(), crossings.end());
+    const std::uint8_t* row = tissue_.ptr<std::uint8_t>(y);
+    for (std::size_t k = 0; k + 1 < crossings.size(); k += 2) {
+      const int x_begin = std::max(0, static_cast<int>(std::ceil(crossings[k])));
+      const int x_end = std::min(tissue_.cols, static_cast<int>(std::ceil(crossings[k + 1])));
+      for (int x = x_begin; x < x_end; ++x) pixels += row[x] != 0;
+    }
+  }
+  return pixels * pixel_size_um_ * pixel_size_um_;
 }
 
 LevelCounts CellCounter::count(const Positions& polygon) const {

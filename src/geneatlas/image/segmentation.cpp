@@ -29,16 +29,30 @@ bool Quality::has(QualityFlag flag) const {
 
 namespace {
 
-// Every k-th pixel of every k-th row, k chosen for about 250,000 samples.
-std::vector<float> sample_pixels(const cv::Mat& field) {
+// Calls visit(x, y, value) for every k-th pixel of every k-th row, k chosen for about
+// 250,000 samples.
+template <typename Visit>
+void for_each_sample(const cv::Mat& field, Visit visit) {
   const int stride = std::max(1, static_cast<int>(std::sqrt(field.total() / 250000.0)));
-  std::vector<float> samples;
-  samples.reserve(field.total() / (stride * stride) + field.rows);
   for (int y = stride / 2; y < field.rows; y += stride) {
     const float* row = field.ptr<float>(y);
-    for (int x = stride / 2; x < field.cols; x += stride) samples.push_back(row[x]);
+    for (int x = stride / 2; x < field.cols; x += stride) visit(x, y, row[x]);
   }
-  return samples;
+}
+
+// Lower quartile of the field inside a contour (unstained level of a piece).
+double lower_quartile_inside(const cv::Mat& field, const std::vector<cv::Point>& contour, const cv::Rect& bounds) {
+  cv::Mat inside = cv::Mat::zeros(bounds.size(), CV_8U);
+  cv::drawContours(inside, std::vector<std::vector<cv::Point>>{contour}, 0, cv::Scalar(255), cv::FILLED, cv::LINE_8,
+                   cv::noArray(), 0, -bounds.tl());
+  std::vector<float> values;
+  for (int y = 0; y < bounds.height; ++y) {
+    const float* row = field.ptr<float>(bounds.y + y) + bounds.x;
+    const std::uint8_t* in = inside.ptr<std::uint8_t>(y);
+    for (int x = 0; x < bounds.width; ++x)
+      if (in[x]) values.push_back(row[x]);
+  }
+  return quantile(values, 0.25);
 }
 
 int gap_px(const cv::Rect& a, const cv::Rect& b) {
@@ -76,17 +90,29 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
   const double sigma = options.smoothing_um / pixel_size_um;
   cv::GaussianBlur(flat_od, seg.smoothed_od, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
 
-  // Levels: background and tissue are the two classes of an Otsu split (the darkest
-  // tail clipped so stained cells and stains do not pull the split up).
-  std::vector<float> samples = sample_pixels(seg.smoothed_od);
-  std::vector<float> sorted = samples;
+  // Levels. Blocks of about 50 µm average the cells into the tissue around them, so an
+  // Otsu split of the block means separates glass from tissue even when the tissue is
+  // faint and the cells are dark. The levels themselves come from full-resolution
+  // samples: background = median of the glass blocks' pixels, tissue = lower quartile of
+  // the tissue blocks' pixels (unstained tissue between the cells).
+  const int block_px = std::max(2, static_cast<int>(std::lround(options.level_block_um / pixel_size_um)));
+  cv::Mat blocks;
+  cv::resize(seg.smoothed_od, blocks, cv::Size(std::max(1, flat_od.cols / block_px), std::max(1, flat_od.rows / block_px)), 0, 0,
+             cv::INTER_AREA);
+  std::vector<float> block_values(blocks.begin<float>(), blocks.end<float>());
+  std::vector<float> sorted = block_values;
   const auto clip = static_cast<float>(quantile(sorted, 0.99));
-  for (float& s : samples) s = std::min(s, clip);
-  const double split = otsu_threshold(samples);
+  for (float& v : block_values) v = std::min(v, clip);
+  const double split = otsu_threshold(block_values);
   std::vector<float> below, above;
-  for (float s : samples) (s < split ? below : above).push_back(s);
+  const double to_block_x = static_cast<double>(blocks.cols) / flat_od.cols, to_block_y = static_cast<double>(blocks.rows) / flat_od.rows;
+  for_each_sample(seg.smoothed_od, [&](int x, int y, float value) {
+    const int bx = std::min(blocks.cols - 1, static_cast<int>(x * to_block_x));
+    const int by = std::min(blocks.rows - 1, static_cast<int>(y * to_block_y));
+    (blocks.at<float>(by, bx) < split ? below : above).push_back(value);
+  });
   seg.background_od = quantile(below, 0.5);
-  for (float& s : below) s = std::abs(s - static_cast<float>(seg.background_od));
+  for (float& v : below) v = std::abs(v - static_cast<float>(seg.background_od));
   seg.background_noise_od = 1.4826 * quantile(below, 0.5);
   seg.tissue_od = above.empty() ? seg.background_od : quantile(above, 0.25);
   const double contrast = seg.tissue_od - seg.background_od;
@@ -131,7 +157,9 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
     piece.area_um2 = areas[index] * px_area_um2;
     piece.bounds = cv::boundingRect(contours[index]);
     piece.kept = index == order[0] || (areas[index] >= options.min_piece_fraction * areas[order[0]] &&
-                                       gap_px(piece.bounds, main_bounds) <= max_gap_px);
+                                       gap_px(piece.bounds, main_bounds) <= max_gap_px &&
+                                       lower_quartile_inside(seg.smoothed_od, contours[index], piece.bounds) <=
+                                           options.max_piece_darkness * seg.tissue_od);
     if (piece.kept) {
       seg.outlines.push_back(contours[index]);
       kept_um2 += piece.area_um2;

@@ -4,7 +4,8 @@
 // On the flattened OD image (optical_density.h): smooth, threshold half way between the
 // background level and the unstained tissue level (the 50% point of the blurred edge),
 // take the outer contours of the foreground, keep the largest piece and the pieces near
-// it that are not dust (a detached olfactory bulb), fill their holes. All sizes are
+// it that are neither dust nor much darker than tissue (a detached olfactory bulb, not a
+// stain), fill their holes. All sizes are
 // physical (µm) and converted with the pixel size.
 #include <string>
 #include <vector>
@@ -15,9 +16,11 @@ namespace geneatlas::image {
 
 struct SegmentationOptions {
   double smoothing_um = 3.3;           // Gaussian sigma applied before thresholding
+  double level_block_um = 50;          // blocks whose means are split into glass and tissue
   double min_piece_area_mm2 = 0.01;    // smaller foreground pieces are dust
   double min_piece_fraction = 0.005;   // a kept extra piece has at least this share of the largest
-  double max_piece_gap_um = 1000;      // ... and lies at most this far from it (bounding boxes)
+  double max_piece_gap_um = 1000;      // ... lies at most this far from it (bounding boxes)
+  double max_piece_darkness = 1.5;      // ... and its unstained level is at most this times the tissue's
   double min_contrast_od = 0.02;       // tissue must be this much darker than the background
   double min_tissue_area_mm2 = 0.5;    // less tissue than this: no tissue
   double similar_piece_ratio = 0.5;    // a second piece this large relative to the first: flagged

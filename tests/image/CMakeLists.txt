@@ -7,3 +7,4 @@ geneatlas_add_test(image_decode_test SOURCES decode_test.cpp DEPS geneatlas_imag
 geneatlas_add_test(image_segmentation_test SOURCES segmentation_test.cpp DEPS geneatlas_image_synthetic)
 geneatlas_add_test(image_boundary_test SOURCES boundary_test.cpp DEPS geneatlas_image_synthetic)
 geneatlas_add_test(image_cells_test SOURCES cells_test.cpp DEPS geneatlas_image_synthetic)
+geneatlas_add_test(image_report_test SOURCES report_test.cpp DEPS geneatlas_image_synthetic)

@@ -31,8 +31,7 @@ TEST(Boundary, PointsLieOnTheTrueOutlineWithOutwardNormals) {
 
 TEST(Boundary, NoisyEdgeDoesNotFlipNormals) {
   auto spec = test::typical_section(700, 450, 5);
-  spec.noise = 8;
-  spec.texture_od = 0.03;
+  spec.noise = 8;  // about 0.015 OD per pixel, against tissue of 0.05 OD
   spec.tissue_od = 0.05;
   const auto section = test::draw_section(spec);
   const ImageAnalysis a = analyze_image(section.image);

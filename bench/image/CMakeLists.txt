@@ -1,0 +1,9 @@
+# The synthetic sections come from the image tests; build them here when tests are off.
+if(NOT TARGET geneatlas_image_synthetic)
+  add_library(geneatlas_image_synthetic STATIC ${PROJECT_SOURCE_DIR}/tests/image/synthetic_section.cpp
+                                               ${PROJECT_SOURCE_DIR}/tests/image/truth.cpp)
+  target_link_libraries(geneatlas_image_synthetic PUBLIC geneatlas::image)
+  target_include_directories(geneatlas_image_synthetic PUBLIC ${PROJECT_SOURCE_DIR}/tests/image)
+endif()
+add_executable(image_bench image_bench.cpp)
+target_link_libraries(image_bench PRIVATE geneatlas_image_synthetic benchmark::benchmark)

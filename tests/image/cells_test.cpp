@@ -12,30 +12,23 @@ namespace {
 // Matching radius: one cell radius (the drawn cells are 3 to 4 px across).
 constexpr double kMatchPx = 2.0;
 
-void print(const char* what, const test::CellScore& s) {
+void expect_cells_match(const test::SyntheticSection& section, const char* what) {
+  const auto s = test::score_cells(analyze_image(section.image).cells.cells, section.cells, kMatchPx);
   std::printf("%s: truth %d detected %d matched %d, F1 %.4f, level accuracy %.4f\n", what, s.truth, s.detected, s.matched,
               s.f1(), s.level_accuracy());
+  EXPECT_GE(s.f1(), 0.9) << what;
+  EXPECT_GE(s.level_accuracy(), 0.9) << what;
 }
 
 TEST(Cells, DetectionAndLevelsMatchTruth) {
-  const auto section = test::draw_section(test::typical_section());
-  const ImageAnalysis a = analyze_image(section.image);
-  const auto score = test::score_cells(a.cells.cells, section.cells, kMatchPx);
-  print("typical section", score);
-  EXPECT_GE(score.f1(), 0.9);
-  EXPECT_GE(score.level_accuracy(), 0.9);
+  expect_cells_match(test::draw_section(test::typical_section()), "typical section");
 }
 
 TEST(Cells, DenseHighExpressionKeepsItsLevel) {
   auto spec = test::typical_section(700, 450, 4);
   spec.expressing_per_mm2 = 4000;
   spec.level_mix = {0.1, 0.2, 1.0};
-  const auto section = test::draw_section(spec);
-  const ImageAnalysis a = analyze_image(section.image);
-  const auto score = test::score_cells(a.cells.cells, section.cells, kMatchPx);
-  print("dense high expression", score);
-  EXPECT_GE(score.f1(), 0.9);
-  EXPECT_GE(score.level_accuracy(), 0.9);
+  expect_cells_match(test::draw_section(spec), "dense high expression");
 }
 
 TEST(Cells, SlideWideBrightnessAndTintDoNotShiftLevels) {
@@ -45,12 +38,15 @@ TEST(Cells, SlideWideBrightnessAndTintDoNotShiftLevels) {
   spec.tissue_od += 0.04;  // a darker background stain of the whole slide
   spec.tissue_absorption = {1.1, 1.0, 0.9};
   const auto shifted = test::draw_section(spec);
-  for (const auto* section : {&reference, &shifted}) {
-    const auto score = test::score_cells(analyze_image(section->image).cells.cells, section->cells, kMatchPx);
-    print(section == &reference ? "reference slide" : "dim, tinted slide", score);
-    EXPECT_GE(score.f1(), 0.9);
-    EXPECT_GE(score.level_accuracy(), 0.9);
-  }
+  expect_cells_match(reference, "reference slide");
+  expect_cells_match(shifted, "dim, tinted slide");
+  // The same cells get the same levels on both slides.
+  const auto a = analyze_image(reference.image).cells.cells;
+  std::vector<test::TrueCell> b;
+  for (const Cell& c : analyze_image(shifted.image).cells.cells) b.push_back({c.position, c.level, c.signal_od});
+  const auto agreement = test::score_cells(a, b, 1.0);
+  EXPECT_GE(agreement.matched, 0.95 * a.size());
+  EXPECT_GE(agreement.level_accuracy(), 0.95);
 }
 
 TEST(Cells, UnexpressedGeneGivesAlmostNoCells) {

@@ -112,6 +112,18 @@ double threshold_crossing(const cv::Mat& field, double threshold, const Vec2& p,
   return best;
 }
 
+BoundaryPoints make_points(const std::vector<Vec2>& points, const std::vector<Vec2>& normals, std::vector<int> piece) {
+  BoundaryPoints out;
+  out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
+  out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    out.points.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
+    out.normals.row(static_cast<Eigen::Index>(i)) = normals[i].transpose();
+  }
+  out.piece = std::move(piece);
+  return out;
+}
+
 }  // namespace
 
 BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_size_um, const BoundaryOptions& options) {
@@ -148,22 +160,13 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
       piece.push_back(static_cast<int>(o));
     }
   }
-  BoundaryPoints out;
-  out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
-  out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    out.points.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
-    out.normals.row(static_cast<Eigen::Index>(i)) = normals[i].transpose();
-  }
-  out.piece = std::move(piece);
-  return out;
+  return make_points(points, normals, std::move(piece));
 }
 
 BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmentation, double pixel_size_um,
                               const InternalEdgeOptions& options) {
   GENEATLAS_ASSERT(flat_od.type() == CV_32F && flat_od.size() == segmentation.mask.size(), "flattened OD expected");
-  BoundaryPoints out;
-  if (segmentation.outlines.empty()) return out;
+  if (segmentation.outlines.empty()) return {};
   // Cells are small dark peaks; a grey opening a little larger than a cell removes them.
   const int cell_px = std::max(3, static_cast<int>(std::lround(options.cell_removal_um / pixel_size_um)) | 1);
   cv::Mat field;
@@ -225,14 +228,7 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
       points.push_back(p);
       normals.push_back(-gradient.normalized());  // OD falls toward the lighter side
     }
-  out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
-  out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    out.points.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
-    out.normals.row(static_cast<Eigen::Index>(i)) = normals[i].transpose();
-  }
-  out.piece.assign(points.size(), -1);
-  return out;
+  return make_points(points, normals, std::vector<int>(points.size(), -1));
 }
 
 Positions to_um(const Positions& pixels, double pixel_size_um) { return pixels * pixel_size_um; }

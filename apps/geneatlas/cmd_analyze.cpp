@@ -22,6 +22,9 @@ void add_analyze_command(CLI::App& app) {
   cmd->add_option("--pixel-size", options.pixel_size_um, "Pixel size in µm")->check(CLI::PositiveNumber);
   cmd->add_option("--density", options.cells.density_per_mm2, "Cells per mm² of section, for the none estimate")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--expected-area", options.segmentation.expected_area_mm2,
+                  "Expected section area in mm² (flags a section far from it)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--internal-edges", options.find_internal_edges, "Also find long internal intensity edges");
   cmd->callback([] {
     const cv::Mat picture = image::load_image(input);

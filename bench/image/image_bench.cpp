@@ -23,7 +23,7 @@ const Fixture& fixture() {
     Fixture x;
     x.section = test::draw_section(test::typical_section(3500, 2000, 1));
     x.raw = raw_optical_density(x.section.image);
-    x.flat = flatten_background(x.raw, kDefaultPixelSizeUm);
+    x.flat = flatten_background(x.raw.clone(), kDefaultPixelSizeUm);
     x.segmentation = segment_tissue(x.flat.od, kDefaultPixelSizeUm);
     std::printf("section %d x %d px, %zu true cells\n", x.section.image.cols, x.section.image.rows, x.section.cells.size());
     return x;
@@ -38,7 +38,12 @@ void BM_OpticalDensity(benchmark::State& state) {
 
 void BM_Flatten(benchmark::State& state) {
   const Fixture& f = fixture();
-  for (auto _ : state) benchmark::DoNotOptimize(flatten_background(f.raw, kDefaultPixelSizeUm));
+  for (auto _ : state) {
+    state.PauseTiming();
+    cv::Mat raw = f.raw.clone();
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(flatten_background(std::move(raw), kDefaultPixelSizeUm));
+  }
 }
 
 void BM_Segmentation(benchmark::State& state) {

@@ -104,7 +104,9 @@ TEST(Decode, TruncatedAndCorruptFilesAreErrors) {
     EXPECT_THROW(decode_image(bytes, "test-image"), Error) << ext << " cut in half";
     auto tail_cut = encode(colour, ext);
     tail_cut.resize(tail_cut.size() - 4);
-    if (ext != ".tif") EXPECT_THROW(decode_image(tail_cut, "test-image"), Error) << ext << " missing its end";
+    if (ext != ".tif") {
+      EXPECT_THROW(decode_image(tail_cut, "test-image"), Error) << ext << " missing its end";
+    }
   }
   std::vector<std::uint8_t> noise(4096);
   std::mt19937 rng(3);

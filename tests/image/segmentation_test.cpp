@@ -108,6 +108,21 @@ TEST(Quality, IrregularOutlineIsFlagged) {
   EXPECT_TRUE(s.quality.has(QualityFlag::irregular_outline)) << issues(s);
 }
 
+TEST(Quality, HalfMissingSectionIsFlaggedAgainstItsExpectedArea) {
+  auto spec = typical_section(700, 450, 35);
+  const auto whole = draw_section(spec);
+  const double expected_mm2 = cv::countNonZero(whole.outline_mask) * spec.pixel_size_um * spec.pixel_size_um * 1e-6;
+  AnalysisOptions options;
+  options.segmentation.expected_area_mm2 = expected_mm2;
+  EXPECT_FALSE(analyze_image(whole.image, options).segmentation.quality.has(QualityFlag::unexpected_area));
+  // Half of the brain (its right half) missing, the rest well inside the image.
+  spec.pieces[0].a *= 0.5;
+  spec.pieces[0].centre.x() -= spec.pieces[0].a;
+  spec.holes.clear();
+  const Segmentation s = analyze_image(draw_section(spec).image, options).segmentation;
+  EXPECT_TRUE(s.quality.has(QualityFlag::unexpected_area)) << issues(s);
+}
+
 TEST(Quality, NormalSectionsAreNotFlagged) {
   for (unsigned seed = 40; seed < 44; ++seed) {
     const Segmentation s = segment(typical_section(700, 450, seed));

@@ -31,9 +31,9 @@ ImageAnalysis analyze_image(const cv::Mat& image, const AnalysisOptions& options
   a.height = image.rows;
   a.pixel_size_um = options.pixel_size_um;
   Stopwatch clock;
-  const cv::Mat raw = raw_optical_density(image);
+  cv::Mat raw = raw_optical_density(image);
   a.times.optical_density = clock.lap();
-  a.flat = flatten_background(raw, options.pixel_size_um, options.flatten);
+  a.flat = flatten_background(std::move(raw), options.pixel_size_um, options.flatten);
   a.times.flatten = clock.lap();
   a.segmentation = segment_tissue(a.flat.od, options.pixel_size_um, options.segmentation);
   a.times.segmentation = clock.lap();

@@ -130,7 +130,7 @@ double otsu_threshold(const std::vector<float>& values) {
   return lo + (best_bin + 1) / scale;
 }
 
-FlatImage flatten_background(const cv::Mat& raw_od, double pixel_size_um, const FlattenOptions& options) {
+FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um, const FlattenOptions& options) {
   GENEATLAS_ASSERT(raw_od.type() == CV_32F && !raw_od.empty(), "raw OD image expected");
   const int block_px = std::max(4, static_cast<int>(std::lround(options.block_um / pixel_size_um)));
   const int bw = std::max(1, raw_od.cols / block_px), bh = std::max(1, raw_od.rows / block_px);
@@ -163,21 +163,20 @@ FlatImage flatten_background(const cv::Mat& raw_od, double pixel_size_um, const 
   }
   FlatImage flat;
   flat.background = field;
-  flat.od.create(raw_od.size(), CV_32F);
+  flat.od = std::move(raw_od);
   const auto& c = field.coefficients;
   float field_min = 1e9f, field_max = -1e9f;
-  for (int y = 0; y < raw_od.rows; ++y) {
-    const double v = y / static_cast<double>(raw_od.rows);
+  for (int y = 0; y < flat.od.rows; ++y) {
+    const double v = y / static_cast<double>(flat.od.rows);
     // Along a row the field is a + b u + c3 u^2.
     const double a = c[0] + c[2] * v + c[5] * v * v, b = c[1] + c[4] * v;
-    const float* in = raw_od.ptr<float>(y);
-    float* out = flat.od.ptr<float>(y);
-    for (int x = 0; x < raw_od.cols; ++x) {
-      const double u = x / static_cast<double>(raw_od.cols);
+    float* od = flat.od.ptr<float>(y);
+    for (int x = 0; x < flat.od.cols; ++x) {
+      const double u = x / static_cast<double>(flat.od.cols);
       const auto background = static_cast<float>(a + (b + c[3] * u) * u);
       field_min = std::min(field_min, background);
       field_max = std::max(field_max, background);
-      out[x] = in[x] - background;
+      od[x] -= background;
     }
   }
   flat.illumination_range_od = field_max - field_min;

@@ -39,8 +39,9 @@ struct FlatImage {
 
 // Estimates the background field from blocks that look like clean glass (starting from
 // the image's outer ring, then iterating an Otsu split of the residual) and subtracts
-// it. Works on the raw OD of raw_optical_density.
-FlatImage flatten_background(const cv::Mat& raw_od, double pixel_size_um, const FlattenOptions& options = {});
+// it. Takes the raw OD of raw_optical_density and flattens it in place (the result's od
+// holds the same pixels), which spares a full-size buffer.
+FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um, const FlattenOptions& options = {});
 
 // Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
 // min and max). Returns the min for a constant sample.

@@ -19,6 +19,7 @@ const char* to_string(QualityFlag flag) {
     case QualityFlag::several_large_pieces: return "several_large_pieces";
     case QualityFlag::heavy_contamination: return "heavy_contamination";
     case QualityFlag::irregular_outline: return "irregular_outline";
+    case QualityFlag::unexpected_area: return "unexpected_area";
   }
   return "?";
 }
@@ -194,6 +195,11 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
     issues.push_back({QualityFlag::irregular_outline,
                       fmt::format("tissue fills {:.0f}% of its convex hull (at least {:.0f}% expected)",
                                   100 * seg.solidity, 100 * options.min_solidity)});
+  const double area_mm2 = seg.area_um2 * 1e-6;
+  if (options.expected_area_mm2 > 0 && std::abs(area_mm2 - options.expected_area_mm2) > options.area_tolerance * options.expected_area_mm2)
+    issues.push_back({QualityFlag::unexpected_area,
+                      fmt::format("section area is {:.2f} mm², expected {:.2f} mm² ± {:.0f}%", area_mm2,
+                                  options.expected_area_mm2, 100 * options.area_tolerance)});
   return seg;
 }
 

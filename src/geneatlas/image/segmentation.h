@@ -28,6 +28,11 @@ struct SegmentationOptions {
   double contamination_fraction = 0.03;  // dark area outside the tissue / tissue area: flagged above
   double min_solidity = 0.7;           // tissue area / convex hull area below this: flagged
   double noise_sigmas = 5;             // threshold at least this many background noise sigmas
+  // The section's expected area (e.g. the atlas section's, scaled), 0 when unknown; an
+  // area off by more than area_tolerance (a fraction) is flagged. A section with half
+  // of it missing inside the field of view is otherwise a plausible convex shape.
+  double expected_area_mm2 = 0;
+  double area_tolerance = 0.25;
 };
 
 enum class QualityFlag {
@@ -36,6 +41,7 @@ enum class QualityFlag {
   several_large_pieces,  // two or more pieces of similar size (two sections, or a broken one)
   heavy_contamination,   // much dark material outside the tissue
   irregular_outline,     // the tissue is far from convex (contamination attached, torn section)
+  unexpected_area,       // the area is far from SegmentationOptions::expected_area_mm2
 };
 
 const char* to_string(QualityFlag flag);

@@ -41,6 +41,23 @@ TEST(Boundary, NoisyEdgeDoesNotFlipNormals) {
   EXPECT_LT(score.max_normal_error_deg, 45.0);
 }
 
+TEST(Boundary, ConcaveOutlineOfTwoLobes) {
+  // Cerebrum and cerebellum: two overlapping ellipses make one piece with two notches.
+  auto spec = test::typical_section(800, 500, 9);
+  spec.pieces = {{{330, 250}, 230, 160, 0.1}, {{600, 300}, 120, 110, 0}};
+  spec.holes.clear();
+  const auto section = test::draw_section(spec);
+  const ImageAnalysis a = analyze_image(section.image);
+  ASSERT_EQ(a.segmentation.outlines.size(), 1u);
+  EXPECT_GE(test::dice(a.segmentation.mask, section.outline_mask), 0.99);
+  const auto score = test::score_boundary(a.boundary, spec.pieces);
+  std::printf("two lobes: mean distance %.3f px (max %.3f), normal error median %.2f deg (max %.1f)\n", score.mean_distance_px,
+              score.max_distance_px, score.median_normal_error_deg, score.max_normal_error_deg);
+  EXPECT_LE(score.mean_distance_px, 1.0);
+  EXPECT_LE(score.median_normal_error_deg, 5.0);
+  EXPECT_LT(score.max_normal_error_deg, 90.0) << "even at the notches a normal points outward";
+}
+
 TEST(Boundary, MicrometreCoordinatesScaleByThePixelSize) {
   Positions px(2, 2);
   px << 10, 20, 0.5, 3;

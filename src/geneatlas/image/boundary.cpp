@@ -167,10 +167,21 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
                               const InternalEdgeOptions& options) {
   GENEATLAS_ASSERT(flat_od.type() == CV_32F && flat_od.size() == segmentation.mask.size(), "flattened OD expected");
   if (segmentation.outlines.empty()) return {};
+  // The edges are smoothed over several pixels anyway: work at a reduced resolution
+  // (factor 2 at the defaults), with pixel_size_um standing for the reduced pixel.
+  const int factor = std::max(1, static_cast<int>(options.smoothing_um / pixel_size_um / 1.5));
+  cv::Mat od = flat_od, tissue = segmentation.tissue;
+  if (factor > 1) {
+    const cv::Size reduced(std::max(1, flat_od.cols / factor), std::max(1, flat_od.rows / factor));
+    cv::resize(flat_od, od, reduced, 0, 0, cv::INTER_AREA);
+    cv::resize(segmentation.tissue, tissue, reduced, 0, 0, cv::INTER_AREA);
+    cv::compare(tissue, 254, tissue, cv::CMP_GT);  // blocks entirely of tissue
+    pixel_size_um *= factor;
+  }
   // Cells are small dark peaks; a grey opening a little larger than a cell removes them.
   const int cell_px = std::max(3, static_cast<int>(std::lround(options.cell_removal_um / pixel_size_um)) | 1);
   cv::Mat field;
-  cv::morphologyEx(flat_od, field, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {cell_px, cell_px}));
+  cv::morphologyEx(od, field, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {cell_px, cell_px}));
   const double sigma = options.smoothing_um / pixel_size_um;
   cv::GaussianBlur(field, field, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
   cv::Mat gx, gy;
@@ -185,7 +196,7 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
   cv::Canny(dx, dy, edges, 500, 1000, true);
   const int margin = std::max(1, static_cast<int>(std::lround(options.border_margin_um / pixel_size_um)));
   cv::Mat inner;
-  cv::erode(segmentation.tissue, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  cv::erode(tissue, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
   edges &= inner;
   cv::Mat labels;
   const int count = cv::connectedComponents(edges, labels, 8, CV_32S);
@@ -225,7 +236,7 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
       const Vec2 gradient(gx.at<float>(y, x), gy.at<float>(y, x));
       if (gradient.norm() < 1e-12) continue;
       grid[key(cx, cy)].push_back(p);
-      points.push_back(p);
+      points.push_back((p.array() + 0.5) * factor - 0.5);  // back to full-resolution pixels
       normals.push_back(-gradient.normalized());  // OD falls toward the lighter side
     }
   return make_points(points, normals, std::vector<int>(points.size(), -1));

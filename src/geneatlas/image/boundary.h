@@ -34,7 +34,7 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
 
 struct InternalEdgeOptions {
   double cell_removal_um = 25;    // grey opening this wide removes stained cells first
-  double smoothing_um = 10;       // Gaussian sigma before the gradient
+  double smoothing_um = 10;       // Gaussian sigma before the gradient; sets the working resolution
   double min_length_um = 300;     // shorter edge curves are dropped
   double min_step_od = 0.03;      // edge strength: OD step across the edge
   double border_margin_um = 60;   // edges this close to non-tissue (outline, holes) are ignored

@@ -39,6 +39,15 @@ TEST(Segmentation, TypicalSectionMatchesTruth) {
   EXPECT_GT(s.area_um2, s.tissue_area_um2) << "the ventricle is a hole in the tissue, not in the outline";
 }
 
+TEST(Segmentation, AreasAreInSquareMicrometresOfTheGivenPixelSize) {
+  const auto section = draw_section(typical_section(700, 450, 12));
+  AnalysisOptions fine, coarse;
+  coarse.pixel_size_um = 2 * fine.pixel_size_um;
+  const double a = analyze_image(section.image, fine).segmentation.area_um2;
+  const double b = analyze_image(section.image, coarse).segmentation.area_um2;
+  EXPECT_NEAR(b / a, 4.0, 0.04);
+}
+
 TEST(Segmentation, RobustToStainColourStrengthAndIllumination) {
   struct Variant {
     const char* name;

@@ -1,8 +1,8 @@
 // `analyze`: segmentation, boundary with normals and cells of one section image.
+#include <fmt/format.h>
+
 #include <iostream>
 #include <string>
-
-#include <fmt/format.h>
 
 #include "commands.h"
 #include "geneatlas/image/analysis.h"
@@ -14,26 +14,36 @@ namespace geneatlas::cli {
 namespace {
 
 void add_analyze_command(CLI::App& app) {
-  auto* cmd = app.add_subcommand("analyze", "Segment a section image, find its boundary normals and stained cells");
+  auto* cmd = app.add_subcommand(
+      "analyze", "Segment a section image, find its boundary normals and stained cells");
   static std::string input, out_dir;
   static image::AnalysisOptions options;
-  cmd->add_option("image", input, "Section image: PNG, JPEG or TIFF, 8 or 16 bit")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--out-dir", out_dir, "Folder for mask.png, boundary.png, cells.png, cells.csv, summary.json")->required();
-  cmd->add_option("--pixel-size", options.pixel_size_um, "Pixel size in µm")->check(CLI::PositiveNumber);
-  cmd->add_option("--density", options.cells.density_per_mm2, "Cells per mm² of section, for the none estimate")
+  cmd->add_option("image", input, "Section image: PNG, JPEG or TIFF, 8 or 16 bit")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--out-dir", out_dir,
+                  "Folder for mask.png, boundary.png, cells.png, cells.csv, summary.json")
+      ->required();
+  cmd->add_option("--pixel-size", options.pixel_size_um, "Pixel size in µm")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--density", options.cells.density_per_mm2,
+                  "Cells per mm² of section, for the none estimate")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--expected-area", options.segmentation.expected_area_mm2,
                   "Expected section area in mm² (flags a section far from it)")
       ->check(CLI::NonNegativeNumber);
-  cmd->add_flag("--internal-edges", options.find_internal_edges, "Also find long internal intensity edges");
+  cmd->add_flag("--internal-edges", options.find_internal_edges,
+                "Also find long internal intensity edges");
   cmd->callback([] {
     const cv::Mat picture = image::load_image(input);
     const image::ImageAnalysis analysis = image::analyze_image(picture, options);
     image::write_analysis(out_dir, picture, analysis, options);
     const auto& quality = analysis.segmentation.quality;
-    std::cerr << fmt::format("{}: tissue {:.2f} mm², {} boundary points, cells high {} medium {} low {} (none ~{}), {:.3f} s\n",
-                             input, analysis.segmentation.area_um2 * 1e-6, analysis.boundary.size(), analysis.counts[3],
-                             analysis.counts[2], analysis.counts[1], analysis.counts[0], analysis.times.total());
+    std::cerr << fmt::format(
+        "{}: tissue {:.2f} mm², {} boundary points, cells high {} medium {} low {} (none ~{}), "
+        "{:.3f} s\n",
+        input, analysis.segmentation.area_um2 * 1e-6, analysis.boundary.size(), analysis.counts[3],
+        analysis.counts[2], analysis.counts[1], analysis.counts[0], analysis.times.total());
     for (const auto& issue : quality.issues)
       std::cerr << fmt::format("  quality: {}: {}\n", image::to_string(issue.flag), issue.reason);
     std::cerr << "wrote " << out_dir << '\n';

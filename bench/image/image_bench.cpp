@@ -1,6 +1,7 @@
 // Analysis of a full-size section (3500 x 2000 px at 3.3 µm/px, the paper's image size)
 // on one core: each stage, and the whole of segmentation + boundary + cells.
 #include <benchmark/benchmark.h>
+
 #include <cstdio>
 #include <opencv2/core.hpp>
 
@@ -25,7 +26,8 @@ const Fixture& fixture() {
     x.raw = raw_optical_density(x.section.image);
     x.flat = flatten_background(x.raw.clone(), kDefaultPixelSizeUm);
     x.segmentation = segment_tissue(x.flat.od, kDefaultPixelSizeUm);
-    std::printf("section %d x %d px, %zu true cells\n", x.section.image.cols, x.section.image.rows, x.section.cells.size());
+    std::printf("section %d x %d px, %zu true cells\n", x.section.image.cols, x.section.image.rows,
+                x.section.cells.size());
     return x;
   }();
   return f;
@@ -53,17 +55,20 @@ void BM_Segmentation(benchmark::State& state) {
 
 void BM_Boundary(benchmark::State& state) {
   const Fixture& f = fixture();
-  for (auto _ : state) benchmark::DoNotOptimize(outer_boundary(f.segmentation, kDefaultPixelSizeUm));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(outer_boundary(f.segmentation, kDefaultPixelSizeUm));
 }
 
 void BM_Cells(benchmark::State& state) {
   const Fixture& f = fixture();
-  for (auto _ : state) benchmark::DoNotOptimize(detect_cells(f.flat.od, f.segmentation.mask, kDefaultPixelSizeUm));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(detect_cells(f.flat.od, f.segmentation.mask, kDefaultPixelSizeUm));
 }
 
 void BM_InternalEdges(benchmark::State& state) {
   const Fixture& f = fixture();
-  for (auto _ : state) benchmark::DoNotOptimize(internal_edges(f.flat.od, f.segmentation, kDefaultPixelSizeUm));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(internal_edges(f.flat.od, f.segmentation, kDefaultPixelSizeUm));
 }
 
 // The goal: segmentation + boundary + cells (with the OD conversion and flattening they

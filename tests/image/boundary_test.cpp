@@ -1,8 +1,8 @@
 #include "geneatlas/image/boundary.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "geneatlas/image/analysis.h"
 #include "synthetic_section.h"
@@ -15,9 +15,11 @@ TEST(Boundary, PointsLieOnTheTrueOutlineWithOutwardNormals) {
   const auto section = test::draw_section(test::typical_section());
   const ImageAnalysis a = analyze_image(section.image);
   const auto score = test::score_boundary(a.boundary, section.spec.pieces);
-  std::printf("boundary: %d points, mean distance %.3f px (max %.3f), normal error median %.2f deg (max %.2f)\n",
-              a.boundary.size(), score.mean_distance_px, score.max_distance_px, score.median_normal_error_deg,
-              score.max_normal_error_deg);
+  std::printf(
+      "boundary: %d points, mean distance %.3f px (max %.3f), normal error median %.2f deg (max "
+      "%.2f)\n",
+      a.boundary.size(), score.mean_distance_px, score.max_distance_px,
+      score.median_normal_error_deg, score.max_normal_error_deg);
   EXPECT_LE(score.mean_distance_px, 1.0);
   EXPECT_LE(score.max_distance_px, 3.0);
   EXPECT_LE(score.median_normal_error_deg, 5.0);
@@ -25,7 +27,8 @@ TEST(Boundary, PointsLieOnTheTrueOutlineWithOutwardNormals) {
   // Both the brain and the detached bulb are outlined; spacing is the requested 10 µm.
   EXPECT_EQ(std::count(a.boundary.piece.begin(), a.boundary.piece.end(), 1) > 10, true);
   double length = 0;
-  for (const auto& e : section.spec.pieces) length += std::numbers::pi * (3 * (e.a + e.b) - std::sqrt((3 * e.a + e.b) * (e.a + 3 * e.b)));
+  for (const auto& e : section.spec.pieces)
+    length += std::numbers::pi * (3 * (e.a + e.b) - std::sqrt((3 * e.a + e.b) * (e.a + 3 * e.b)));
   EXPECT_NEAR(a.boundary.size() * 10.0 / kDefaultPixelSizeUm, length, 0.03 * length);
 }
 
@@ -51,8 +54,10 @@ TEST(Boundary, ConcaveOutlineOfTwoLobes) {
   ASSERT_EQ(a.segmentation.outlines.size(), 1u);
   EXPECT_GE(test::dice(a.segmentation.mask, section.outline_mask), 0.99);
   const auto score = test::score_boundary(a.boundary, spec.pieces);
-  std::printf("two lobes: mean distance %.3f px (max %.3f), normal error median %.2f deg (max %.1f)\n", score.mean_distance_px,
-              score.max_distance_px, score.median_normal_error_deg, score.max_normal_error_deg);
+  std::printf(
+      "two lobes: mean distance %.3f px (max %.3f), normal error median %.2f deg (max %.1f)\n",
+      score.mean_distance_px, score.max_distance_px, score.median_normal_error_deg,
+      score.max_normal_error_deg);
   EXPECT_LE(score.mean_distance_px, 1.0);
   EXPECT_LE(score.median_normal_error_deg, 5.0);
   EXPECT_LT(score.max_normal_error_deg, 90.0) << "even at the notches a normal points outward";
@@ -81,12 +86,15 @@ TEST(InternalEdges, FollowADarkerRegionWithNormalsTowardTheLighterSide) {
   int near = 0;
   for (int i = 0; i < a.internal.size(); ++i)
     if (std::abs(region.signed_distance(a.internal.points.row(i).transpose())) < 3) ++near;
-  std::printf("internal edges: %d points, %.1f%% within 3 px of the region, normal error median %.1f deg\n",
-              a.internal.size(), 100.0 * near / a.internal.size(), score.median_normal_error_deg);
+  std::printf(
+      "internal edges: %d points, %.1f%% within 3 px of the region, normal error median %.1f deg\n",
+      a.internal.size(), 100.0 * near / a.internal.size(), score.median_normal_error_deg);
   EXPECT_GE(near, 0.9 * a.internal.size());
   EXPECT_LE(score.median_normal_error_deg, 10.0);
   // Most of the region's outline is covered (one point per 10 µm where found).
-  const double length = std::numbers::pi * (3 * (region.a + region.b) - std::sqrt((3 * region.a + region.b) * (region.a + 3 * region.b)));
+  const double length =
+      std::numbers::pi * (3 * (region.a + region.b) -
+                          std::sqrt((3 * region.a + region.b) * (region.a + 3 * region.b)));
   EXPECT_GE(near, 0.6 * length * kDefaultPixelSizeUm / 10.0);
   // Without the region, texture and cells alone give (almost) no edges.
   spec.dark_regions.clear();

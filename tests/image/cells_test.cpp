@@ -13,9 +13,10 @@ namespace {
 constexpr double kMatchPx = 2.0;
 
 void expect_cells_match(const test::SyntheticSection& section, const char* what) {
-  const auto s = test::score_cells(analyze_image(section.image).cells.cells, section.cells, kMatchPx);
-  std::printf("%s: truth %d detected %d matched %d, F1 %.4f, level accuracy %.4f\n", what, s.truth, s.detected, s.matched,
-              s.f1(), s.level_accuracy());
+  const auto s =
+      test::score_cells(analyze_image(section.image).cells.cells, section.cells, kMatchPx);
+  std::printf("%s: truth %d detected %d matched %d, F1 %.4f, level accuracy %.4f\n", what, s.truth,
+              s.detected, s.matched, s.f1(), s.level_accuracy());
   EXPECT_GE(s.f1(), 0.9) << what;
   EXPECT_GE(s.level_accuracy(), 0.9) << what;
 }
@@ -34,7 +35,7 @@ TEST(Cells, DenseHighExpressionKeepsItsLevel) {
 TEST(Cells, SlideWideBrightnessAndTintDoNotShiftLevels) {
   auto spec = test::typical_section(700, 450, 6);
   const auto reference = test::draw_section(spec);
-  spec.white = 0.78;      // a dimmer lamp or shorter exposure
+  spec.white = 0.78;       // a dimmer lamp or shorter exposure
   spec.tissue_od += 0.04;  // a darker background stain of the whole slide
   spec.tissue_absorption = {1.1, 1.0, 0.9};
   const auto shifted = test::draw_section(spec);
@@ -43,7 +44,8 @@ TEST(Cells, SlideWideBrightnessAndTintDoNotShiftLevels) {
   // The same cells get the same levels on both slides.
   const auto a = analyze_image(reference.image).cells.cells;
   std::vector<test::TrueCell> b;
-  for (const Cell& c : analyze_image(shifted.image).cells.cells) b.push_back({c.position, c.level, c.signal_od});
+  for (const Cell& c : analyze_image(shifted.image).cells.cells)
+    b.push_back({c.position, c.level, c.signal_od});
   const auto agreement = test::score_cells(a, b, 1.0);
   EXPECT_GE(agreement.matched, 0.95 * a.size());
   EXPECT_GE(agreement.level_accuracy(), 0.95);
@@ -80,7 +82,8 @@ TEST(Cells, CounterAgreesWithBruteForceInPolygons) {
       // Convex quads: inside when on the same side of all four edges.
       int positive = 0, negative = 0;
       for (int k = 0; k < 4; ++k) {
-        const double s = cross(quad->row(k).transpose(), quad->row((k + 1) % 4).transpose(), c.position);
+        const double s =
+            cross(quad->row(k).transpose(), quad->row((k + 1) % 4).transpose(), c.position);
         (s > 0 ? positive : negative)++;
       }
       if (positive == 4 || negative == 4) ++brute[static_cast<int>(c.level)];
@@ -91,17 +94,23 @@ TEST(Cells, CounterAgreesWithBruteForceInPolygons) {
         if (!a.segmentation.tissue.at<std::uint8_t>(y, x)) continue;
         int positive = 0, negative = 0;
         for (int k = 0; k < 4; ++k)
-          (cross(quad->row(k).transpose(), quad->row((k + 1) % 4).transpose(), Vec2(x, y)) > 0 ? positive : negative)++;
+          (cross(quad->row(k).transpose(), quad->row((k + 1) % 4).transpose(), Vec2(x, y)) > 0
+               ? positive
+               : negative)++;
         if (positive == 4 || negative == 4) ++pixels;
       }
-    for (int level = 1; level <= 3; ++level) EXPECT_EQ(counts[level], brute[level]) << "level " << level;
+    for (int level = 1; level <= 3; ++level)
+      EXPECT_EQ(counts[level], brute[level]) << "level " << level;
     const double area = counter.tissue_area_um2(*quad);
     const double brute_area = pixels * kDefaultPixelSizeUm * kDefaultPixelSizeUm;
-    EXPECT_NEAR(area, brute_area, 0.03 * brute_area + 60 * kDefaultPixelSizeUm * kDefaultPixelSizeUm);
-    EXPECT_EQ(counts[0], std::lround(estimate_none_cells(area, static_cast<int>(brute[1] + brute[2] + brute[3]), 4000)));
+    EXPECT_NEAR(area, brute_area,
+                0.03 * brute_area + 60 * kDefaultPixelSizeUm * kDefaultPixelSizeUm);
+    EXPECT_EQ(counts[0], std::lround(estimate_none_cells(
+                             area, static_cast<int>(brute[1] + brute[2] + brute[3]), 4000)));
   }
   EXPECT_EQ(counter.count(outside)[0], 0);
-  EXPECT_NEAR(counter.tissue_area_um2(inside), 60 * 60 * kDefaultPixelSizeUm * kDefaultPixelSizeUm, 200);
+  EXPECT_NEAR(counter.tissue_area_um2(inside), 60 * 60 * kDefaultPixelSizeUm * kDefaultPixelSizeUm,
+              200);
 }
 
 }  // namespace

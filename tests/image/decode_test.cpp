@@ -1,10 +1,10 @@
 #include "geneatlas/image/decode.h"
 
-#include <fstream>
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <random>
 
 #include "geneatlas/core/error.h"
 #include "geneatlas/image/analysis.h"
@@ -15,7 +15,8 @@
 namespace geneatlas::image {
 namespace {
 
-std::vector<std::uint8_t> encode(const cv::Mat& image, const std::string& extension, std::vector<int> params = {}) {
+std::vector<std::uint8_t> encode(const cv::Mat& image, const std::string& extension,
+                                 std::vector<int> params = {}) {
   std::vector<std::uint8_t> bytes;
   EXPECT_TRUE(cv::imencode(extension, image, bytes, params));
   return bytes;
@@ -53,8 +54,9 @@ TEST(Decode, HeadersGiveTheSizeOfEveryFormat) {
   EXPECT_EQ(h.width, 29);
   EXPECT_EQ(h.height, 41);
   // Big-endian TIFF, written by hand: header, one directory with width 300 and length 200.
-  const std::vector<std::uint8_t> motorola{'M', 'M', 0, 42, 0, 0, 0, 8, 0, 2, 1, 0, 0, 3, 0, 0, 0, 1, 1, 44, 0, 0,
-                                           1, 1, 0, 4, 0, 0, 0, 1, 0, 0, 0, 200, 0, 0, 0, 0};
+  const std::vector<std::uint8_t> motorola{'M', 'M', 0, 42, 0, 0, 0,  8,   0, 2, 1, 0, 0,
+                                           3,   0,   0, 0,  1, 1, 44, 0,   0, 1, 1, 0, 4,
+                                           0,   0,   0, 1,  0, 0, 0,  200, 0, 0, 0, 0};
   const ImageHeader m = read_image_header(motorola, "x");
   EXPECT_EQ(m.width, 300);
   EXPECT_EQ(m.height, 200);
@@ -87,13 +89,15 @@ TEST(Decode, AbsurdSizesAreRefusedBeforeDecoding) {
       break;
     }
   expect_error(jpeg, "exceeds the limit");
-  const std::vector<std::uint8_t> tiff{'I', 'I', 42, 0, 8, 0, 0, 0, 2, 0, 0, 1, 4, 0, 1, 0, 0, 0, 0x50, 0xC3, 0, 0,
-                                       1, 1, 4, 0, 1, 0, 0, 0, 10, 0, 0, 0, 0, 0, 0, 0};  // 50000 x 10: allowed by size
+  const std::vector<std::uint8_t> tiff{
+      'I', 'I', 42, 0, 8, 0, 0, 0, 2, 0, 0,  1, 4, 0, 1, 0, 0, 0, 0x50, 0xC3,
+      0,   0,   1,  1, 4, 0, 1, 0, 0, 0, 10, 0, 0, 0, 0, 0, 0, 0};  // 50000 x 10: allowed by size
   EXPECT_EQ(read_image_header(tiff, "x").width, 50000);
   auto wide = tiff;
   wide[18] = 0x51;  // 50001
   expect_error(wide, "exceeds the limit");
-  EXPECT_THROW(decode_image(encode(small_colour(), ".png"), "x", 40), Error) << "a caller's own limit";
+  EXPECT_THROW(decode_image(encode(small_colour(), ".png"), "x", 40), Error)
+      << "a caller's own limit";
 }
 
 TEST(Decode, TruncatedAndCorruptFilesAreErrors) {
@@ -114,7 +118,8 @@ TEST(Decode, TruncatedAndCorruptFilesAreErrors) {
   expect_error(noise, "not a PNG, JPEG or TIFF");
   expect_error({}, "empty");
   auto garbled = encode(colour, ".png");
-  for (std::size_t i = 60; i < garbled.size() - 20; ++i) garbled[i] ^= 0x5A;  // compressed data garbled
+  for (std::size_t i = 60; i < garbled.size() - 20; ++i)
+    garbled[i] ^= 0x5A;  // compressed data garbled
   expect_error(garbled, "PNG");
   expect_error({0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A, 0, 0}, "IHDR");
   EXPECT_THROW(load_image(std::string(geneatlas::test::kBinaryDir) + "/no-such-image.png"), Error);
@@ -138,13 +143,15 @@ TEST(Decode, GreyJpegAnalyses) {
   auto spec = test::typical_section(700, 450, 51);
   spec.grey = true;
   const auto section = test::draw_section(spec);
-  const cv::Mat decoded = decode_image(encode(section.image, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90}), "x");
+  const cv::Mat decoded =
+      decode_image(encode(section.image, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90}), "x");
   ASSERT_EQ(decoded.type(), CV_8UC1);
   const ImageAnalysis a = analyze_image(decoded);
   EXPECT_TRUE(a.segmentation.quality.ok());
   const double dice = test::dice(a.segmentation.mask, section.outline_mask);
   const auto cells = test::score_cells(a.cells.cells, section.cells, 2.0);
-  std::printf("grey JPEG: Dice %.4f, cells F1 %.3f, level accuracy %.3f\n", dice, cells.f1(), cells.level_accuracy());
+  std::printf("grey JPEG: Dice %.4f, cells F1 %.3f, level accuracy %.3f\n", dice, cells.f1(),
+              cells.level_accuracy());
   EXPECT_GE(dice, 0.99);
   EXPECT_GE(cells.f1(), 0.9);
   EXPECT_GE(cells.level_accuracy(), 0.9);

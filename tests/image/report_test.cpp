@@ -1,9 +1,9 @@
 #include "geneatlas/image/report.h"
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "geneatlas/image/decode.h"
@@ -17,7 +17,8 @@ TEST(Report, WritesOverlaysCellListAndSummary) {
   const auto section = test::draw_section(test::typical_section(500, 320, 60));
   const AnalysisOptions options;
   const ImageAnalysis a = analyze_image(section.image, options);
-  const std::filesystem::path dir = std::filesystem::path(geneatlas::test::kBinaryDir) / "image_report_test";
+  const std::filesystem::path dir =
+      std::filesystem::path(geneatlas::test::kBinaryDir) / "image_report_test";
   std::filesystem::remove_all(dir);
   write_analysis(dir, section.image, a, options);
 

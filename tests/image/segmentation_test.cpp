@@ -13,7 +13,8 @@ using test::typical_section;
 
 std::string issues(const Segmentation& s) {
   std::string text;
-  for (const auto& issue : s.quality.issues) text += std::string(to_string(issue.flag)) + ": " + issue.reason + "; ";
+  for (const auto& issue : s.quality.issues)
+    text += std::string(to_string(issue.flag)) + ": " + issue.reason + "; ";
   return text;
 }
 
@@ -21,12 +22,13 @@ void expect_matches_truth(const test::SyntheticSection& section, const char* wha
   const Segmentation s = analyze_image(section.image).segmentation;
   const double outline_dice = test::dice(s.mask, section.outline_mask);
   const double tissue_dice = test::dice(s.tissue, section.tissue_mask);
-  std::printf("%s: outline Dice %.4f, tissue Dice %.4f, threshold %.3f OD over tissue %.3f OD\n", what, outline_dice,
-              tissue_dice, s.threshold_od, s.tissue_od);
+  std::printf("%s: outline Dice %.4f, tissue Dice %.4f, threshold %.3f OD over tissue %.3f OD\n",
+              what, outline_dice, tissue_dice, s.threshold_od, s.tissue_od);
   EXPECT_TRUE(s.quality.ok()) << what << ": " << issues(s);
   EXPECT_GE(outline_dice, 0.99) << what;
   EXPECT_GE(tissue_dice, 0.99) << what;
-  EXPECT_EQ(s.outlines.size(), section.spec.pieces.size()) << what << ": every piece belongs to the section";
+  EXPECT_EQ(s.outlines.size(), section.spec.pieces.size())
+      << what << ": every piece belongs to the section";
 }
 
 TEST(Segmentation, TypicalSectionMatchesTruth) {
@@ -35,8 +37,10 @@ TEST(Segmentation, TypicalSectionMatchesTruth) {
   const Segmentation s = analyze_image(section.image).segmentation;
   const double px2 = section.spec.pixel_size_um * section.spec.pixel_size_um;
   EXPECT_NEAR(s.area_um2, cv::countNonZero(section.outline_mask) * px2, 0.01 * s.area_um2);
-  EXPECT_NEAR(s.tissue_area_um2, cv::countNonZero(section.tissue_mask) * px2, 0.01 * s.tissue_area_um2);
-  EXPECT_GT(s.area_um2, s.tissue_area_um2) << "the ventricle is a hole in the tissue, not in the outline";
+  EXPECT_NEAR(s.tissue_area_um2, cv::countNonZero(section.tissue_mask) * px2,
+              0.01 * s.tissue_area_um2);
+  EXPECT_GT(s.area_um2, s.tissue_area_um2)
+      << "the ventricle is a hole in the tissue, not in the outline";
 }
 
 TEST(Segmentation, AreasAreInSquareMicrometresOfTheGivenPixelSize) {
@@ -54,11 +58,31 @@ TEST(Segmentation, RobustToStainColourStrengthAndIllumination) {
     void (*change)(test::SectionSpec&);
   };
   const Variant variants[] = {
-      {"brown stain", [](test::SectionSpec& s) { s.tissue_absorption = {1.5, 1.0, 0.5}; }},
-      {"faint tissue", [](test::SectionSpec& s) { s.tissue_od = 0.035; s.texture_od = 0.006; }},
-      {"strong tissue", [](test::SectionSpec& s) { s.tissue_od = 0.3; s.texture_od = 0.03; }},
-      {"strong vignette and gradient", [](test::SectionSpec& s) { s.vignette = 0.45; s.gradient = 0.35; }},
-      {"flat light, no dust", [](test::SectionSpec& s) { s.vignette = 0; s.gradient = 0; s.dust_specks = 0; }},
+      {"brown stain",
+       [](test::SectionSpec& s) {
+         s.tissue_absorption = {1.5, 1.0, 0.5};
+       }},
+      {"faint tissue",
+       [](test::SectionSpec& s) {
+         s.tissue_od = 0.035;
+         s.texture_od = 0.006;
+       }},
+      {"strong tissue",
+       [](test::SectionSpec& s) {
+         s.tissue_od = 0.3;
+         s.texture_od = 0.03;
+       }},
+      {"strong vignette and gradient",
+       [](test::SectionSpec& s) {
+         s.vignette = 0.45;
+         s.gradient = 0.35;
+       }},
+      {"flat light, no dust",
+       [](test::SectionSpec& s) {
+         s.vignette = 0;
+         s.gradient = 0;
+         s.dust_specks = 0;
+       }},
       {"noisy", [](test::SectionSpec& s) { s.noise = 6; }},
   };
   unsigned seed = 20;
@@ -69,7 +93,9 @@ TEST(Segmentation, RobustToStainColourStrengthAndIllumination) {
   }
 }
 
-Segmentation segment(const test::SectionSpec& spec) { return analyze_image(draw_section(spec).image).segmentation; }
+Segmentation segment(const test::SectionSpec& spec) {
+  return analyze_image(draw_section(spec).image).segmentation;
+}
 
 TEST(Quality, EmptySlideHasNoTissue) {
   auto spec = typical_section(600, 400, 30);
@@ -120,10 +146,12 @@ TEST(Quality, IrregularOutlineIsFlagged) {
 TEST(Quality, HalfMissingSectionIsFlaggedAgainstItsExpectedArea) {
   auto spec = typical_section(700, 450, 35);
   const auto whole = draw_section(spec);
-  const double expected_mm2 = cv::countNonZero(whole.outline_mask) * spec.pixel_size_um * spec.pixel_size_um * 1e-6;
+  const double expected_mm2 =
+      cv::countNonZero(whole.outline_mask) * spec.pixel_size_um * spec.pixel_size_um * 1e-6;
   AnalysisOptions options;
   options.segmentation.expected_area_mm2 = expected_mm2;
-  EXPECT_FALSE(analyze_image(whole.image, options).segmentation.quality.has(QualityFlag::unexpected_area));
+  EXPECT_FALSE(
+      analyze_image(whole.image, options).segmentation.quality.has(QualityFlag::unexpected_area));
   // Half of the brain (its right half) missing, the rest well inside the image.
   spec.pieces[0].a *= 0.5;
   spec.pieces[0].centre.x() -= spec.pieces[0].a;

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 namespace geneatlas::image::test {
@@ -40,7 +39,8 @@ double implicit(const Ellipse& e, const Vec2& p) {
 
 // Fraction of the pixel at p inside the ellipse (a one-pixel linear ramp across the outline).
 double coverage(const Ellipse& e, const Vec2& p) {
-  if ((p - e.centre).squaredNorm() > (std::max(e.a, e.b) + 2) * (std::max(e.a, e.b) + 2)) return 0.0;
+  if ((p - e.centre).squaredNorm() > (std::max(e.a, e.b) + 2) * (std::max(e.a, e.b) + 2))
+    return 0.0;
   const double f = implicit(e, p);
   if (f * std::min(e.a, e.b) > 2.0) return 0.0;
   if (f < 0 && -f * std::min(e.a, e.b) > 2.0) return 1.0;
@@ -54,8 +54,10 @@ double union_coverage(const std::vector<Ellipse>& shapes, const Vec2& p) {
 }
 
 void add_disc(cv::Mat& od, const Vec2& centre, double radius, double value) {
-  const int x0 = std::max(0, static_cast<int>(centre.x() - radius - 1)), x1 = std::min(od.cols - 1, static_cast<int>(centre.x() + radius + 1));
-  const int y0 = std::max(0, static_cast<int>(centre.y() - radius - 1)), y1 = std::min(od.rows - 1, static_cast<int>(centre.y() + radius + 1));
+  const int x0 = std::max(0, static_cast<int>(centre.x() - radius - 1)),
+            x1 = std::min(od.cols - 1, static_cast<int>(centre.x() + radius + 1));
+  const int y0 = std::max(0, static_cast<int>(centre.y() - radius - 1)),
+            y1 = std::min(od.rows - 1, static_cast<int>(centre.y() + radius + 1));
   for (int y = y0; y <= y1; ++y)
     for (int x = x0; x <= x1; ++x) {
       const double c = std::clamp(radius + 0.5 - (Vec2(x, y) - centre).norm(), 0.0, 1.0);
@@ -97,9 +99,16 @@ SectionSpec typical_section(int width, int height, unsigned seed) {
   spec.seed = seed;
   const Ellipse brain{{0.52 * width, 0.5 * height}, 0.34 * width, 0.36 * height, 0.1};
   const double bulb_a = 0.04 * width, bulb_b = 0.07 * height;
-  const Ellipse bulb{{brain.centre.x() - brain.a - bulb_a - 0.012 * width, brain.centre.y() - 0.12 * height}, bulb_a, bulb_b, -0.3};
+  const Ellipse bulb{
+      {brain.centre.x() - brain.a - bulb_a - 0.012 * width, brain.centre.y() - 0.12 * height},
+      bulb_a,
+      bulb_b,
+      -0.3};
   spec.pieces = {brain, bulb};
-  spec.holes = {{{brain.centre.x() + 0.05 * width, brain.centre.y() - 0.06 * height}, 0.07 * width, 0.025 * height, 0.4}};
+  spec.holes = {{{brain.centre.x() + 0.05 * width, brain.centre.y() - 0.06 * height},
+                 0.07 * width,
+                 0.025 * height,
+                 0.4}};
   return spec;
 }
 
@@ -121,8 +130,10 @@ SyntheticSection draw_section(const SectionSpec& spec) {
       const double hole = union_coverage(spec.holes, p);
       tissue_cover.at<float>(y, x) = static_cast<float>(outline * (1 - hole));
       dark_cover.at<float>(y, x) = static_cast<float>(union_coverage(spec.dark_regions, p));
-      const bool inside = std::any_of(spec.pieces.begin(), spec.pieces.end(), [&](const Ellipse& e) { return implicit(e, p) < 0; });
-      const bool in_hole = std::any_of(spec.holes.begin(), spec.holes.end(), [&](const Ellipse& e) { return implicit(e, p) < 0; });
+      const bool inside = std::any_of(spec.pieces.begin(), spec.pieces.end(),
+                                      [&](const Ellipse& e) { return implicit(e, p) < 0; });
+      const bool in_hole = std::any_of(spec.holes.begin(), spec.holes.end(),
+                                       [&](const Ellipse& e) { return implicit(e, p) < 0; });
       if (inside) out.outline_mask.at<std::uint8_t>(y, x) = 255;
       if (inside && !in_hole) out.tissue_mask.at<std::uint8_t>(y, x) = 255;
     }
@@ -132,7 +143,8 @@ SyntheticSection draw_section(const SectionSpec& spec) {
   cv::RNG cv_rng(spec.seed * 7919u + 13u);
   cv_rng.fill(texture, cv::RNG::NORMAL, 0, 1);
   cv::resize(texture, texture, size, 0, 0, cv::INTER_CUBIC);
-  cv::Mat tissue_od = tissue_cover.mul(spec.tissue_od + spec.texture_od * texture + spec.dark_region_od * dark_cover);
+  cv::Mat tissue_od = tissue_cover.mul(spec.tissue_od + spec.texture_od * texture +
+                                       spec.dark_region_od * dark_cover);
 
   // Cells: dart throwing inside the tissue, at least a cell diameter from its outline.
   cv::Mat cell_od = cv::Mat::zeros(size, CV_32F);
@@ -142,11 +154,15 @@ SyntheticSection draw_section(const SectionSpec& spec) {
   const double mix_total = spec.level_mix[0] + spec.level_mix[1] + spec.level_mix[2];
   constexpr double kMaxDiameter = 4.0, kSpacing = 1.4 * kMaxDiameter;
   const int grid = static_cast<int>(kSpacing);
-  std::vector<std::vector<int>> buckets(static_cast<std::size_t>((size.width / grid + 1) * (size.height / grid + 1)));
+  std::vector<std::vector<int>> buckets(
+      static_cast<std::size_t>((size.width / grid + 1) * (size.height / grid + 1)));
   const int grid_cols = size.width / grid + 1;
-  for (int attempt = 0; attempt < 20 * wanted && static_cast<int>(out.cells.size()) < wanted; ++attempt) {
+  for (int attempt = 0; attempt < 20 * wanted && static_cast<int>(out.cells.size()) < wanted;
+       ++attempt) {
     const Vec2 p(unit(rng) * (size.width - 1), unit(rng) * (size.height - 1));
-    if (!out.tissue_mask.at<std::uint8_t>(static_cast<int>(p.y() + 0.5), static_cast<int>(p.x() + 0.5))) continue;
+    if (!out.tissue_mask.at<std::uint8_t>(static_cast<int>(p.y() + 0.5),
+                                          static_cast<int>(p.x() + 0.5)))
+      continue;
     bool clear = distance_to_tissue(spec, p) < -kMaxDiameter;
     for (const Ellipse& h : spec.holes) clear = clear && h.signed_distance(p) > kMaxDiameter;
     const int gx = static_cast<int>(p.x()) / grid, gy = static_cast<int>(p.y()) / grid;
@@ -159,14 +175,17 @@ SyntheticSection draw_section(const SectionSpec& spec) {
       }
     if (!clear) continue;
     const double pick = unit(rng) * mix_total;
-    const CellLevel level = pick < spec.level_mix[0] ? CellLevel::low
+    const CellLevel level = pick < spec.level_mix[0]                       ? CellLevel::low
                             : pick < spec.level_mix[0] + spec.level_mix[1] ? CellLevel::medium
                                                                            : CellLevel::high;
     const double t = unit(rng);
-    const double od = level == CellLevel::low ? 0.08 + 0.05 * t : level == CellLevel::medium ? 0.24 + 0.10 * t : 0.6 + 0.3 * t;
+    const double od = level == CellLevel::low      ? 0.08 + 0.05 * t
+                      : level == CellLevel::medium ? 0.24 + 0.10 * t
+                                                   : 0.6 + 0.3 * t;
     const double diameter = 3.0 + unit(rng) * (kMaxDiameter - 3.0);
     add_disc(cell_od, p, 0.5 * diameter, od);
-    buckets[static_cast<std::size_t>(gy) * grid_cols + gx].push_back(static_cast<int>(out.cells.size()));
+    buckets[static_cast<std::size_t>(gy) * grid_cols + gx].push_back(
+        static_cast<int>(out.cells.size()));
     out.cells.push_back({p, level, od});
   }
   if (spec.blur_px > 0) {
@@ -176,18 +195,26 @@ SyntheticSection draw_section(const SectionSpec& spec) {
 
   // Dust specks (grey) and contamination stains (brown) outside the tissue.
   cv::Mat dust_od = cv::Mat::zeros(size, CV_32F), stain_od = cv::Mat::zeros(size, CV_32F);
-  for (int placed = 0, attempt = 0; placed < spec.dust_specks && attempt < 100 * (spec.dust_specks + 1); ++attempt) {
+  for (int placed = 0, attempt = 0;
+       placed < spec.dust_specks && attempt < 100 * (spec.dust_specks + 1); ++attempt) {
     const Vec2 p(unit(rng) * size.width, unit(rng) * size.height);
     if (distance_to_tissue(spec, p) < 15) continue;
     add_disc(dust_od, p, 0.5 + 2.5 * unit(rng), 0.3 + 0.7 * unit(rng));
     ++placed;
   }
-  for (int placed = 0, attempt = 0; placed < spec.contamination_blobs && attempt < 100 * (spec.contamination_blobs + 1); ++attempt) {
-    const Ellipse blob{{unit(rng) * size.width, unit(rng) * size.height}, 8 + 22 * unit(rng), 6 + 16 * unit(rng), unit(rng) * 3};
+  for (int placed = 0, attempt = 0;
+       placed < spec.contamination_blobs && attempt < 100 * (spec.contamination_blobs + 1);
+       ++attempt) {
+    const Ellipse blob{{unit(rng) * size.width, unit(rng) * size.height},
+                       8 + 22 * unit(rng),
+                       6 + 16 * unit(rng),
+                       unit(rng) * 3};
     if (distance_to_tissue(spec, blob.centre) < 40 + blob.a) continue;
     const double od = 0.15 + 0.25 * unit(rng);
-    for (int y = std::max(0, static_cast<int>(blob.centre.y() - blob.a - 2)); y < std::min(size.height, static_cast<int>(blob.centre.y() + blob.a + 2)); ++y)
-      for (int x = std::max(0, static_cast<int>(blob.centre.x() - blob.a - 2)); x < std::min(size.width, static_cast<int>(blob.centre.x() + blob.a + 2)); ++x)
+    for (int y = std::max(0, static_cast<int>(blob.centre.y() - blob.a - 2));
+         y < std::min(size.height, static_cast<int>(blob.centre.y() + blob.a + 2)); ++y)
+      for (int x = std::max(0, static_cast<int>(blob.centre.x() - blob.a - 2));
+           x < std::min(size.width, static_cast<int>(blob.centre.x() + blob.a + 2)); ++x)
         stain_od.at<float>(y, x) += static_cast<float>(od * coverage(blob, Vec2(x, y)));
     ++placed;
   }
@@ -202,17 +229,22 @@ SyntheticSection draw_section(const SectionSpec& spec) {
   for (int y = 0; y < size.height; ++y)
     for (int x = 0; x < size.width; ++x) {
       const double u = 2.0 * x / size.width - 1, v = 2.0 * y / size.height - 1;
-      const double light = spec.white * (1 - spec.vignette * 0.5 * (u * u + v * v)) * (1 + spec.gradient * 0.5 * u);
-      const double t = tissue_od.at<float>(y, x), c = cell_od.at<float>(y, x), d = dust_od.at<float>(y, x),
-                   s = stain_od.at<float>(y, x);
+      const double light =
+          spec.white * (1 - spec.vignette * 0.5 * (u * u + v * v)) * (1 + spec.gradient * 0.5 * u);
+      const double t = tissue_od.at<float>(y, x), c = cell_od.at<float>(y, x),
+                   d = dust_od.at<float>(y, x), s = stain_od.at<float>(y, x);
       const float* n = noise.ptr<float>(y) + x * channels;
       for (int ch = 0; ch < channels; ++ch) {
-        const double od = spec.grey ? t + c + d + s
-                                    : t * spec.tissue_absorption[ch] + c * spec.cell_absorption[ch] +
-                                          d * dust_absorption[ch] + s * stain_absorption[ch];
-        const double value = std::clamp(std::round(light * std::pow(10.0, -od) * full + n[ch]), 0.0, full);
-        if (spec.sixteen_bit) out.image.ptr<std::uint16_t>(y)[x * channels + ch] = static_cast<std::uint16_t>(value);
-        else out.image.ptr<std::uint8_t>(y)[x * channels + ch] = static_cast<std::uint8_t>(value);
+        const double od = spec.grey
+                              ? t + c + d + s
+                              : t * spec.tissue_absorption[ch] + c * spec.cell_absorption[ch] +
+                                    d * dust_absorption[ch] + s * stain_absorption[ch];
+        const double value =
+            std::clamp(std::round(light * std::pow(10.0, -od) * full + n[ch]), 0.0, full);
+        if (spec.sixteen_bit)
+          out.image.ptr<std::uint16_t>(y)[x * channels + ch] = static_cast<std::uint16_t>(value);
+        else
+          out.image.ptr<std::uint8_t>(y)[x * channels + ch] = static_cast<std::uint8_t>(value);
       }
     }
   return out;

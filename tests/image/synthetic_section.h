@@ -4,11 +4,10 @@
 // hole, detached pieces, stained cells of known level, uneven illumination, dust and
 // contamination, sensor noise. Rendered physically: optical densities add, the light is
 // 10^-OD times the illumination, then quantised.
+#include <opencv2/core.hpp>
 #include <optional>
 #include <random>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "geneatlas/core/geometry.h"
 #include "geneatlas/image/cells.h"
@@ -38,21 +37,22 @@ struct SectionSpec {
   double pixel_size_um = 3.3;
   std::vector<Ellipse> pieces;  // tissue: union of these
   std::vector<Ellipse> holes;   // removed from the tissue (ventricles)
-  std::vector<Ellipse> dark_regions;  // inside the tissue, darker by dark_region_od (internal edges)
+  std::vector<Ellipse>
+      dark_regions;  // inside the tissue, darker by dark_region_od (internal edges)
   double dark_region_od = 0.0;
-  double tissue_od = 0.08;     // mean OD of unstained tissue
-  double texture_od = 0.012;   // amplitude of smooth texture
+  double tissue_od = 0.08;                       // mean OD of unstained tissue
+  double texture_od = 0.012;                     // amplitude of smooth texture
   cv::Vec3d tissue_absorption{0.85, 1.2, 0.95};  // relative OD per channel, B G R (mean 1)
   cv::Vec3d cell_absorption{0.55, 1.15, 1.3};
   double expressing_per_mm2 = 1500;
   std::vector<double> level_mix{1, 1, 1};  // relative share of low, medium, high
-  double white = 0.96;                // illumination at the centre, fraction of full scale
-  double vignette = 0.25;             // brightness loss at the corners
-  double gradient = 0.12;             // brightness change from left to right edge
-  double noise = 2.0;                 // sensor noise sigma, 8-bit levels
-  double blur_px = 0.7;               // optics
-  int dust_specks = 40;               // small dark specks outside the tissue
-  int contamination_blobs = 0;        // larger stains outside the tissue
+  double white = 0.96;                     // illumination at the centre, fraction of full scale
+  double vignette = 0.25;                  // brightness loss at the corners
+  double gradient = 0.12;                  // brightness change from left to right edge
+  double noise = 2.0;                      // sensor noise sigma, 8-bit levels
+  double blur_px = 0.7;                    // optics
+  int dust_specks = 40;                    // small dark specks outside the tissue
+  int contamination_blobs = 0;             // larger stains outside the tissue
   bool sixteen_bit = false;
   bool grey = false;
   unsigned seed = 1;

@@ -21,7 +21,8 @@ BoundaryScore score_boundary(const BoundaryPoints& points, const std::vector<Ell
       }
     score.mean_distance_px += distance;
     score.max_distance_px = std::max(score.max_distance_px, distance);
-    const double cosine = std::clamp(nearest->normal_near(p).dot(points.normals.row(i).transpose()), -1.0, 1.0);
+    const double cosine =
+        std::clamp(nearest->normal_near(p).dot(points.normals.row(i).transpose()), -1.0, 1.0);
     errors.push_back(std::acos(cosine) * 180 / std::numbers::pi);
   }
   if (errors.empty()) return score;
@@ -32,7 +33,8 @@ BoundaryScore score_boundary(const BoundaryPoints& points, const std::vector<Ell
   return score;
 }
 
-CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueCell>& truth, double max_distance_px) {
+CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueCell>& truth,
+                      double max_distance_px) {
   CellScore score;
   score.truth = static_cast<int>(truth.size());
   score.detected = static_cast<int>(detected.size());
@@ -41,7 +43,8 @@ CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueC
   std::vector<std::tuple<double, int, int>> pairs;
   std::vector<std::pair<long long, int>> keyed;
   const auto key = [&](const Vec2& p, int dx, int dy) {
-    return (static_cast<long long>(std::floor(p.x() / cell)) + dx) * 1000003LL + static_cast<long long>(std::floor(p.y() / cell)) + dy;
+    return (static_cast<long long>(std::floor(p.x() / cell)) + dx) * 1000003LL +
+           static_cast<long long>(std::floor(p.y() / cell)) + dy;
   };
   for (int j = 0; j < score.detected; ++j) keyed.emplace_back(key(detected[j].position, 0, 0), j);
   std::sort(keyed.begin(), keyed.end());
@@ -49,7 +52,8 @@ CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueC
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy) {
         const long long k = key(truth[i].position, dx, dy);
-        for (auto it = std::lower_bound(keyed.begin(), keyed.end(), std::make_pair(k, -1)); it != keyed.end() && it->first == k; ++it) {
+        for (auto it = std::lower_bound(keyed.begin(), keyed.end(), std::make_pair(k, -1));
+             it != keyed.end() && it->first == k; ++it) {
           const double d = (detected[it->second].position - truth[i].position).norm();
           if (d <= max_distance_px) pairs.emplace_back(d, i, it->second);
         }

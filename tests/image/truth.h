@@ -24,10 +24,13 @@ struct CellScore {
   double precision() const { return detected ? static_cast<double>(matched) / detected : 0; }
   double recall() const { return truth ? static_cast<double>(matched) / truth : 0; }
   double f1() const { return matched ? 2 * precision() * recall() / (precision() + recall()) : 0; }
-  double level_accuracy() const { return matched ? static_cast<double>(level_correct) / matched : 0; }
+  double level_accuracy() const {
+    return matched ? static_cast<double>(level_correct) / matched : 0;
+  }
 };
 
 // One-to-one matching, closest pairs first, within max_distance_px.
-CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueCell>& truth, double max_distance_px);
+CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueCell>& truth,
+                      double max_distance_px);
 
 }  // namespace geneatlas::image::test

@@ -42,7 +42,8 @@ ImageAnalysis analyze_image(const cv::Mat& image, const AnalysisOptions& options
   a.cells = detect_cells(a.flat.od, a.segmentation.mask, options.pixel_size_um, options.cells);
   for (const Cell& cell : a.cells.cells) ++a.counts[static_cast<int>(cell.level)];
   a.counts[0] = std::lround(estimate_none_cells(a.segmentation.tissue_area_um2,
-                                                static_cast<int>(a.cells.cells.size()), options.cells.density_per_mm2));
+                                                static_cast<int>(a.cells.cells.size()),
+                                                options.cells.density_per_mm2));
   a.times.cells = clock.lap();
   if (options.find_internal_edges) {
     a.internal = internal_edges(a.flat.od, a.segmentation, options.pixel_size_um, options.internal);

@@ -1,9 +1,8 @@
 #pragma once
 // The whole analysis of one section image: flatten, segment, boundary, cells.
 // The same path serves real brightfield ISH images and the phantoms.
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "geneatlas/image/boundary.h"
 #include "geneatlas/image/cells.h"
@@ -26,8 +25,11 @@ struct AnalysisOptions {
 };
 
 struct StageTimes {  // seconds
-  double optical_density = 0, flatten = 0, segmentation = 0, boundary = 0, cells = 0, internal_edges = 0;
-  double total() const { return optical_density + flatten + segmentation + boundary + cells + internal_edges; }
+  double optical_density = 0, flatten = 0, segmentation = 0, boundary = 0, cells = 0,
+         internal_edges = 0;
+  double total() const {
+    return optical_density + flatten + segmentation + boundary + cells + internal_edges;
+  }
 };
 
 struct ImageAnalysis {
@@ -38,7 +40,7 @@ struct ImageAnalysis {
   BoundaryPoints boundary;
   BoundaryPoints internal;  // empty unless find_internal_edges
   CellDetection cells;
-  LevelCounts counts{};     // whole section; none estimated from the tissue area
+  LevelCounts counts{};  // whole section; none estimated from the tissue area
   StageTimes times;
 };
 

@@ -3,9 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <unordered_map>
-
 #include <opencv2/imgproc.hpp>
+#include <unordered_map>
 
 #include "geneatlas/core/error.h"
 
@@ -20,7 +19,8 @@ std::vector<Vec2> resample_closed(const std::vector<Vec2>& line, long count) {
   const std::size_t n = line.size();
   const auto at = [&](std::size_t i) { return line[i % n]; };
   std::vector<double> cumulative(n + 1, 0.0);
-  for (std::size_t i = 0; i < n; ++i) cumulative[i + 1] = cumulative[i] + (at(i + 1) - at(i)).norm();
+  for (std::size_t i = 0; i < n; ++i)
+    cumulative[i + 1] = cumulative[i] + (at(i + 1) - at(i)).norm();
   const double length = cumulative[n];
   std::vector<Vec2> out(static_cast<std::size_t>(count));
   std::size_t segment = 0;
@@ -36,16 +36,19 @@ std::vector<Vec2> resample_closed(const std::vector<Vec2>& line, long count) {
 
 double closed_length(const std::vector<Vec2>& line) {
   double length = 0;
-  for (std::size_t i = 0; i < line.size(); ++i) length += (line[(i + 1) % line.size()] - line[i]).norm();
+  for (std::size_t i = 0; i < line.size(); ++i)
+    length += (line[(i + 1) % line.size()] - line[i]).norm();
   return length;
 }
 
 std::vector<double> gaussian_weights(double sigma_samples, std::size_t max_radius) {
-  const auto radius = std::min<std::size_t>(max_radius, static_cast<std::size_t>(std::ceil(3 * sigma_samples)));
+  const auto radius =
+      std::min<std::size_t>(max_radius, static_cast<std::size_t>(std::ceil(3 * sigma_samples)));
   std::vector<double> w(radius + 1);
   double total = 0;
   for (std::size_t k = 0; k <= radius; ++k) {
-    w[k] = sigma_samples > 0 ? std::exp(-0.5 * k * k / (sigma_samples * sigma_samples)) : (k == 0 ? 1.0 : 0.0);
+    w[k] = sigma_samples > 0 ? std::exp(-0.5 * k * k / (sigma_samples * sigma_samples))
+                             : (k == 0 ? 1.0 : 0.0);
     total += k == 0 ? w[k] : 2 * w[k];
   }
   for (double& x : w) x /= total;
@@ -86,7 +89,8 @@ float bilinear(const cv::Mat& field, double x, double y) {
   const double fx = x - x0, fy = y - y0;
   const float* r0 = field.ptr<float>(y0);
   const float* r1 = field.ptr<float>(y1);
-  return static_cast<float>((1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x1]) + fy * ((1 - fx) * r1[x0] + fx * r1[x1]));
+  return static_cast<float>((1 - fy) * ((1 - fx) * r0[x0] + fx * r0[x1]) +
+                            fy * ((1 - fx) * r1[x0] + fx * r1[x1]));
 }
 
 // Offset along the outward normal where the field falls through the threshold, the
@@ -112,7 +116,8 @@ double threshold_crossing(const cv::Mat& field, double threshold, const Vec2& p,
   return best;
 }
 
-BoundaryPoints make_points(const std::vector<Vec2>& points, const std::vector<Vec2>& normals, std::vector<int> piece) {
+BoundaryPoints make_points(const std::vector<Vec2>& points, const std::vector<Vec2>& normals,
+                           std::vector<int> piece) {
   BoundaryPoints out;
   out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
   out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
@@ -126,7 +131,8 @@ BoundaryPoints make_points(const std::vector<Vec2>& points, const std::vector<Ve
 
 }  // namespace
 
-BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_size_um, const BoundaryOptions& options) {
+BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_size_um,
+                              const BoundaryOptions& options) {
   GENEATLAS_ASSERT(pixel_size_um > 0, "pixel size must be positive");
   std::vector<Vec2> points, normals;
   std::vector<int> piece;
@@ -138,23 +144,29 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
     // staircase of the pixel chain is ~5% longer than the outline it follows).
     std::vector<Vec2> chain(contour.size());
     for (std::size_t i = 0; i < contour.size(); ++i) chain[i] = Vec2(contour[i].x, contour[i].y);
-    const std::vector<Vec2> dense = resample_closed(chain, std::max(8L, std::lround(closed_length(chain) / kDenseStepPx)));
+    const std::vector<Vec2> dense =
+        resample_closed(chain, std::max(8L, std::lround(closed_length(chain) / kDenseStepPx)));
     const auto half = dense.size() / 2 - 1;
-    const auto position_w = gaussian_weights(options.position_smoothing_um / pixel_size_um / kDenseStepPx, half);
-    const auto normal_w = gaussian_weights(options.normal_smoothing_um / pixel_size_um / kDenseStepPx, half);
+    const auto position_w =
+        gaussian_weights(options.position_smoothing_um / pixel_size_um / kDenseStepPx, half);
+    const auto normal_w =
+        gaussian_weights(options.normal_smoothing_um / pixel_size_um / kDenseStepPx, half);
     const std::vector<Vec2> smooth = smoothed_closed(dense, position_w);
     const std::vector<Vec2> smoother = smoothed_closed(dense, normal_w);
     const double outward_sign = signed_area(dense) > 0 ? 1.0 : -1.0;
-    const long count = std::max(3L, std::lround(closed_length(smooth) / (options.spacing_um / pixel_size_um)));
+    const long count =
+        std::max(3L, std::lround(closed_length(smooth) / (options.spacing_um / pixel_size_um)));
     const std::vector<Vec2> samples = resample_closed(smooth, count);
     const std::vector<Vec2> tangent_samples = resample_closed(smoother, 2 * count);
     for (long k = 0; k < count; ++k) {
-      const Vec2 tangent = tangent_samples[2 * k + 1] - tangent_samples[(2 * k + 2 * count - 1) % (2 * count)];
+      const Vec2 tangent =
+          tangent_samples[2 * k + 1] - tangent_samples[(2 * k + 2 * count - 1) % (2 * count)];
       if (tangent.norm() < 1e-12) continue;
       const Vec2 normal = outward_sign * Vec2(tangent.y(), -tangent.x()).normalized();
       Vec2 p = samples[k];
       if (options.refine_subpixel && !segmentation.smoothed_od.empty())
-        p += threshold_crossing(segmentation.smoothed_od, segmentation.threshold_od, p, normal) * normal;
+        p += threshold_crossing(segmentation.smoothed_od, segmentation.threshold_od, p, normal) *
+             normal;
       points.push_back(p);
       normals.push_back(normal);
       piece.push_back(static_cast<int>(o));
@@ -163,9 +175,10 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
   return make_points(points, normals, std::move(piece));
 }
 
-BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmentation, double pixel_size_um,
-                              const InternalEdgeOptions& options) {
-  GENEATLAS_ASSERT(flat_od.type() == CV_32F && flat_od.size() == segmentation.mask.size(), "flattened OD expected");
+BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmentation,
+                              double pixel_size_um, const InternalEdgeOptions& options) {
+  GENEATLAS_ASSERT(flat_od.type() == CV_32F && flat_od.size() == segmentation.mask.size(),
+                   "flattened OD expected");
   if (segmentation.outlines.empty()) return {};
   // The edges are smoothed over several pixels anyway: work at a reduced resolution
   // (factor 2 at the defaults), with pixel_size_um standing for the reduced pixel.
@@ -179,9 +192,11 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
     pixel_size_um *= factor;
   }
   // Cells are small dark peaks; a grey opening a little larger than a cell removes them.
-  const int cell_px = std::max(3, static_cast<int>(std::lround(options.cell_removal_um / pixel_size_um)) | 1);
+  const int cell_px =
+      std::max(3, static_cast<int>(std::lround(options.cell_removal_um / pixel_size_um)) | 1);
   cv::Mat field;
-  cv::morphologyEx(od, field, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {cell_px, cell_px}));
+  cv::morphologyEx(od, field, cv::MORPH_OPEN,
+                   cv::getStructuringElement(cv::MORPH_ELLIPSE, {cell_px, cell_px}));
   const double sigma = options.smoothing_um / pixel_size_um;
   cv::GaussianBlur(field, field, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
   cv::Mat gx, gy;
@@ -194,9 +209,11 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
   gx.convertTo(dx, CV_16S, scale);
   gy.convertTo(dy, CV_16S, scale);
   cv::Canny(dx, dy, edges, 500, 1000, true);
-  const int margin = std::max(1, static_cast<int>(std::lround(options.border_margin_um / pixel_size_um)));
+  const int margin =
+      std::max(1, static_cast<int>(std::lround(options.border_margin_um / pixel_size_um)));
   cv::Mat inner;
-  cv::erode(tissue, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  cv::erode(tissue, inner,
+            cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
   edges &= inner;
   cv::Mat labels;
   const int count = cv::connectedComponents(edges, labels, 8, CV_32S);
@@ -207,12 +224,14 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
   for (int y = 0; y < labels.rows; ++y)
     for (int x = 0; x < labels.cols; ++x) {
       const int label = labels.at<int>(y, x);
-      extents[label] = sizes[label]++ ? (extents[label] | cv::Rect(x, y, 1, 1)) : cv::Rect(x, y, 1, 1);
+      extents[label] =
+          sizes[label]++ ? (extents[label] | cv::Rect(x, y, 1, 1)) : cv::Rect(x, y, 1, 1);
     }
   const double min_pixels = options.min_length_um / pixel_size_um;
   std::vector<char> long_edge(count, 0);
   for (int label = 1; label < count; ++label)
-    long_edge[label] = sizes[label] >= min_pixels && std::max(extents[label].width, extents[label].height) >= 0.5 * min_pixels;
+    long_edge[label] = sizes[label] >= min_pixels &&
+                       std::max(extents[label].width, extents[label].height) >= 0.5 * min_pixels;
   const double spacing = options.spacing_um / pixel_size_um;
   // Thin each long edge to points about `spacing` apart with a hash grid of that cell size.
   std::unordered_map<long long, std::vector<Vec2>> grid;
@@ -237,7 +256,7 @@ BoundaryPoints internal_edges(const cv::Mat& flat_od, const Segmentation& segmen
       if (gradient.norm() < 1e-12) continue;
       grid[key(cx, cy)].push_back(p);
       points.push_back((p.array() + 0.5) * factor - 0.5);  // back to full-resolution pixels
-      normals.push_back(-gradient.normalized());  // OD falls toward the lighter side
+      normals.push_back(-gradient.normalized());           // OD falls toward the lighter side
     }
   return make_points(points, normals, std::vector<int>(points.size(), -1));
 }

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/imgproc.hpp>
 
 #include "geneatlas/core/error.h"
@@ -12,10 +11,14 @@ namespace geneatlas::image {
 
 const char* to_string(CellLevel level) {
   switch (level) {
-    case CellLevel::none: return "none";
-    case CellLevel::low: return "low";
-    case CellLevel::medium: return "medium";
-    case CellLevel::high: return "high";
+    case CellLevel::none:
+      return "none";
+    case CellLevel::low:
+      return "low";
+    case CellLevel::medium:
+      return "medium";
+    case CellLevel::high:
+      return "high";
   }
   return "?";
 }
@@ -25,8 +28,11 @@ namespace {
 // Unstained tissue OD on a grid of blocks, bilinearly interpolated between block centres.
 class ReferenceField {
  public:
-  ReferenceField(const cv::Mat& smoothed, const cv::Mat& tissue, int block_px, const CellOptions& options)
-      : block_(block_px), cols_((smoothed.cols + block_px - 1) / block_px), rows_((smoothed.rows + block_px - 1) / block_px),
+  ReferenceField(const cv::Mat& smoothed, const cv::Mat& tissue, int block_px,
+                 const CellOptions& options)
+      : block_(block_px),
+        cols_((smoothed.cols + block_px - 1) / block_px),
+        rows_((smoothed.rows + block_px - 1) / block_px),
         values_(static_cast<std::size_t>(cols_) * rows_, 0.0f) {
     std::vector<char> valid(values_.size(), 0);
     std::vector<float> samples, block_values;
@@ -34,7 +40,8 @@ class ReferenceField {
       for (int bx = 0; bx < cols_; ++bx) {
         samples.clear();
         int visited = 0;
-        const int y_end = std::min(smoothed.rows, (by + 1) * block_px), x_end = std::min(smoothed.cols, (bx + 1) * block_px);
+        const int y_end = std::min(smoothed.rows, (by + 1) * block_px),
+                  x_end = std::min(smoothed.cols, (bx + 1) * block_px);
         for (int y = by * block_px; y < y_end; y += 2) {
           const float* s = smoothed.ptr<float>(y);
           const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
@@ -55,14 +62,20 @@ class ReferenceField {
   }
 
   double global() const { return global_; }
-  float nearest(int x, int y) const { return values_[static_cast<std::size_t>(y / block_) * cols_ + x / block_]; }
+  float nearest(int x, int y) const {
+    return values_[static_cast<std::size_t>(y / block_) * cols_ + x / block_];
+  }
   double at(double x, double y) const {
-    const double u = std::clamp(x / block_ - 0.5, 0.0, cols_ - 1.0), v = std::clamp(y / block_ - 0.5, 0.0, rows_ - 1.0);
+    const double u = std::clamp(x / block_ - 0.5, 0.0, cols_ - 1.0),
+                 v = std::clamp(y / block_ - 0.5, 0.0, rows_ - 1.0);
     const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
     const int u1 = std::min(u0 + 1, cols_ - 1), v1 = std::min(v0 + 1, rows_ - 1);
     const double fu = u - u0, fv = v - v0;
-    const auto value = [&](int bu, int bv) { return values_[static_cast<std::size_t>(bv) * cols_ + bu]; };
-    return (1 - fv) * ((1 - fu) * value(u0, v0) + fu * value(u1, v0)) + fv * ((1 - fu) * value(u0, v1) + fu * value(u1, v1));
+    const auto value = [&](int bu, int bv) {
+      return values_[static_cast<std::size_t>(bv) * cols_ + bu];
+    };
+    return (1 - fv) * ((1 - fu) * value(u0, v0) + fu * value(u1, v0)) +
+           fv * ((1 - fu) * value(u0, v1) + fu * value(u1, v1));
   }
 
  private:
@@ -101,9 +114,11 @@ CellLevel level_of(double signal, const CellOptions& options) {
 
 }  // namespace
 
-CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double pixel_size_um, const CellOptions& options) {
-  GENEATLAS_ASSERT(flat_od.type() == CV_32F && tissue.type() == CV_8U && flat_od.size() == tissue.size(),
-                   "flattened OD and a tissue mask of the same size expected");
+CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double pixel_size_um,
+                           const CellOptions& options) {
+  GENEATLAS_ASSERT(
+      flat_od.type() == CV_32F && tissue.type() == CV_8U && flat_od.size() == tissue.size(),
+      "flattened OD and a tissue mask of the same size expected");
   GENEATLAS_ASSERT(options.low_od <= options.medium_od && options.medium_od <= options.high_od,
                    "level thresholds must increase");
   CellDetection detection;
@@ -112,7 +127,8 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
   const double sigma = std::max(0.5, 0.2 * diameter_px);
   cv::Mat smoothed;
   cv::GaussianBlur(flat_od, smoothed, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
-  const int block_px = std::max(8, static_cast<int>(std::lround(options.reference_block_um / pixel_size_um)));
+  const int block_px =
+      std::max(8, static_cast<int>(std::lround(options.reference_block_um / pixel_size_um)));
   const ReferenceField reference(smoothed, tissue, block_px, options);
   detection.reference_od = reference.global();
 
@@ -125,10 +141,12 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
     for (int x = r; x < smoothed.cols - r; ++x) {
       if (!t[x] || s[x] - reference.nearest(x, y) < loose || !is_peak(smoothed, x, y, r)) continue;
       const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
-      const double py = y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
+      const double py =
+          y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
       const double signal = s[x] - reference.at(px, py);
       if (signal < options.low_od) continue;
-      detection.cells.push_back({Vec2(px, py), level_of(signal, options), static_cast<float>(signal)});
+      detection.cells.push_back(
+          {Vec2(px, py), level_of(signal, options), static_cast<float>(signal)});
     }
   }
   return detection;
@@ -138,16 +156,21 @@ double estimate_none_cells(double tissue_area_um2, int expressing_cells, double 
   return std::max(0.0, density_per_mm2 * tissue_area_um2 * 1e-6 - expressing_cells);
 }
 
-CellCounter::CellCounter(const cv::Mat& tissue, const std::vector<Cell>& cells, double pixel_size_um,
-                         double density_per_mm2)
-    : tissue_(tissue.clone()), cells_(cells), pixel_size_um_(pixel_size_um), density_per_mm2_(density_per_mm2) {
+CellCounter::CellCounter(const cv::Mat& tissue, const std::vector<Cell>& cells,
+                         double pixel_size_um, double density_per_mm2)
+    : tissue_(tissue.clone()),
+      cells_(cells),
+      pixel_size_um_(pixel_size_um),
+      density_per_mm2_(density_per_mm2) {
   GENEATLAS_ASSERT(tissue.type() == CV_8U, "tissue mask must be CV_8U");
   buckets_x_ = std::max(1, (tissue.cols + bucket_px_ - 1) / bucket_px_);
   buckets_y_ = std::max(1, (tissue.rows + bucket_px_ - 1) / bucket_px_);
   buckets_.resize(static_cast<std::size_t>(buckets_x_) * buckets_y_);
   for (std::size_t i = 0; i < cells_.size(); ++i) {
-    const int bx = std::clamp(static_cast<int>(cells_[i].position.x() / bucket_px_), 0, buckets_x_ - 1);
-    const int by = std::clamp(static_cast<int>(cells_[i].position.y() / bucket_px_), 0, buckets_y_ - 1);
+    const int bx =
+        std::clamp(static_cast<int>(cells_[i].position.x() / bucket_px_), 0, buckets_x_ - 1);
+    const int by =
+        std::clamp(static_cast<int>(cells_[i].position.y() / bucket_px_), 0, buckets_y_ - 1);
     buckets_[static_cast<std::size_t>(by) * buckets_x_ + bx].push_back(static_cast<int>(i));
   }
 }
@@ -158,7 +181,8 @@ bool inside_polygon(const Positions& polygon, const Vec2& p) {
   bool inside = false;
   for (Eigen::Index i = 0, j = polygon.rows() - 1; i < polygon.rows(); j = i++) {
     const double xi = polygon(i, 0), yi = polygon(i, 1), xj = polygon(j, 0), yj = polygon(j, 1);
-    if ((yi > p.y()) != (yj > p.y()) && p.x() < (xj - xi) * (p.y() - yi) / (yj - yi) + xi) inside = !inside;
+    if ((yi > p.y()) != (yj > p.y()) && p.x() < (xj - xi) * (p.y() - yi) / (yj - yi) + xi)
+      inside = !inside;
   }
   return inside;
 }
@@ -207,10 +231,12 @@ LevelCounts CellCounter::count(const Positions& polygon) const {
     for (int by = box.y / bucket_px_; by <= (box.y + box.height - 1) / bucket_px_; ++by)
       for (int bx = box.x / bucket_px_; bx <= (box.x + box.width - 1) / bucket_px_; ++bx)
         for (int i : buckets_[static_cast<std::size_t>(by) * buckets_x_ + bx])
-          if (inside_polygon(polygon, cells_[i].position)) ++counts[static_cast<int>(cells_[i].level)];
+          if (inside_polygon(polygon, cells_[i].position))
+            ++counts[static_cast<int>(cells_[i].level)];
   }
   const long expressing = counts[1] + counts[2] + counts[3];
-  counts[0] = std::lround(estimate_none_cells(tissue_area_um2(polygon), static_cast<int>(expressing), density_per_mm2_));
+  counts[0] = std::lround(estimate_none_cells(tissue_area_um2(polygon),
+                                              static_cast<int>(expressing), density_per_mm2_));
   return counts;
 }
 

@@ -10,9 +10,8 @@
 // dimmer slide, or a tissue tint that differs between slides, does not shift the levels.
 // Thresholds are in OD units (mean over the colour channels) above that reference.
 #include <array>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "geneatlas/core/geometry.h"
 
@@ -34,8 +33,8 @@ struct CellOptions {
   double low_od = 0.05;            // signal at least this: a detected (low) cell
   double medium_od = 0.15;
   double high_od = 0.35;
-  double reference_block_um = 100;      // blocks for the unstained tissue level
-  double reference_quantile = 0.2;      // of the tissue OD in a block
+  double reference_block_um = 100;           // blocks for the unstained tissue level
+  double reference_quantile = 0.2;           // of the tissue OD in a block
   double reference_max_deviation_od = 0.03;  // local reference within this of the image-wide one
   // Cells per mm² of section, expressing or not. Default from the description of the
   // images in issue 4 (about 4,000 cells/mm² in a 20 µm section); see docs/image_analysis.md.
@@ -61,7 +60,8 @@ using LevelCounts = std::array<long, 4>;
 // copy of the tissue mask and a bucket grid of the cells.
 class CellCounter {
  public:
-  CellCounter(const cv::Mat& tissue, const std::vector<Cell>& cells, double pixel_size_um, double density_per_mm2);
+  CellCounter(const cv::Mat& tissue, const std::vector<Cell>& cells, double pixel_size_um,
+              double density_per_mm2);
 
   // `polygon`: k x 2 vertex positions in pixels (either orientation, simple polygon).
   // A cell counts when its position is inside; tissue area is the number of tissue

@@ -1,13 +1,13 @@
 #include "geneatlas/image/decode.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <array>
 #include <fstream>
-#include <vector>
-
-#include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <vector>
 
 #include "geneatlas/core/error.h"
 
@@ -37,8 +37,10 @@ bool starts_with(std::span<const std::uint8_t> b, std::initializer_list<std::uin
 
 ImageHeader png_header(std::span<const std::uint8_t> b, const std::string& name) {
   // Signature (8 bytes), then the IHDR chunk: length, "IHDR", width, height (big endian).
-  if (b.size() < 24 || read_be(b, 12, 4) != 0x49484452u) fail(name, "PNG header (IHDR) is missing or cut short");
-  return {ImageFormat::png, static_cast<int>(std::min<std::uint32_t>(read_be(b, 16, 4), 0x7fffffff)),
+  if (b.size() < 24 || read_be(b, 12, 4) != 0x49484452u)
+    fail(name, "PNG header (IHDR) is missing or cut short");
+  return {ImageFormat::png,
+          static_cast<int>(std::min<std::uint32_t>(read_be(b, 16, 4), 0x7fffffff)),
           static_cast<int>(std::min<std::uint32_t>(read_be(b, 20, 4), 0x7fffffff))};
 }
 
@@ -59,10 +61,12 @@ ImageHeader jpeg_header(std::span<const std::uint8_t> b, const std::string& name
     }
     if (marker == 0xD9 || marker == 0xDA) break;  // end of image or scan before any frame
     const std::size_t length = read_be(b, i + 2, 2);
-    const bool is_frame = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
+    const bool is_frame =
+        marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
     if (is_frame) {
       if (i + 9 > b.size()) break;
-      return {ImageFormat::jpeg, static_cast<int>(read_be(b, i + 7, 2)), static_cast<int>(read_be(b, i + 5, 2))};
+      return {ImageFormat::jpeg, static_cast<int>(read_be(b, i + 7, 2)),
+              static_cast<int>(read_be(b, i + 5, 2))};
     }
     if (length < 2) fail(name, fmt::format("JPEG segment at byte {} has length {}", i, length));
     i += 2 + length;
@@ -77,7 +81,8 @@ ImageHeader tiff_header(std::span<const std::uint8_t> b, const std::string& name
     return little ? read_le(b, at, bytes) : read_be(b, at, bytes);
   };
   const std::uint32_t version = rd(2, 2);
-  if (version != 42) fail(name, fmt::format("TIFF version {} is not supported (classic TIFF expected)", version));
+  if (version != 42)
+    fail(name, fmt::format("TIFF version {} is not supported (classic TIFF expected)", version));
   const std::size_t ifd = rd(4, 4);
   const std::size_t entries = rd(ifd, 2);
   long width = -1, height = -1;
@@ -91,7 +96,8 @@ ImageHeader tiff_header(std::span<const std::uint8_t> b, const std::string& name
     (tag == 256 ? width : height) = value;
   }
   if (width < 0 || height < 0) fail(name, "TIFF directory has no image width or length");
-  return {ImageFormat::tiff, static_cast<int>(std::min(width, 0x7fffffffL)), static_cast<int>(std::min(height, 0x7fffffffL))};
+  return {ImageFormat::tiff, static_cast<int>(std::min(width, 0x7fffffffL)),
+          static_cast<int>(std::min(height, 0x7fffffffL))};
 }
 
 // Whether the encoded stream reaches its end marker (a cut file decodes without error in
@@ -113,9 +119,12 @@ bool reaches_end_marker(std::span<const std::uint8_t> b, ImageFormat format) {
 
 const char* format_name(ImageFormat format) {
   switch (format) {
-    case ImageFormat::png: return "PNG";
-    case ImageFormat::jpeg: return "JPEG";
-    case ImageFormat::tiff: return "TIFF";
+    case ImageFormat::png:
+      return "PNG";
+    case ImageFormat::jpeg:
+      return "JPEG";
+    case ImageFormat::tiff:
+      return "TIFF";
   }
   return "?";
 }
@@ -124,32 +133,38 @@ const char* format_name(ImageFormat format) {
 
 ImageHeader read_image_header(std::span<const std::uint8_t> bytes, const std::string& name) {
   if (bytes.empty()) fail(name, "file is empty");
-  if (starts_with(bytes, {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A})) return png_header(bytes, name);
+  if (starts_with(bytes, {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A}))
+    return png_header(bytes, name);
   if (starts_with(bytes, {0xFF, 0xD8, 0xFF})) return jpeg_header(bytes, name);
-  if (starts_with(bytes, {'I', 'I'}) || starts_with(bytes, {'M', 'M'})) return tiff_header(bytes, name);
+  if (starts_with(bytes, {'I', 'I'}) || starts_with(bytes, {'M', 'M'}))
+    return tiff_header(bytes, name);
   fail(name, "not a PNG, JPEG or TIFF file");
 }
 
 cv::Mat decode_image(std::span<const std::uint8_t> bytes, const std::string& name, int max_side) {
   const ImageHeader header = read_image_header(bytes, name);
   if (header.width <= 0 || header.height <= 0)
-    fail(name, fmt::format("{} header gives an empty size {} x {}", format_name(header.format), header.width, header.height));
+    fail(name, fmt::format("{} header gives an empty size {} x {}", format_name(header.format),
+                           header.width, header.height));
   if (header.width > max_side || header.height > max_side)
     fail(name, fmt::format("{} x {} px exceeds the limit of {} px a side; refused before decoding",
                            header.width, header.height, max_side));
   if (!reaches_end_marker(bytes, header.format))
     fail(name, fmt::format("{} data is truncated (no end marker)", format_name(header.format)));
-  const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<std::uint8_t*>(bytes.data()));
+  const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U,
+                       const_cast<std::uint8_t*>(bytes.data()));
   cv::Mat image;
   try {
     image = cv::imdecode(buffer, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
   } catch (const cv::Exception& e) {
     fail(name, fmt::format("{} decoder failed: {}", format_name(header.format), e.what()));
   }
-  if (image.empty()) fail(name, fmt::format("{} data is corrupt or truncated (decoder failed)", format_name(header.format)));
+  if (image.empty())
+    fail(name, fmt::format("{} data is corrupt or truncated (decoder failed)",
+                           format_name(header.format)));
   if (image.cols != header.width || image.rows != header.height)
-    fail(name, fmt::format("decoded size {} x {} differs from the header's {} x {}", image.cols, image.rows,
-                           header.width, header.height));
+    fail(name, fmt::format("decoded size {} x {} differs from the header's {} x {}", image.cols,
+                           image.rows, header.width, header.height));
   if (image.depth() != CV_8U && image.depth() != CV_16U)
     fail(name, "only 8 and 16 bit integer samples are supported");
   if (image.channels() == 4) cv::cvtColor(image, image, cv::COLOR_BGRA2BGR);
@@ -159,14 +174,16 @@ cv::Mat decode_image(std::span<const std::uint8_t> bytes, const std::string& nam
     image = grey;
   }
   if (image.channels() != 1 && image.channels() != 3)
-    fail(name, fmt::format("{} channels are not supported (grey or colour expected)", image.channels()));
+    fail(name,
+         fmt::format("{} channels are not supported (grey or colour expected)", image.channels()));
   return image;
 }
 
 cv::Mat load_image(const std::filesystem::path& file, int max_side) {
   std::ifstream in(file, std::ios::binary);
   if (!in) throw Error(fmt::format("image {}: cannot open the file", file.string()));
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                  std::istreambuf_iterator<char>());
   return decode_image(bytes, file.string(), max_side);
 }
 

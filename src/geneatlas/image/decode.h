@@ -6,10 +6,9 @@
 // decoded into a partly grey picture (libjpeg only warns on a premature end).
 #include <cstdint>
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <span>
 #include <string>
-
-#include <opencv2/core.hpp>
 
 namespace geneatlas::image {
 

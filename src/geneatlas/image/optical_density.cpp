@@ -1,9 +1,8 @@
 #include "geneatlas/image/optical_density.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
 
 #include "geneatlas/core/error.h"
@@ -16,7 +15,8 @@ std::vector<float> od_lookup(int depth) {
   const int levels = depth == CV_8U ? 256 : 65536;
   std::vector<float> lut(levels);
   for (int v = 0; v < levels; ++v)
-    lut[v] = static_cast<float>(-std::log10(std::max(v, 1) / static_cast<double>(levels - 1)) - (v == 0 ? std::log10(2.0) : 0.0));
+    lut[v] = static_cast<float>(-std::log10(std::max(v, 1) / static_cast<double>(levels - 1)) -
+                                (v == 0 ? std::log10(2.0) : 0.0));
   return lut;
 }
 
@@ -30,7 +30,8 @@ void fill_od(const cv::Mat& image, const std::vector<float>& lut, cv::Mat& od) {
     if (channels == 1) {
       for (int x = 0; x < image.cols; ++x) out[x] = lut[in[x]];
     } else {
-      for (int x = 0; x < image.cols; ++x, in += 3) out[x] = (lut[in[0]] + lut[in[1]] + lut[in[2]]) * scale;
+      for (int x = 0; x < image.cols; ++x, in += 3)
+        out[x] = (lut[in[0]] + lut[in[1]] + lut[in[2]]) * scale;
     }
   }
 }
@@ -48,7 +49,8 @@ struct Block {
 
 // Least-squares quadratic through the blocks in `use`, then once more without the blocks
 // far above it (tissue that reached the initial set).
-BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> use, int width, int height) {
+BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> use, int width,
+                          int height) {
   BackgroundField field;
   field.width = width;
   field.height = height;
@@ -67,7 +69,9 @@ BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> us
     field.coefficients = normal.ldlt().solve(rhs);
     std::vector<float> residuals;
     for (std::size_t i = 0; i < blocks.size(); ++i)
-      if (use[i]) residuals.push_back(blocks[i].od - static_cast<float>(field.coefficients.dot(monomials(blocks[i].u, blocks[i].v))));
+      if (use[i])
+        residuals.push_back(blocks[i].od - static_cast<float>(field.coefficients.dot(
+                                               monomials(blocks[i].u, blocks[i].v))));
     std::vector<float> sorted = residuals;
     const double median = quantile(sorted, 0.5);
     for (float& r : sorted) r = std::abs(r - static_cast<float>(median));
@@ -89,8 +93,10 @@ cv::Mat raw_optical_density(const cv::Mat& image) {
   GENEATLAS_ASSERT(image.channels() == 1 || image.channels() == 3, "grey or BGR image expected");
   const std::vector<float> lut = od_lookup(image.depth());
   cv::Mat od(image.size(), CV_32F);
-  if (image.depth() == CV_8U) fill_od<std::uint8_t>(image, lut, od);
-  else fill_od<std::uint16_t>(image, lut, od);
+  if (image.depth() == CV_8U)
+    fill_od<std::uint8_t>(image, lut, od);
+  else
+    fill_od<std::uint16_t>(image, lut, od);
   return od;
 }
 
@@ -121,7 +127,8 @@ double otsu_threshold(const std::vector<float>& values) {
     const double weight_high = n - weight_low;
     if (weight_low == 0 || weight_high == 0) continue;
     const double mean_low = sum_low / weight_low, mean_high = (total_sum - sum_low) / weight_high;
-    const double between = weight_low * weight_high * (mean_low - mean_high) * (mean_low - mean_high);
+    const double between =
+        weight_low * weight_high * (mean_low - mean_high) * (mean_low - mean_high);
     if (between > best) {
       best = between;
       best_bin = i;
@@ -130,20 +137,23 @@ double otsu_threshold(const std::vector<float>& values) {
   return lo + (best_bin + 1) / scale;
 }
 
-FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um, const FlattenOptions& options) {
+FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
+                             const FlattenOptions& options) {
   GENEATLAS_ASSERT(raw_od.type() == CV_32F && !raw_od.empty(), "raw OD image expected");
   const int block_px = std::max(4, static_cast<int>(std::lround(options.block_um / pixel_size_um)));
   const int bw = std::max(1, raw_od.cols / block_px), bh = std::max(1, raw_od.rows / block_px);
   cv::Mat low;
   cv::resize(raw_od, low, cv::Size(bw, bh), 0, 0, cv::INTER_AREA);
-  const double sx = static_cast<double>(raw_od.cols) / bw, sy = static_cast<double>(raw_od.rows) / bh;
+  const double sx = static_cast<double>(raw_od.cols) / bw,
+               sy = static_cast<double>(raw_od.rows) / bh;
   std::vector<Block> blocks;
   blocks.reserve(static_cast<std::size_t>(bw) * bh);
   std::vector<char> use;
   const int ring = std::max(1, static_cast<int>(0.08 * std::min(bw, bh)));
   for (int by = 0; by < bh; ++by)
     for (int bx = 0; bx < bw; ++bx) {
-      blocks.push_back({(bx + 0.5) * sx / raw_od.cols, (by + 0.5) * sy / raw_od.rows, low.at<float>(by, bx)});
+      blocks.push_back(
+          {(bx + 0.5) * sx / raw_od.cols, (by + 0.5) * sy / raw_od.rows, low.at<float>(by, bx)});
       use.push_back(bx < ring || by < ring || bx >= bw - ring || by >= bh - ring);
     }
   BackgroundField field = fit_field(blocks, use, raw_od.cols, raw_od.rows);
@@ -152,13 +162,15 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um, const Flatt
   for (int iteration = 0; iteration < 4; ++iteration) {
     std::vector<float> residual(blocks.size());
     for (std::size_t i = 0; i < blocks.size(); ++i)
-      residual[i] = blocks[i].od - static_cast<float>(field.coefficients.dot(monomials(blocks[i].u, blocks[i].v)));
+      residual[i] = blocks[i].od -
+                    static_cast<float>(field.coefficients.dot(monomials(blocks[i].u, blocks[i].v)));
     const double split = otsu_threshold(residual);
     std::vector<float> below;
     for (float r : residual)
       if (r < split) below.push_back(r);
     const double background_level = quantile(below, 0.5);
-    for (std::size_t i = 0; i < blocks.size(); ++i) use[i] = residual[i] < 0.5 * (background_level + split);
+    for (std::size_t i = 0; i < blocks.size(); ++i)
+      use[i] = residual[i] < 0.5 * (background_level + split);
     field = fit_field(blocks, use, raw_od.cols, raw_od.rows);
   }
   FlatImage flat;

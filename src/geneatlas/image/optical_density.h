@@ -6,10 +6,9 @@
 // any stain colour count (violet tissue, blue-purple cells, brown contamination). The
 // incident light is not uniform (vignetting, gradients), so it is estimated from the
 // background and divided out: a flattened image is 0 on clean glass everywhere.
-#include <vector>
-
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <vector>
 
 namespace geneatlas::image {
 
@@ -20,7 +19,8 @@ cv::Mat raw_optical_density(const cv::Mat& image);
 // The background's OD as a quadratic polynomial of the pixel position, in coordinates
 // normalised by the image size (u = x / width, v = y / height; pixels, y down).
 struct BackgroundField {
-  Eigen::Matrix<double, 6, 1> coefficients = Eigen::Matrix<double, 6, 1>::Zero();  // 1 u v u^2 uv v^2
+  Eigen::Matrix<double, 6, 1> coefficients =
+      Eigen::Matrix<double, 6, 1>::Zero();  // 1 u v u^2 uv v^2
   int width = 1, height = 1;
   double at(double x, double y) const;
 };
@@ -41,7 +41,8 @@ struct FlatImage {
 // the image's outer ring, then iterating an Otsu split of the residual) and subtracts
 // it. Takes the raw OD of raw_optical_density and flattens it in place (the result's od
 // holds the same pixels), which spares a full-size buffer.
-FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um, const FlattenOptions& options = {});
+FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
+                             const FlattenOptions& options = {});
 
 // Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
 // min and max). Returns the min for a constant sample.

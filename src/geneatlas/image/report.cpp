@@ -1,8 +1,8 @@
 #include "geneatlas/image/report.h"
 
-#include <fstream>
-
 #include <fmt/format.h>
+
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -12,10 +12,13 @@ namespace geneatlas::image {
 
 namespace {
 
-cv::Point2d to_point(const BoundaryPoints& b, Eigen::Index i) { return {b.points(i, 0), b.points(i, 1)}; }
+cv::Point2d to_point(const BoundaryPoints& b, Eigen::Index i) {
+  return {b.points(i, 0), b.points(i, 1)};
+}
 
-void draw_points_with_normals(cv::Mat& picture, const BoundaryPoints& b, const cv::Scalar& point_color,
-                              const cv::Scalar& normal_color, double normal_length) {
+void draw_points_with_normals(cv::Mat& picture, const BoundaryPoints& b,
+                              const cv::Scalar& point_color, const cv::Scalar& normal_color,
+                              double normal_length) {
   for (Eigen::Index i = 0; i < b.points.rows(); ++i) {
     const cv::Point2d p = to_point(b, i);
     const cv::Point2d tip = p + normal_length * cv::Point2d(b.normals(i, 0), b.normals(i, 1));
@@ -38,20 +41,28 @@ void write_png(const std::filesystem::path& file, const cv::Mat& picture) {
 
 cv::Mat display_bgr8(const cv::Mat& image) {
   cv::Mat eight;
-  if (image.depth() == CV_16U) image.convertTo(eight, CV_8U, 1.0 / 257);
-  else eight = image;
+  if (image.depth() == CV_16U)
+    image.convertTo(eight, CV_8U, 1.0 / 257);
+  else
+    eight = image;
   cv::Mat bgr;
-  if (eight.channels() == 1) cv::cvtColor(eight, bgr, cv::COLOR_GRAY2BGR);
-  else bgr = eight.clone();
+  if (eight.channels() == 1)
+    cv::cvtColor(eight, bgr, cv::COLOR_GRAY2BGR);
+  else
+    bgr = eight.clone();
   return bgr;
 }
 
 cv::Scalar level_color(CellLevel level) {
   switch (level) {
-    case CellLevel::high: return {0, 0, 255};
-    case CellLevel::medium: return {0, 140, 255};
-    case CellLevel::low: return {0, 230, 255};
-    case CellLevel::none: return {128, 128, 128};
+    case CellLevel::high:
+      return {0, 0, 255};
+    case CellLevel::medium:
+      return {0, 140, 255};
+    case CellLevel::low:
+      return {0, 230, 255};
+    case CellLevel::none:
+      return {128, 128, 128};
   }
   return {};
 }
@@ -69,8 +80,8 @@ cv::Mat cells_overlay(const cv::Mat& image, const ImageAnalysis& analysis) {
   cv::Mat picture = display_bgr8(image);
   const double radius = 9.0 / analysis.pixel_size_um;  // 9 µm circles
   for (const Cell& cell : analysis.cells.cells)
-    cv::circle(picture, cv::Point2d(cell.position.x(), cell.position.y()), static_cast<int>(std::lround(radius)),
-               level_color(cell.level), 1, cv::LINE_AA);
+    cv::circle(picture, cv::Point2d(cell.position.x(), cell.position.y()),
+               static_cast<int>(std::lround(radius)), level_color(cell.level), 1, cv::LINE_AA);
   return picture;
 }
 
@@ -78,14 +89,17 @@ void write_cells_csv(const std::filesystem::path& file, const std::vector<Cell>&
   std::ofstream out(file);
   if (!out) throw Error(fmt::format("{}: cannot open for writing", file.string()));
   out << "x,y,level\n";
-  for (const Cell& cell : cells) out << fmt::format("{:.2f},{:.2f},{}\n", cell.position.x(), cell.position.y(), to_string(cell.level));
+  for (const Cell& cell : cells)
+    out << fmt::format("{:.2f},{:.2f},{}\n", cell.position.x(), cell.position.y(),
+                       to_string(cell.level));
   if (!out) throw Error(fmt::format("{}: write failed", file.string()));
 }
 
 nlohmann::json summary_json(const ImageAnalysis& a, const AnalysisOptions& options) {
   const Segmentation& s = a.segmentation;
   nlohmann::json issues = nlohmann::json::array();
-  for (const QualityIssue& issue : s.quality.issues) issues.push_back({{"flag", to_string(issue.flag)}, {"reason", issue.reason}});
+  for (const QualityIssue& issue : s.quality.issues)
+    issues.push_back({{"flag", to_string(issue.flag)}, {"reason", issue.reason}});
   return {
       {"image", {{"width", a.width}, {"height", a.height}, {"pixel_size_um", a.pixel_size_um}}},
       {"quality", {{"ok", s.quality.ok()}, {"issues", issues}}},
@@ -100,14 +114,20 @@ nlohmann::json summary_json(const ImageAnalysis& a, const AnalysisOptions& optio
         {"contamination_um2", s.contamination_um2},
         {"solidity", s.solidity},
         {"illumination_range_od", a.flat.illumination_range_od}}},
-      {"boundary", {{"points", a.boundary.size()}, {"spacing_um", options.boundary.spacing_um}, {"internal_points", a.internal.size()}}},
+      {"boundary",
+       {{"points", a.boundary.size()},
+        {"spacing_um", options.boundary.spacing_um},
+        {"internal_points", a.internal.size()}}},
       {"cells",
        {{"high", a.counts[3]},
         {"medium", a.counts[2]},
         {"low", a.counts[1]},
         {"none_estimated", a.counts[0]},
         {"reference_od", a.cells.reference_od},
-        {"thresholds_od", {{"low", options.cells.low_od}, {"medium", options.cells.medium_od}, {"high", options.cells.high_od}}},
+        {"thresholds_od",
+         {{"low", options.cells.low_od},
+          {"medium", options.cells.medium_od},
+          {"high", options.cells.high_od}}},
         {"density_per_mm2", options.cells.density_per_mm2}}},
       {"seconds",
        {{"optical_density", a.times.optical_density},
@@ -119,17 +139,20 @@ nlohmann::json summary_json(const ImageAnalysis& a, const AnalysisOptions& optio
   };
 }
 
-void write_analysis(const std::filesystem::path& directory, const cv::Mat& image, const ImageAnalysis& analysis,
-                    const AnalysisOptions& options) {
+void write_analysis(const std::filesystem::path& directory, const cv::Mat& image,
+                    const ImageAnalysis& analysis, const AnalysisOptions& options) {
   std::error_code ec;
   std::filesystem::create_directories(directory, ec);
-  if (ec) throw Error(fmt::format("{}: cannot create the output folder: {}", directory.string(), ec.message()));
+  if (ec)
+    throw Error(
+        fmt::format("{}: cannot create the output folder: {}", directory.string(), ec.message()));
   write_png(directory / "mask.png", analysis.segmentation.mask);
   write_png(directory / "boundary.png", boundary_overlay(image, analysis));
   write_png(directory / "cells.png", cells_overlay(image, analysis));
   write_cells_csv(directory / "cells.csv", analysis.cells.cells);
   std::ofstream json(directory / "summary.json");
-  if (!json) throw Error(fmt::format("{}: cannot open for writing", (directory / "summary.json").string()));
+  if (!json)
+    throw Error(fmt::format("{}: cannot open for writing", (directory / "summary.json").string()));
   json << summary_json(analysis, options).dump(2) << '\n';
 }
 

@@ -1,10 +1,9 @@
 #pragma once
 // What `geneatlas analyze` writes: overlays, the cell list and a JSON summary.
 #include <filesystem>
-#include <vector>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "geneatlas/image/analysis.h"
 
@@ -30,7 +29,7 @@ nlohmann::json summary_json(const ImageAnalysis& analysis, const AnalysisOptions
 
 // Writes mask.png, boundary.png, cells.png, cells.csv and summary.json into `directory`
 // (created if missing). Throws geneatlas::Error when a file cannot be written.
-void write_analysis(const std::filesystem::path& directory, const cv::Mat& image, const ImageAnalysis& analysis,
-                    const AnalysisOptions& options);
+void write_analysis(const std::filesystem::path& directory, const cv::Mat& image,
+                    const ImageAnalysis& analysis, const AnalysisOptions& options);
 
 }  // namespace geneatlas::image

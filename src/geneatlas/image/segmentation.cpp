@@ -1,10 +1,10 @@
 #include "geneatlas/image/segmentation.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-
-#include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
 #include "geneatlas/core/error.h"
@@ -14,18 +14,25 @@ namespace geneatlas::image {
 
 const char* to_string(QualityFlag flag) {
   switch (flag) {
-    case QualityFlag::no_tissue: return "no_tissue";
-    case QualityFlag::touches_border: return "touches_border";
-    case QualityFlag::several_large_pieces: return "several_large_pieces";
-    case QualityFlag::heavy_contamination: return "heavy_contamination";
-    case QualityFlag::irregular_outline: return "irregular_outline";
-    case QualityFlag::unexpected_area: return "unexpected_area";
+    case QualityFlag::no_tissue:
+      return "no_tissue";
+    case QualityFlag::touches_border:
+      return "touches_border";
+    case QualityFlag::several_large_pieces:
+      return "several_large_pieces";
+    case QualityFlag::heavy_contamination:
+      return "heavy_contamination";
+    case QualityFlag::irregular_outline:
+      return "irregular_outline";
+    case QualityFlag::unexpected_area:
+      return "unexpected_area";
   }
   return "?";
 }
 
 bool Quality::has(QualityFlag flag) const {
-  return std::any_of(issues.begin(), issues.end(), [&](const QualityIssue& i) { return i.flag == flag; });
+  return std::any_of(issues.begin(), issues.end(),
+                     [&](const QualityIssue& i) { return i.flag == flag; });
 }
 
 namespace {
@@ -42,10 +49,11 @@ void for_each_sample(const cv::Mat& field, Visit visit) {
 }
 
 // Lower quartile of the field inside a contour (unstained level of a piece).
-double lower_quartile_inside(const cv::Mat& field, const std::vector<cv::Point>& contour, const cv::Rect& bounds) {
+double lower_quartile_inside(const cv::Mat& field, const std::vector<cv::Point>& contour,
+                             const cv::Rect& bounds) {
   cv::Mat inside = cv::Mat::zeros(bounds.size(), CV_8U);
-  cv::drawContours(inside, std::vector<std::vector<cv::Point>>{contour}, 0, cv::Scalar(255), cv::FILLED, cv::LINE_8,
-                   cv::noArray(), 0, -bounds.tl());
+  cv::drawContours(inside, std::vector<std::vector<cv::Point>>{contour}, 0, cv::Scalar(255),
+                   cv::FILLED, cv::LINE_8, cv::noArray(), 0, -bounds.tl());
   std::vector<float> values;
   for (int y = 0; y < bounds.height; ++y) {
     const float* row = field.ptr<float>(bounds.y + y) + bounds.x;
@@ -70,17 +78,20 @@ double pixel_area(const std::vector<cv::Point>& contour) {
 
 int border_pixels(const cv::Mat& mask) {
   const int last_row = mask.rows - 1, last_col = mask.cols - 1;
-  int count = cv::countNonZero(mask.row(0)) + (last_row > 0 ? cv::countNonZero(mask.row(last_row)) : 0);
+  int count =
+      cv::countNonZero(mask.row(0)) + (last_row > 0 ? cv::countNonZero(mask.row(last_row)) : 0);
   if (mask.rows > 2) {
     const cv::Mat inner = mask.rowRange(1, last_row);
-    count += cv::countNonZero(inner.col(0)) + (last_col > 0 ? cv::countNonZero(inner.col(last_col)) : 0);
+    count +=
+        cv::countNonZero(inner.col(0)) + (last_col > 0 ? cv::countNonZero(inner.col(last_col)) : 0);
   }
   return count;
 }
 
 }  // namespace
 
-Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const SegmentationOptions& options) {
+Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
+                            const SegmentationOptions& options) {
   GENEATLAS_ASSERT(flat_od.type() == CV_32F && !flat_od.empty(), "flattened OD image expected");
   GENEATLAS_ASSERT(pixel_size_um > 0, "pixel size must be positive");
   const double px_area_um2 = pixel_size_um * pixel_size_um;
@@ -96,17 +107,20 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
   // faint and the cells are dark. The levels themselves come from full-resolution
   // samples: background = median of the glass blocks' pixels, tissue = lower quartile of
   // the tissue blocks' pixels (unstained tissue between the cells).
-  const int block_px = std::max(2, static_cast<int>(std::lround(options.level_block_um / pixel_size_um)));
+  const int block_px =
+      std::max(2, static_cast<int>(std::lround(options.level_block_um / pixel_size_um)));
   cv::Mat blocks;
-  cv::resize(seg.smoothed_od, blocks, cv::Size(std::max(1, flat_od.cols / block_px), std::max(1, flat_od.rows / block_px)), 0, 0,
-             cv::INTER_AREA);
+  cv::resize(seg.smoothed_od, blocks,
+             cv::Size(std::max(1, flat_od.cols / block_px), std::max(1, flat_od.rows / block_px)),
+             0, 0, cv::INTER_AREA);
   std::vector<float> block_values(blocks.begin<float>(), blocks.end<float>());
   std::vector<float> sorted = block_values;
   const auto clip = static_cast<float>(quantile(sorted, 0.99));
   for (float& v : block_values) v = std::min(v, clip);
   const double split = otsu_threshold(block_values);
   std::vector<float> below, above;
-  const double to_block_x = static_cast<double>(blocks.cols) / flat_od.cols, to_block_y = static_cast<double>(blocks.rows) / flat_od.rows;
+  const double to_block_x = static_cast<double>(blocks.cols) / flat_od.cols,
+               to_block_y = static_cast<double>(blocks.rows) / flat_od.rows;
   for_each_sample(seg.smoothed_od, [&](int x, int y, float value) {
     const int bx = std::min(blocks.cols - 1, static_cast<int>(x * to_block_x));
     const int by = std::min(blocks.rows - 1, static_cast<int>(y * to_block_y));
@@ -119,9 +133,10 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
   const double contrast = seg.tissue_od - seg.background_od;
   if (contrast < options.min_contrast_od) {
     seg.threshold_od = seg.background_od + options.min_contrast_od;
-    seg.quality.issues.push_back({QualityFlag::no_tissue,
-                                  fmt::format("tissue is only {:.3f} OD darker than the background (at least {:.3f} needed)",
-                                              contrast, options.min_contrast_od)});
+    seg.quality.issues.push_back(
+        {QualityFlag::no_tissue,
+         fmt::format("tissue is only {:.3f} OD darker than the background (at least {:.3f} needed)",
+                     contrast, options.min_contrast_od)});
     return seg;
   }
   seg.threshold_od = std::max(seg.background_od + 0.5 * contrast,
@@ -144,9 +159,10 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
   const double largest_mm2 = order.empty() ? 0 : areas[order[0]] * px_area_mm2;
   if (largest_mm2 < options.min_tissue_area_mm2) {
     seg.contamination_um2 = foreground_um2;
-    seg.quality.issues.push_back({QualityFlag::no_tissue,
-                                  fmt::format("largest piece is {:.3f} mm² (at least {:.3f} mm² needed)", largest_mm2,
-                                              options.min_tissue_area_mm2)});
+    seg.quality.issues.push_back(
+        {QualityFlag::no_tissue,
+         fmt::format("largest piece is {:.3f} mm² (at least {:.3f} mm² needed)", largest_mm2,
+                     options.min_tissue_area_mm2)});
     return seg;
   }
 
@@ -157,10 +173,11 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
     TissuePiece piece;
     piece.area_um2 = areas[index] * px_area_um2;
     piece.bounds = cv::boundingRect(contours[index]);
-    piece.kept = index == order[0] || (areas[index] >= options.min_piece_fraction * areas[order[0]] &&
-                                       gap_px(piece.bounds, main_bounds) <= max_gap_px &&
-                                       lower_quartile_inside(seg.smoothed_od, contours[index], piece.bounds) <=
-                                           options.max_piece_darkness * seg.tissue_od);
+    piece.kept = index == order[0] ||
+                 (areas[index] >= options.min_piece_fraction * areas[order[0]] &&
+                  gap_px(piece.bounds, main_bounds) <= max_gap_px &&
+                  lower_quartile_inside(seg.smoothed_od, contours[index], piece.bounds) <=
+                      options.max_piece_darkness * seg.tissue_od);
     if (piece.kept) {
       seg.outlines.push_back(contours[index]);
       kept_um2 += piece.area_um2;
@@ -177,29 +194,36 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const 
   const double border_um = border_pixels(seg.mask) * pixel_size_um;
   if (border_um > options.border_touch_um)
     issues.push_back({QualityFlag::touches_border,
-                      fmt::format("tissue runs {:.0f} µm along the image border (limit {:.0f} µm)", border_um,
-                                  options.border_touch_um)});
-  if (seg.pieces.size() > 1 && seg.pieces[1].area_um2 >= options.similar_piece_ratio * seg.pieces[0].area_um2)
+                      fmt::format("tissue runs {:.0f} µm along the image border (limit {:.0f} µm)",
+                                  border_um, options.border_touch_um)});
+  if (seg.pieces.size() > 1 &&
+      seg.pieces[1].area_um2 >= options.similar_piece_ratio * seg.pieces[0].area_um2)
     issues.push_back({QualityFlag::several_large_pieces,
                       fmt::format("second piece is {:.0f}% of the largest (limit {:.0f}%)",
-                                  100 * seg.pieces[1].area_um2 / seg.pieces[0].area_um2, 100 * options.similar_piece_ratio)});
+                                  100 * seg.pieces[1].area_um2 / seg.pieces[0].area_um2,
+                                  100 * options.similar_piece_ratio)});
   const double contamination = seg.contamination_um2 / seg.area_um2;
   if (contamination > options.contamination_fraction)
-    issues.push_back({QualityFlag::heavy_contamination,
-                      fmt::format("dark material outside the tissue covers {:.1f}% of the tissue area (limit {:.1f}%)",
-                                  100 * contamination, 100 * options.contamination_fraction)});
+    issues.push_back(
+        {QualityFlag::heavy_contamination,
+         fmt::format(
+             "dark material outside the tissue covers {:.1f}% of the tissue area (limit {:.1f}%)",
+             100 * contamination, 100 * options.contamination_fraction)});
   std::vector<cv::Point> hull;
   cv::convexHull(seg.outlines[0], hull);
   seg.solidity = cv::contourArea(seg.outlines[0]) / std::max(1.0, cv::contourArea(hull));
   if (seg.solidity < options.min_solidity)
-    issues.push_back({QualityFlag::irregular_outline,
-                      fmt::format("tissue fills {:.0f}% of its convex hull (at least {:.0f}% expected)",
-                                  100 * seg.solidity, 100 * options.min_solidity)});
+    issues.push_back(
+        {QualityFlag::irregular_outline,
+         fmt::format("tissue fills {:.0f}% of its convex hull (at least {:.0f}% expected)",
+                     100 * seg.solidity, 100 * options.min_solidity)});
   const double area_mm2 = seg.area_um2 * 1e-6;
-  if (options.expected_area_mm2 > 0 && std::abs(area_mm2 - options.expected_area_mm2) > options.area_tolerance * options.expected_area_mm2)
-    issues.push_back({QualityFlag::unexpected_area,
-                      fmt::format("section area is {:.2f} mm², expected {:.2f} mm² ± {:.0f}%", area_mm2,
-                                  options.expected_area_mm2, 100 * options.area_tolerance)});
+  if (options.expected_area_mm2 > 0 && std::abs(area_mm2 - options.expected_area_mm2) >
+                                           options.area_tolerance * options.expected_area_mm2)
+    issues.push_back(
+        {QualityFlag::unexpected_area,
+         fmt::format("section area is {:.2f} mm², expected {:.2f} mm² ± {:.0f}%", area_mm2,
+                     options.expected_area_mm2, 100 * options.area_tolerance)});
   return seg;
 }
 

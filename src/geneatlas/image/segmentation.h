@@ -7,27 +7,28 @@
 // it that are neither dust nor much darker than tissue (a detached olfactory bulb, not a
 // stain), fill their holes. All sizes are
 // physical (µm) and converted with the pixel size.
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 namespace geneatlas::image {
 
 struct SegmentationOptions {
-  double smoothing_um = 3.3;           // Gaussian sigma applied before thresholding
-  double level_block_um = 50;          // blocks whose means are split into glass and tissue
-  double min_piece_area_mm2 = 0.01;    // smaller foreground pieces are dust
-  double min_piece_fraction = 0.005;   // a kept extra piece has at least this share of the largest
-  double max_piece_gap_um = 1000;      // ... lies at most this far from it (bounding boxes)
-  double max_piece_darkness = 1.5;      // ... and its unstained level is at most this times the tissue's
-  double min_contrast_od = 0.02;       // tissue must be this much darker than the background
-  double min_tissue_area_mm2 = 0.5;    // less tissue than this: no tissue
-  double similar_piece_ratio = 0.5;    // a second piece this large relative to the first: flagged
-  double border_touch_um = 100;        // tissue along the image border longer than this: flagged
-  double contamination_fraction = 0.03;  // dark area outside the tissue / tissue area: flagged above
-  double min_solidity = 0.7;           // tissue area / convex hull area below this: flagged
-  double noise_sigmas = 5;             // threshold at least this many background noise sigmas
+  double smoothing_um = 3.3;          // Gaussian sigma applied before thresholding
+  double level_block_um = 50;         // blocks whose means are split into glass and tissue
+  double min_piece_area_mm2 = 0.01;   // smaller foreground pieces are dust
+  double min_piece_fraction = 0.005;  // a kept extra piece has at least this share of the largest
+  double max_piece_gap_um = 1000;     // ... lies at most this far from it (bounding boxes)
+  double max_piece_darkness =
+      1.5;                        // ... and its unstained level is at most this times the tissue's
+  double min_contrast_od = 0.02;  // tissue must be this much darker than the background
+  double min_tissue_area_mm2 = 0.5;  // less tissue than this: no tissue
+  double similar_piece_ratio = 0.5;  // a second piece this large relative to the first: flagged
+  double border_touch_um = 100;      // tissue along the image border longer than this: flagged
+  double contamination_fraction =
+      0.03;                   // dark area outside the tissue / tissue area: flagged above
+  double min_solidity = 0.7;  // tissue area / convex hull area below this: flagged
+  double noise_sigmas = 5;    // threshold at least this many background noise sigmas
   // The section's expected area (e.g. the atlas section's, scaled), 0 when unknown; an
   // area off by more than area_tolerance (a fraction) is flagged. A section with half
   // of it missing inside the field of view is otherwise a plausible convex shape.
@@ -64,23 +65,25 @@ struct TissuePiece {
 };
 
 struct Segmentation {
-  cv::Mat mask;    // CV_8U, 255 inside the section's outline (holes filled), else 0
-  cv::Mat tissue;  // CV_8U, 255 where the section has tissue: mask without holes (ventricles, tears)
-  double area_um2 = 0;         // of mask
-  double tissue_area_um2 = 0;  // of tissue
+  cv::Mat mask;  // CV_8U, 255 inside the section's outline (holes filled), else 0
+  cv::Mat
+      tissue;  // CV_8U, 255 where the section has tissue: mask without holes (ventricles, tears)
+  double area_um2 = 0;                           // of mask
+  double tissue_area_um2 = 0;                    // of tissue
   std::vector<std::vector<cv::Point>> outlines;  // outer contours of the kept pieces (pixels)
-  std::vector<TissuePiece> pieces;               // every foreground piece not counted as dust, largest first
-  cv::Mat smoothed_od;          // CV_32F, the field the threshold was applied to
-  double threshold_od = 0;      // OD above background
-  double background_od = 0;     // median background level after flattening
-  double background_noise_od = 0;  // robust sigma of the smoothed background
-  double tissue_od = 0;         // unstained tissue level (lower quartile of the tissue class)
-  double contamination_um2 = 0;  // foreground outside the kept pieces
+  std::vector<TissuePiece> pieces;  // every foreground piece not counted as dust, largest first
+  cv::Mat smoothed_od;              // CV_32F, the field the threshold was applied to
+  double threshold_od = 0;          // OD above background
+  double background_od = 0;         // median background level after flattening
+  double background_noise_od = 0;   // robust sigma of the smoothed background
+  double tissue_od = 0;             // unstained tissue level (lower quartile of the tissue class)
+  double contamination_um2 = 0;     // foreground outside the kept pieces
   double solidity = 1;
   Quality quality;
 };
 
 // `flat_od`: CV_32F OD above the background (flatten_background). Pixels, y down.
-Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um, const SegmentationOptions& options = {});
+Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
+                            const SegmentationOptions& options = {});
 
 }  // namespace geneatlas::image

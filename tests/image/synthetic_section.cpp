@@ -180,7 +180,7 @@ SyntheticSection draw_section(const SectionSpec& spec) {
                                                                            : CellLevel::high;
     const double t = unit(rng);
     const double od = level == CellLevel::low      ? 0.08 + 0.05 * t
-                      : level == CellLevel::medium ? 0.24 + 0.10 * t
+                      : level == CellLevel::medium ? 0.32 + 0.08 * t
                                                    : 0.6 + 0.3 * t;
     const double diameter = 3.0 + unit(rng) * (kMaxDiameter - 3.0);
     add_disc(cell_od, p, 0.5 * diameter, od);

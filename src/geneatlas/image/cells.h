@@ -31,7 +31,7 @@ struct Cell {
 struct CellOptions {
   double cell_diameter_um = 11.5;  // typical stained cell body, ~3.5 px at 3.3 µm/px
   double low_od = 0.05;            // signal at least this: a detected (low) cell
-  double medium_od = 0.15;
+  double medium_od = 0.21;
   double high_od = 0.35;
   double reference_block_um = 100;           // blocks for the unstained tissue level
   double reference_quantile = 0.2;           // of the tissue OD in a block

@@ -132,7 +132,7 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
   const ReferenceField reference(smoothed, tissue, block_px, options);
   detection.reference_od = reference.global();
 
-  const int r = std::max(1, static_cast<int>(std::lround(0.6 * diameter_px)));
+  const int r = std::max(1, static_cast<int>(std::lround(0.3 * diameter_px)));
   // A loose pre-test against the nearest block keeps the exact (interpolated) test rare.
   const auto loose = static_cast<float>(0.8 * options.low_od);
   for (int y = r; y < smoothed.rows - r; ++y) {

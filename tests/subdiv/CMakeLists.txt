@@ -1,1 +1,2 @@
 geneatlas_add_test(subdiv_hierarchy_test SOURCES hierarchy_test.cpp DEPS geneatlas_test_shapes geneatlas::subdiv)
+geneatlas_add_test(subdiv_locate_test SOURCES locate_test.cpp DEPS geneatlas_test_shapes geneatlas::subdiv)

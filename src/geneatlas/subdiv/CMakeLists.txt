@@ -1,3 +1,3 @@
 geneatlas_add_module(subdiv
-  SOURCES hierarchy.cpp curves.cpp
+  SOURCES hierarchy.cpp curves.cpp locate.cpp
   DEPS geneatlas::mesh)

@@ -1,0 +1,99 @@
+// `phantom` and `phantom library`: synthetic ISH section images with ground truth.
+#include <iostream>
+#include <optional>
+#include <string>
+
+#include <fmt/format.h>
+
+#include "commands.h"
+#include "geneatlas/atlas/atlas.h"
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/phantom/phantom.h"
+
+namespace geneatlas::cli {
+
+namespace {
+
+struct PhantomArguments {
+  int section = 6;
+  std::string atlas_file;
+  phantom::PhantomOptions options;
+  std::string artefacts = "illumination,dust";
+  bool bad = false;
+};
+
+// The section from --atlas (a file of one atlas is used whatever its number) or the
+// embedded default set.
+atlas::Atlas section_atlas(const PhantomArguments& args) {
+  if (args.atlas_file.empty()) return atlas::default_section(args.section);
+  std::vector<atlas::Atlas> set = atlas::load_atlas_set(args.atlas_file);
+  if (set.size() == 1) return set.front();
+  for (atlas::Atlas& a : set)
+    if (a.section == args.section) return a;
+  throw Error(fmt::format("'{}' has no section {}", args.atlas_file, args.section));
+}
+
+void add_common_options(CLI::App* cmd, PhantomArguments& args) {
+  cmd->add_option("--section", args.section, "Atlas section number (1..11)");
+  cmd->add_option("--atlas", args.atlas_file, "Atlas JSON file or folder (default: the embedded set)");
+  cmd->add_option("--pixel-size", args.options.pixel_size_um, "Pixel size in µm")->check(CLI::Range(0.5, 100.0));
+  cmd->add_option("--min-width", args.options.min_width_px, "Minimum image width in pixels")->check(CLI::Range(16, 50000));
+  cmd->add_option("--min-height", args.options.min_height_px, "Minimum image height in pixels")->check(CLI::Range(16, 50000));
+  cmd->add_option("--density", args.options.cell_density_per_mm2, "Cell density per mm²")->check(CLI::Range(1.0, 100000.0));
+  cmd->add_option("--max-rotation", args.options.deformation.max_rotation_deg, "Largest rotation in degrees")->check(CLI::Range(0.0, 180.0));
+  cmd->add_option("--max-warp", args.options.deformation.max_warp_fraction,
+                  "Largest warp displacement as a fraction of the brain's length")->check(CLI::Range(0.0, 0.2));
+}
+
+void add_phantom_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("phantom", "Make a synthetic ISH section image with its ground truth");
+  static PhantomArguments args;
+  static std::string out, truth, mask;
+  add_common_options(cmd, args);
+  cmd->add_option("--gene-seed", args.options.gene_seed, "Seed of the gene (its expression programmes)");
+  cmd->add_option("--seed", args.options.seed, "Seed of the mouse, slide and artefacts");
+  cmd->add_option("--out", out, "Image file (.png, .jpg or .tif)");
+  cmd->add_option("--truth", truth, "Truth JSON file (docs/phantoms.md)");
+  cmd->add_option("--mask", mask, "Also write the true tissue mask (PNG)");
+  cmd->add_option("--artefacts", args.artefacts,
+                  "none, all, random, or a comma list of illumination,dust,stains,bubbles,tear,missing")
+      ->capture_default_str();
+  cmd->add_flag("--bad", args.bad, "A deliberately bad image: heavy contamination, half the brain missing");
+
+  auto* library = cmd->add_subcommand("library", "Write a gene library: N phantom genes of one section and manifest.csv");
+  static PhantomArguments library_args;
+  static phantom::LibraryOptions library_options;
+  static std::string directory, library_artefacts;
+  add_common_options(library, library_args);
+  library->add_option("--genes", library_options.genes, "Number of genes")->check(CLI::Range(1, 100000));
+  library->add_option("--first-gene-seed", library_options.first_gene_seed, "Gene seed of the first gene");
+  library->add_option("--first-seed", library_options.first_seed, "Seed of the first image (one mouse per image)");
+  library->add_option("--artefacts", library_artefacts, "Artefact list for every image (default: random per image)");
+  library->add_option("--format", library_options.image_extension, "Image file extension")
+      ->check(CLI::IsMember({".png", ".jpg", ".tif"}))->capture_default_str();
+  library->add_option("--out", directory, "Output folder")->required();
+  library->callback([] {
+    if (!library_artefacts.empty()) library_options.artefacts = library_artefacts;
+    const phantom::PhantomGenerator generator(section_atlas(library_args));
+    const auto manifest = phantom::write_library(generator, library_args.options, library_options, directory);
+    std::cerr << "wrote " << library_options.genes << " phantoms and " << manifest.string() << '\n';
+  });
+
+  cmd->callback([library] {
+    if (library->parsed()) return;
+    if (out.empty() || truth.empty()) throw CLI::ValidationError("phantom", "--out and --truth are required");
+    args.options.artefacts = phantom::Artefacts::parse(args.artefacts, args.options.seed);
+    args.options.artefacts.bad = args.options.artefacts.bad || args.bad;
+    const phantom::PhantomGenerator generator(section_atlas(args));
+    const phantom::Phantom result = generator.generate(args.options);
+    phantom::write_phantom(result, out, truth, mask.empty() ? std::nullopt : std::optional<std::filesystem::path>(mask));
+    std::cerr << "wrote " << out << " (" << result.image.cols << " x " << result.image.rows << " px, "
+              << result.truth.cells.size() << " cells) and " << truth << '\n';
+  });
+}
+
+const CommandRegistrar phantom_registrar{40, add_phantom_command};
+
+}  // namespace
+}  // namespace geneatlas::cli

@@ -1,0 +1,107 @@
+// Phantom generation on one core: a full-size (>= 3500 x 2000 px, 3.3 µm/px) image of a
+// brain-sized atlas with ~160k cells; the phases separately; and PNG encoding.
+#include <benchmark/benchmark.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "ellipse_atlas.h"
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/phantom/phantom.h"
+#include "geneatlas/subdiv/locate.h"
+
+namespace geneatlas::phantom {
+namespace {
+
+const PhantomGenerator& ellipse_generator() {
+  static const PhantomGenerator generator(test::ellipse_atlas(10000, 5600, 12));
+  return generator;
+}
+
+const PhantomGenerator* default_generator() {
+  static const std::unique_ptr<PhantomGenerator> generator = []() -> std::unique_ptr<PhantomGenerator> {
+    try {
+      return std::make_unique<PhantomGenerator>(atlas::default_section(6));
+    } catch (const std::exception&) {
+      return nullptr;
+    }
+  }();
+  return generator.get();
+}
+
+void run(benchmark::State& state, const PhantomGenerator& generator, const Artefacts& artefacts) {
+  cv::setNumThreads(1);
+  PhantomOptions options;
+  options.artefacts = artefacts;
+  std::uint64_t seed = 1;
+  std::size_t cells = 0;
+  cv::Size size;
+  for (auto _ : state) {
+    options.seed = seed;
+    options.gene_seed = seed++;
+    const Phantom p = generator.generate(options);
+    cells = p.truth.cells.size();
+    size = p.image.size();
+    benchmark::DoNotOptimize(p.image.data);
+  }
+  state.counters["cells"] = static_cast<double>(cells);
+  state.counters["width"] = size.width;
+  state.counters["height"] = size.height;
+  state.counters["level5_quads"] = generator.hierarchy().level(generator.count_level()).num_quads();
+}
+
+void BM_GenerateEllipse(benchmark::State& state) { run(state, ellipse_generator(), Artefacts{}); }
+void BM_GenerateEllipseAllArtefacts(benchmark::State& state) { run(state, ellipse_generator(), Artefacts::all()); }
+void BM_GenerateEllipseBad(benchmark::State& state) {
+  Artefacts bad;
+  bad.bad = true;
+  run(state, ellipse_generator(), bad);
+}
+void BM_GenerateDefaultSection6(benchmark::State& state) {
+  if (const PhantomGenerator* g = default_generator()) {
+    run(state, *g, Artefacts{});
+  } else {
+    state.SkipWithError("this build embeds no default atlas");
+  }
+}
+
+void BM_LocateCells(benchmark::State& state) {
+  const PhantomGenerator& g = ellipse_generator();
+  const Phantom p = g.generate(PhantomOptions{});
+  const auto& level = g.hierarchy().level(g.count_level());
+  const Positions pixels = viz::to_pixels(g.hierarchy().positions(p.truth.m0_deformed_um, g.count_level()), p.truth.pixel_map);
+  for (auto _ : state) {
+    const subdiv::QuadLocator locator(level, pixels);
+    long found = 0;
+    for (const Cell& c : p.truth.cells) found += locator.locate(c.pixel) >= 0;
+    benchmark::DoNotOptimize(found);
+  }
+  state.counters["cells"] = static_cast<double>(p.truth.cells.size());
+}
+
+void BM_EncodePng(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const Phantom p = ellipse_generator().generate(PhantomOptions{});
+  std::vector<uchar> bytes;
+  for (auto _ : state) cv::imencode(".png", p.image, bytes);
+  state.counters["bytes"] = static_cast<double>(bytes.size());
+}
+
+void BM_TruthJson(benchmark::State& state) {
+  const Phantom p = ellipse_generator().generate(PhantomOptions{});
+  std::size_t bytes = 0;
+  for (auto _ : state) bytes = truth_to_json(p).dump().size();
+  state.counters["bytes"] = static_cast<double>(bytes);
+}
+
+BENCHMARK(BM_GenerateEllipse)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_GenerateEllipseAllArtefacts)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_GenerateEllipseBad)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_GenerateDefaultSection6)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_LocateCells)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TruthJson)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace geneatlas::phantom
+
+BENCHMARK_MAIN();

@@ -1,0 +1,598 @@
+#include "geneatlas/phantom/phantom.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "geneatlas/core/error.h"
+#include "geneatlas/phantom/paint.h"
+#include "geneatlas/subdiv/locate.h"
+
+namespace geneatlas::phantom {
+namespace {
+
+constexpr double kPi = 3.141592653589793;
+// Independent random streams of one phantom seed.
+enum Stream : std::uint64_t {
+  kAnatomyStream = 1,
+  kCellStream,
+  kExpressionStream,
+  kStainStream,
+  kTextureStream,
+  kIlluminationStream,
+  kDustStream,
+  kContaminationStream,
+  kBubbleStream,
+  kTearStream,
+  kMissingStream,
+  kArtefactChoiceStream,
+};
+constexpr double kCellRadiusUm[2] = {5.0, 6.6};          // 3-4 px across at 3.3 µm/px
+constexpr double kLevelPeakOd[4] = {0, 0.35, 0.62, 1.0};  // none, low, medium, high
+constexpr double kDepthCellUm = 10;                       // cortical depth grid spacing
+
+const atlas::Region* find_any(const atlas::Atlas& a, std::initializer_list<const char*> names) {
+  for (const char* n : names)
+    if (const atlas::Region* r = a.find_region(n)) return r;
+  return nullptr;
+}
+
+// A point where a ray from far outside towards `centre` first meets tissue (labels > 0).
+Vec2 boundary_point(const cv::Mat& labels, const Vec2& centre, double angle) {
+  const Vec2 dir(std::cos(angle), std::sin(angle));
+  const double far = std::hypot(labels.cols, labels.rows);
+  for (double r = far; r > 0; r -= 1.0) {
+    const Vec2 p = centre + r * dir;
+    const int x = static_cast<int>(std::floor(p.x())), y = static_cast<int>(std::floor(p.y()));
+    if (x >= 0 && y >= 0 && x < labels.cols && y < labels.rows && labels.at<std::uint16_t>(y, x) != 0) return p;
+  }
+  return centre;
+}
+
+// Removes the tissue beyond a wavy cut perpendicular to `inward` at `depth` px from `edge`.
+void cut_piece(cv::Mat& removed, Rng& rng, const Vec2& edge, const Vec2& inward, double depth, double length) {
+  const Vec2 along(-inward.y(), inward.x());
+  const double wobble = 0.012 * length, wavelength = rng.uniform(0.15, 0.4) * length;
+  const double phase = rng.uniform(0, 2 * kPi);
+  std::vector<cv::Point> polygon;
+  const int steps = 200;
+  for (int i = 0; i <= steps; ++i) {
+    const double s = (2.0 * i / steps - 1) * length;
+    const double w = wobble * (std::sin(2 * kPi * s / wavelength + phase) + 0.4 * std::sin(5.3 * kPi * s / wavelength));
+    const Vec2 p = edge + (depth + w) * inward + s * along;
+    polygon.emplace_back(cvRound(p.x()), cvRound(p.y()));
+  }
+  for (double s : {length, -length}) {
+    const Vec2 p = edge - 2 * length * inward + s * along;
+    polygon.emplace_back(cvRound(p.x()), cvRound(p.y()));
+  }
+  cv::fillPoly(removed, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(255));
+}
+
+// A crack from the tissue edge inward: a tapering, meandering gap.
+void tear(cv::Mat& removed, Rng& rng, const Vec2& edge, const Vec2& inward, double length) {
+  const double crack = rng.uniform(0.15, 0.35) * length;
+  const double width = rng.uniform(5, 16);
+  double heading = std::atan2(inward.y(), inward.x()) + rng.uniform(-0.5, 0.5);
+  std::vector<Vec2> centre{edge - 20.0 * inward};
+  std::vector<double> widths{width};
+  for (double s = 0; s < crack; s += 4) {
+    heading += rng.normal(0, 0.08);
+    centre.push_back(centre.back() + 4.0 * Vec2(std::cos(heading), std::sin(heading)));
+    widths.push_back(width * std::pow(std::max(0.0, 1 - s / crack), 0.6) + 0.6);
+  }
+  std::vector<cv::Point> polygon;
+  for (std::size_t i = 0; i < centre.size(); ++i) {
+    const std::size_t j = std::min(i + 1, centre.size() - 1), k = i == 0 ? 0 : i - 1;
+    const Vec2 t = (centre[j] - centre[k]).normalized();
+    const Vec2 p = centre[i] + 0.5 * widths[i] * Vec2(-t.y(), t.x());
+    polygon.emplace_back(cvRound(p.x() * 16), cvRound(p.y() * 16));
+  }
+  for (std::size_t i = centre.size(); i-- > 0;) {
+    const std::size_t j = std::min(i + 1, centre.size() - 1), k = i == 0 ? 0 : i - 1;
+    const Vec2 t = (centre[j] - centre[k]).normalized();
+    const Vec2 p = centre[i] - 0.5 * widths[i] * Vec2(-t.y(), t.x());
+    polygon.emplace_back(cvRound(p.x() * 16), cvRound(p.y() * 16));
+  }
+  cv::fillPoly(removed, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(255), cv::LINE_8, 4);
+}
+
+nlohmann::json matrix_json(const Eigen::Matrix2d& m) {
+  return {{m(0, 0), m(0, 1)}, {m(1, 0), m(1, 1)}};
+}
+nlohmann::json positions_json(const Positions& p) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < p.rows(); ++i) rows.push_back({p(i, 0), p(i, 1)});
+  return rows;
+}
+double round_to(double v, double unit) { return std::round(v / unit) * unit; }
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------
+// Artefacts
+
+Artefacts Artefacts::none() {
+  Artefacts a;
+  a.illumination = a.dust = false;
+  return a;
+}
+
+Artefacts Artefacts::all() {
+  Artefacts a;
+  a.illumination = a.dust = a.stains = a.bubbles = a.tear = a.missing_piece = true;
+  return a;
+}
+
+Artefacts Artefacts::random(std::uint64_t seed) {
+  Rng rng(stream_seed(seed, kArtefactChoiceStream));
+  Artefacts a;
+  a.illumination = rng.chance(0.7);
+  a.dust = rng.chance(0.7);
+  a.stains = rng.chance(0.3);
+  a.bubbles = rng.chance(0.2);
+  a.tear = rng.chance(0.15);
+  a.missing_piece = rng.chance(0.15);
+  return a;
+}
+
+Artefacts Artefacts::parse(const std::string& list, std::uint64_t seed) {
+  if (list == "none") return none();
+  if (list == "all") return all();
+  if (list == "random") return random(seed);
+  Artefacts a = none();
+  std::stringstream in(list);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    if (item == "illumination") a.illumination = true;
+    else if (item == "dust") a.dust = true;
+    else if (item == "stains") a.stains = true;
+    else if (item == "bubbles") a.bubbles = true;
+    else if (item == "tear") a.tear = true;
+    else if (item == "missing") a.missing_piece = true;
+    else if (item == "bad") a.bad = true;
+    else
+      throw Error(fmt::format("unknown artefact '{}' in '{}': use none, all, random or a comma list of "
+                              "illumination,dust,stains,bubbles,tear,missing,bad", item, list));
+  }
+  return a;
+}
+
+std::string Artefacts::to_string() const {
+  std::string out;
+  auto add = [&out](bool on, const char* name) {
+    if (!on) return;
+    if (!out.empty()) out += ',';
+    out += name;
+  };
+  add(illumination, "illumination");
+  add(dust, "dust");
+  add(stains, "stains");
+  add(bubbles, "bubbles");
+  add(tear, "tear");
+  add(missing_piece, "missing");
+  add(bad, "bad");
+  return out.empty() ? "none" : out;
+}
+
+// ---------------------------------------------------------------------------------------
+// Generator
+
+PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
+    : atlas_(std::move(atlas)), count_level_(count_level), hierarchy_(atlas_.mesh, count_level) {
+  atlas::validate(atlas_);
+  if (atlas_.level != 0) throw Error(fmt::format("atlas '{}' is a level-{} mesh; phantoms need an M0 (level 0)", atlas_.name, atlas_.level));
+  rest_positions_ = hierarchy_.positions(atlas_.mesh.vertices, count_level_);
+
+  const int n = static_cast<int>(atlas_.regions.size());
+  facts_.num_regions = n;
+  for (const atlas::Region& r : atlas_.regions) {
+    region_ids_.push_back(r.id);
+    facts_.region_acronyms.push_back(r.acronym.empty() ? r.name : r.acronym);
+  }
+  auto index_of = [&](const atlas::Region* r) { return r ? atlas_.region_index(r->id) : -1; };
+  const int hole = index_of(find_any(atlas_, {"VS", "ventricular systems"}));
+  const int fibres = index_of(find_any(atlas_, {"fiber tracts", "fibre tracts"}));
+  const int cerebellum = index_of(find_any(atlas_, {"CB", "Cerebellum"}));
+  facts_.region_is_hole.assign(n, 0);
+  if (hole >= 0) facts_.region_is_hole[hole] = 1;
+
+  // Region roles and looks. Tissue tone varies a little between regions (a fixed function
+  // of the region id), the cerebellum is darker (dense granule cells), fibre tracts paler.
+  region_density_.assign(n, 1.0);
+  region_tone_.resize(n);
+  region_grain_.resize(n);
+  for (int r = 0; r < n; ++r) {
+    const std::uint64_t h = mix64(static_cast<std::uint64_t>(region_ids_[r]) ^ 0x746f6e65);
+    region_tone_[r] = 0.92 + 0.16 * unit_double(h);
+    region_grain_[r] = 0.12 + 0.14 * unit_double(mix64(h));
+  }
+  if (hole >= 0) {
+    region_tone_[hole] = 0;
+    region_density_[hole] = 0;
+  }
+  if (fibres >= 0) {
+    region_tone_[fibres] = 0.8;
+    region_density_[fibres] = 0.6;
+  }
+  if (cerebellum >= 0) region_tone_[cerebellum] = 1.22;
+
+  // Bounding boxes and sample points (level-0 quad centres) per region.
+  const mesh::QuadMesh& m0 = atlas_.mesh;
+  facts_.bbox_min = m0.vertices.colwise().minCoeff().transpose();
+  facts_.bbox_max = m0.vertices.colwise().maxCoeff().transpose();
+  facts_.region_min.assign(n, Vec2::Constant(1e300));
+  facts_.region_max.assign(n, Vec2::Constant(-1e300));
+  facts_.region_samples.assign(n, {});
+  for (int q = 0; q < m0.num_quads(); ++q) {
+    const int r = atlas_.region_index(m0.quad_regions[q]);
+    Vec2 centre = Vec2::Zero();
+    for (int v : m0.quads[q]) {
+      centre += 0.25 * m0.vertex(v);
+      facts_.region_min[r] = facts_.region_min[r].cwiseMin(m0.vertex(v));
+      facts_.region_max[r] = facts_.region_max[r].cwiseMax(m0.vertex(v));
+    }
+    facts_.region_samples[r].push_back(centre);
+  }
+
+  // The layered region: the isocortex by name, else the tissue region with the longest
+  // stretch of outer boundary.
+  facts_.cortex_region = index_of(find_any(atlas_, {"Isocortex", "CTX", "cortex"}));
+  if (facts_.cortex_region < 0) {
+    const mesh::EdgeTopology topology = mesh::build_edge_topology(m0);
+    std::vector<double> boundary_length(n, 0);
+    for (std::size_t e = 0; e < topology.edges.size(); ++e)
+      if (topology.is_boundary(static_cast<int>(e))) {
+        const int r = atlas_.region_index(m0.quad_regions[topology.edge_quads[e][0]]);
+        boundary_length[r] += (m0.vertex(topology.edges[e][0]) - m0.vertex(topology.edges[e][1])).norm();
+      }
+    double best = 0;
+    for (int r = 0; r < n; ++r)
+      if (!facts_.region_is_hole[r] && boundary_length[r] > best) {
+        best = boundary_length[r];
+        facts_.cortex_region = r;
+      }
+  }
+
+  // Cortical depth: distance to the outside of the undeformed brain, on a 10 µm grid.
+  const int depth_level = std::min(count_level_, 3);
+  depth_cell_um_ = kDepthCellUm;
+  depth_origin_ = Vec2(facts_.bbox_min.x() - 2 * depth_cell_um_, facts_.bbox_max.y() + 2 * depth_cell_um_);
+  const viz::PixelMap depth_map = viz::PixelMap::uniform(depth_cell_um_, depth_origin_);
+  const cv::Size depth_size(static_cast<int>((facts_.bbox_max.x() - facts_.bbox_min.x()) / depth_cell_um_) + 5,
+                            static_cast<int>((facts_.bbox_max.y() - facts_.bbox_min.y()) / depth_cell_um_) + 5);
+  const cv::Mat depth_labels = viz::rasterize_regions(
+      hierarchy_.level(depth_level),
+      viz::to_pixels(hierarchy_.positions(atlas_.mesh.vertices, depth_level), depth_map), region_ids_, depth_size);
+  cv::Mat inside = depth_labels > 0;
+  cv::distanceTransform(inside, depth_um_, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  depth_um_ *= depth_cell_um_;
+}
+
+double PhantomGenerator::cortical_depth(const Vec2& atlas_um) const {
+  const double gx = (atlas_um.x() - depth_origin_.x()) / depth_cell_um_ - 0.5;
+  const double gy = (depth_origin_.y() - atlas_um.y()) / depth_cell_um_ - 0.5;
+  const int x = std::clamp(static_cast<int>(std::floor(gx)), 0, depth_um_.cols - 2);
+  const int y = std::clamp(static_cast<int>(std::floor(gy)), 0, depth_um_.rows - 2);
+  const double fx = std::clamp(gx - x, 0.0, 1.0), fy = std::clamp(gy - y, 0.0, 1.0);
+  const auto at = [&](int yy, int xx) { return static_cast<double>(depth_um_.at<float>(yy, xx)); };
+  return (1 - fy) * ((1 - fx) * at(y, x) + fx * at(y, x + 1)) + fy * ((1 - fx) * at(y + 1, x) + fx * at(y + 1, x + 1));
+}
+
+Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
+  if (!(options.pixel_size_um > 0)) throw Error(fmt::format("pixel size {} µm is not positive", options.pixel_size_um));
+  if (!(options.cell_density_per_mm2 > 0 && options.cell_density_per_mm2 < 1e6))
+    throw Error(fmt::format("cell density {} per mm² is outside (0, 1e6)", options.cell_density_per_mm2));
+  const double ps = options.pixel_size_um;
+  const subdiv::Level& level = hierarchy_.level(count_level_);
+  Phantom phantom;
+  PhantomTruth& truth = phantom.truth;
+  truth.section = atlas_.section;
+  truth.atlas_name = atlas_.name;
+  truth.seed = options.seed;
+  truth.gene_seed = options.gene_seed;
+  truth.pixel_size_um = ps;
+  truth.count_level = count_level_;
+  truth.region_ids = region_ids_;
+  truth.region_acronyms = facts_.region_acronyms;
+  truth.artefacts = options.artefacts;
+  if (truth.artefacts.bad) truth.artefacts.stains = true;
+
+  // --- Anatomy: warp then affine; shrink the warp until every level-k quad keeps its
+  // orientation (it practically always does at the first try).
+  Rng anatomy_rng(stream_seed(options.seed, kAnatomyStream));
+  const Vec2 centre = 0.5 * (facts_.bbox_min + facts_.bbox_max);
+  const double brain_length = (facts_.bbox_max - facts_.bbox_min).maxCoeff();
+  truth.warp = random_warp(anatomy_rng, brain_length, options.deformation);
+  truth.affine = random_linear_part(anatomy_rng, centre, options.deformation);
+  const double translate_u = anatomy_rng.uniform(), translate_v = anatomy_rng.uniform();
+  // The label image is drawn from the level-4 mesh (a quarter of the quads of level 5,
+  // within a small fraction of a pixel of it at 3.3 µm/px); cells are located in level k.
+  const int raster_level = std::min(count_level_, 4);
+  Positions deformed_raster, deformed_k;
+  for (int attempt = 0;; ++attempt) {
+    truth.m0_warped_um = apply_warp(truth.warp, atlas_.mesh.vertices);
+    deformed_raster = hierarchy_.positions(apply_affine(truth.affine, truth.m0_warped_um), raster_level);
+    deformed_k = deformed_raster;
+    for (int j = raster_level; j < count_level_; ++j) deformed_k = hierarchy_.refine_once(deformed_k, j);
+    bool valid = true;
+    for (int q = 0; q < level.num_quads() && valid; ++q) {
+      const auto c = hierarchy_.quad_corners(deformed_k, count_level_, q);
+      // The affine map may mirror nothing (positive scales), so orientation must stay CCW.
+      valid = signed_quad_area(c[0], c[1], c[2], c[3]) > 0;
+    }
+    if (valid) break;
+    GENEATLAS_ASSERT(attempt < 20, "the warp cannot be made valid");
+    for (WarpMode& m : truth.warp.modes) m.amplitude *= 0.5;
+  }
+
+  // --- Canvas: at least the minimum size, with the margin around the deformed brain; the
+  // brain is placed at a random position inside the slack.
+  const Vec2 lo = deformed_k.colwise().minCoeff().transpose(), hi = deformed_k.colwise().maxCoeff().transpose();
+  const Vec2 extent_um = hi - lo;
+  const int width = std::max(options.min_width_px, static_cast<int>(std::ceil((extent_um.x() + 2 * options.margin_um) / ps)));
+  const int height = std::max(options.min_height_px, static_cast<int>(std::ceil((extent_um.y() + 2 * options.margin_um) / ps)));
+  if (static_cast<double>(width) * height > 4e8) throw Error(fmt::format("a {} x {} px phantom is too large", width, height));
+  const Vec2 slack(width * ps - 2 * options.margin_um - extent_um.x(), height * ps - 2 * options.margin_um - extent_um.y());
+  // Canvas top-left in the atlas frame (y up, so the top is the largest y).
+  const Vec2 top_left(lo.x() - options.margin_um - translate_u * slack.x(), hi.y() + options.margin_um + translate_v * slack.y());
+  // Express the placement as the affine map's translation, with a canvas centred on the
+  // undeformed atlas, so that the pixel map depends on the canvas size only.
+  const Vec2 canvas_top_left(centre.x() - 0.5 * width * ps, centre.y() + 0.5 * height * ps);
+  const Vec2 shift = canvas_top_left - top_left;
+  truth.affine.offset += shift;
+  truth.m0_deformed_um = apply_affine(truth.affine, truth.m0_warped_um);
+  for (Eigen::Index i = 0; i < deformed_k.rows(); ++i) deformed_k.row(i) += shift.transpose();
+  truth.pixel_map = viz::PixelMap::uniform(ps, canvas_top_left);
+  const Positions pixels_k = viz::to_pixels(deformed_k, truth.pixel_map);
+  const cv::Size size(width, height);
+
+  // --- Label image and the parts of the tissue that are gone.
+  for (Eigen::Index i = 0; i < deformed_raster.rows(); ++i) deformed_raster.row(i) += shift.transpose();
+  phantom.labels = viz::rasterize_regions(hierarchy_.level(raster_level),
+                                          viz::to_pixels(deformed_raster, truth.pixel_map), region_ids_, size);
+  cv::Mat removed(size, CV_8U, cv::Scalar(0));
+  const Vec2 brain_centre_px = truth.pixel_map(0.5 * (lo + hi) + shift);
+  const double brain_length_px = extent_um.maxCoeff() / ps;
+  const Artefacts& art = truth.artefacts;
+  if (art.missing_piece || art.bad) {
+    Rng rng(stream_seed(options.seed, kMissingStream));
+    const double angle = rng.uniform(0, 2 * kPi);
+    if (art.bad) {
+      // About half the brain: a cut through near the centre.
+      const Vec2 inward(std::cos(angle), std::sin(angle));
+      const Vec2 through = brain_centre_px + rng.uniform(-0.08, 0.08) * brain_length_px * inward;
+      cut_piece(removed, rng, through - inward, inward, 1.0, brain_length_px);
+    } else {
+      const Vec2 edge = boundary_point(phantom.labels, brain_centre_px, angle);
+      const Vec2 inward = (brain_centre_px - edge).normalized();
+      cut_piece(removed, rng, edge, inward, rng.uniform(0.04, 0.09) * brain_length_px, brain_length_px);
+    }
+  }
+  if (art.tear) {
+    Rng rng(stream_seed(options.seed, kTearStream));
+    const Vec2 edge = boundary_point(phantom.labels, brain_centre_px, rng.uniform(0, 2 * kPi));
+    tear(removed, rng, edge, (brain_centre_px - edge).normalized(), brain_length_px);
+  }
+
+  std::vector<std::uint8_t> label_is_tissue(region_ids_.size() + 1, 0);
+  for (std::size_t r = 0; r < region_ids_.size(); ++r) label_is_tissue[r + 1] = !facts_.region_is_hole[r];
+  phantom.mask = cv::Mat(size, CV_8U);
+  for (int y = 0; y < height; ++y) {
+    const auto* l = phantom.labels.ptr<std::uint16_t>(y);
+    const auto* r = removed.ptr<std::uint8_t>(y);
+    auto* m = phantom.mask.ptr<std::uint8_t>(y);
+    for (int x = 0; x < width; ++x) m[x] = label_is_tissue[l[x]] && r[x] == 0 ? 255 : 0;
+  }
+  truth.tissue_area_um2 = cv::countNonZero(phantom.mask) * ps * ps;
+
+  // --- Cells on a jittered grid with a minimum distance (Poisson-disc-like), one site per
+  // 1/density; each site's randomness comes from its own hash, so cells do not move when
+  // anything else changes.
+  truth.gene = make_gene(options.gene_seed, facts_);
+  Rng stain_rng(stream_seed(options.seed, kStainStream));
+  truth.stain_strength = stain_rng.uniform(0.85, 1.15);
+  const subdiv::QuadLocator locator(level, pixels_k);
+  std::vector<int> quad_region(level.num_quads());
+  for (int q = 0; q < level.num_quads(); ++q) quad_region[q] = atlas_.region_index(level.quad_regions[q]);
+  const double spacing = std::sqrt(1e6 / options.cell_density_per_mm2) / ps;  // px
+  const double min_distance2 = (0.6 * spacing) * (0.6 * spacing);
+  const Vec2 px_lo = pixels_k.colwise().minCoeff().transpose(), px_hi = pixels_k.colwise().maxCoeff().transpose();
+  const int columns = static_cast<int>((px_hi.x() - px_lo.x()) / spacing) + 1;
+  const int rows = static_cast<int>((px_hi.y() - px_lo.y()) / spacing) + 1;
+  const std::uint64_t cell_seed = stream_seed(options.seed, kCellStream);
+  const std::uint64_t expression_seed = stream_seed(options.seed ^ mix64(options.gene_seed), kExpressionStream);
+  // Entry i + 1 of a row is site i; entries 0 and columns + 1 are empty sentinels.
+  std::vector<Vec2> previous_row(columns + 2, Vec2::Constant(-1e9)), current_row(columns + 2, Vec2::Constant(-1e9));
+  cv::Mat stain_od(size, CV_32F, cv::Scalar(0));
+  truth.quad_counts.assign(level.num_quads(), {0, 0, 0, 0});
+  for (int j = 0; j < rows; ++j) {
+    for (int i = 0; i < columns; ++i) {
+      const std::uint64_t site = static_cast<std::uint64_t>(j) * columns + i;
+      const std::uint64_t key = mix64(cell_seed ^ mix64(site));
+      KeyedDraws draws(key);
+      Vec2 p;
+      for (int attempt = 0; attempt < 4; ++attempt) {
+        p = px_lo + spacing * Vec2(i + draws.uniform(), j + draws.uniform());
+        const bool crowded = (p - current_row[i]).squaredNorm() < min_distance2 ||
+                             (p - previous_row[i]).squaredNorm() < min_distance2 ||
+                             (p - previous_row[i + 1]).squaredNorm() < min_distance2 ||
+                             (p - previous_row[i + 2]).squaredNorm() < min_distance2;
+        if (!crowded) break;
+      }
+      current_row[i + 1] = p;
+      const int q = locator.locate(p);
+      if (q < 0) continue;
+      const int region = quad_region[q];
+      if (unit_double(mix64(key ^ 0x64656e73)) >= region_density_[region]) continue;
+      const int px = static_cast<int>(std::floor(p.x())), py = static_cast<int>(std::floor(p.y()));
+      if (px < 0 || py < 0 || px >= width || py >= height || removed.at<std::uint8_t>(py, px)) continue;
+
+      AnatomicalPoint anatomy;
+      const Vec2 uv = subdiv::bilinear_coordinates(locator.corners(q), p);
+      anatomy.atlas_um = subdiv::bilinear_point(hierarchy_.quad_corners(rest_positions_, count_level_, q), uv);
+      anatomy.region_index = region;
+      if (region == facts_.cortex_region) anatomy.cortical_depth_um = cortical_depth(anatomy.atlas_um);
+      const std::uint64_t expression_key = mix64(expression_seed ^ mix64(site));
+      const double p_express = propensity(truth.gene, anatomy, expression_key);
+      KeyedDraws cell_rng(expression_key + 1);
+      const double normal = cell_rng.normal();
+      const ExpressionLevel lvl = expression_level(truth.gene, p_express, normal, cell_rng.uniform());
+      truth.cells.push_back({p, lvl, q});
+      const int level_index = static_cast<int>(lvl);
+      ++truth.quad_counts[q][3 - level_index];  // {high, medium, low, none}
+      if (lvl != ExpressionLevel::kNone) {
+        const double radius = cell_rng.uniform(kCellRadiusUm[0], kCellRadiusUm[1]) / ps;
+        const double peak = kLevelPeakOd[level_index] * cell_rng.uniform(0.88, 1.12) * truth.stain_strength;
+        stamp_cell(stain_od, p, radius, peak);
+      }
+    }
+    std::swap(previous_row, current_row);
+    for (Vec2& v : current_row) v = Vec2::Constant(-1e9);
+  }
+
+  // --- Photograph.
+  if (art.stains || art.bad) {
+    Rng rng(stream_seed(options.seed, kContaminationStream));
+    add_contamination(stain_od, rng, art.bad, ps);
+  }
+  TissueLook look;
+  look.tone.assign(region_ids_.size() + 1, 0);
+  look.grain.assign(region_ids_.size() + 1, 0);
+  for (std::size_t r = 0; r < region_ids_.size(); ++r) {
+    look.tone[r + 1] = static_cast<float>(region_tone_[r]);
+    look.grain[r + 1] = static_cast<float>(region_grain_[r]);
+  }
+  ComposeOptions compose_options;
+  compose_options.texture_seed = stream_seed(options.seed, kTextureStream);
+  compose_options.stain_strength = truth.stain_strength;
+  compose_options.uneven_illumination = art.illumination;
+  compose_options.illumination_seed = stream_seed(options.seed, kIlluminationStream);
+  phantom.image = compose(phantom.labels, look, stain_od, removed, compose_options);
+  if (art.bubbles) {
+    Rng rng(stream_seed(options.seed, kBubbleStream));
+    add_bubbles(phantom.image, rng, ps);
+  }
+  if (art.dust || art.bad) {
+    Rng rng(stream_seed(options.seed, kDustStream));
+    add_dust(phantom.image, rng, ps);
+  }
+  return phantom;
+}
+
+// ---------------------------------------------------------------------------------------
+// Output
+
+nlohmann::json truth_to_json(const Phantom& phantom, const std::string& image_file) {
+  const PhantomTruth& t = phantom.truth;
+  nlohmann::json j;
+  j["format"] = "geneatlas-phantom-truth";
+  j["version"] = 1;
+  j["section"] = t.section;
+  j["atlas"] = t.atlas_name;
+  j["seed"] = t.seed;
+  j["gene_seed"] = t.gene_seed;
+  j["image"] = {{"file", image_file}, {"width", phantom.image.cols}, {"height", phantom.image.rows},
+                {"pixel_size_um", t.pixel_size_um}, {"channels", "BGR 8-bit"}};
+  j["pixel_map"] = {{"linear", matrix_json(t.pixel_map.linear)},
+                    {"offset", {t.pixel_map.offset.x(), t.pixel_map.offset.y()}},
+                    {"convention", "pixel = linear * atlas_um + offset; atlas µm x posterior, y dorsal; pixel x right, "
+                                   "y down; pixel (i, j) covers [i, i+1) x [j, j+1)"}};
+  j["affine"] = {{"linear", matrix_json(t.affine.linear)},
+                 {"offset", {t.affine.offset.x(), t.affine.offset.y()}},
+                 {"rotation_deg", t.affine.rotation_deg},
+                 {"scale", {t.affine.scale.x(), t.affine.scale.y()}},
+                 {"convention", "m0_deformed_um = linear * m0_warped_um + offset (atlas frame, µm)"}};
+  nlohmann::json modes = nlohmann::json::array();
+  for (const WarpMode& m : t.warp.modes)
+    modes.push_back({{"amplitude_um", {m.amplitude.x(), m.amplitude.y()}},
+                     {"wave_vector_per_um", {m.wave_vector.x(), m.wave_vector.y()}},
+                     {"phase", m.phase}});
+  j["warp"] = {{"modes", modes}, {"max_displacement_um", t.warp.max_displacement()},
+               {"convention", "m0_warped_um = m0 + sum amplitude * sin(wave_vector . m0 + phase)"}};
+  Positions m0_px = viz::to_pixels(t.m0_deformed_um, t.pixel_map);
+  j["m0"] = {{"warped_um", positions_json(t.m0_warped_um)},
+             {"deformed_um", positions_json(t.m0_deformed_um)},
+             {"deformed_px", positions_json(m0_px)}};
+  j["mask"] = {{"tissue_area_um2", t.tissue_area_um2},
+               {"convention", fmt::format("tissue = pixels of the level-{} deformed atlas (viz::rasterize_regions, "
+                                          "pixel centres) outside holes (VS) and outside torn or missing parts",
+                                          t.count_level)}};
+  nlohmann::json regions = nlohmann::json::array();
+  for (std::size_t r = 0; r < t.region_acronyms.size(); ++r)
+    regions.push_back({{"label", r + 1}, {"id", t.region_ids[r]}, {"acronym", t.region_acronyms[r]}});
+  j["regions"] = regions;
+  j["gene"] = to_json(t.gene, t.region_acronyms);
+  j["artefacts"] = {{"list", t.artefacts.to_string()},
+                    {"illumination", t.artefacts.illumination}, {"dust", t.artefacts.dust || t.artefacts.bad},
+                    {"stains", t.artefacts.stains}, {"bubbles", t.artefacts.bubbles}, {"tear", t.artefacts.tear},
+                    {"missing_piece", t.artefacts.missing_piece}, {"bad", t.artefacts.bad}};
+  j["bad"] = t.artefacts.bad;
+  j["stain_strength"] = t.stain_strength;
+  j["levels"] = {{"none", 0}, {"low", 1}, {"medium", 2}, {"high", 3}};
+  nlohmann::json xs = nlohmann::json::array(), ys = nlohmann::json::array(), levels = nlohmann::json::array(),
+                 quads = nlohmann::json::array();
+  for (const Cell& c : t.cells) {
+    xs.push_back(round_to(c.pixel.x(), 0.01));
+    ys.push_back(round_to(c.pixel.y(), 0.01));
+    levels.push_back(static_cast<int>(c.level));
+    quads.push_back(c.quad);
+  }
+  j["cells"] = {{"count", t.cells.size()}, {"x", xs}, {"y", ys}, {"level", levels}, {"quad", quads}};
+  nlohmann::json count_quads = nlohmann::json::array(), counts = nlohmann::json::array();
+  std::array<long, 4> total{0, 0, 0, 0};
+  for (std::size_t q = 0; q < t.quad_counts.size(); ++q) {
+    const auto& c = t.quad_counts[q];
+    if (c[0] + c[1] + c[2] + c[3] == 0) continue;
+    count_quads.push_back(q);
+    counts.push_back(c);
+    for (int i = 0; i < 4; ++i) total[i] += c[i];
+  }
+  j["quad_counts"] = {{"level", t.count_level}, {"num_quads", t.quad_counts.size()},
+                      {"order", {"high", "medium", "low", "none"}}, {"quads", count_quads}, {"counts", counts},
+                      {"total", total}, {"note", "only quads with at least one cell are listed"}};
+  return j;
+}
+
+void write_phantom(const Phantom& phantom, const std::filesystem::path& image_file,
+                   const std::filesystem::path& truth_file, const std::optional<std::filesystem::path>& mask_file) {
+  if (!cv::imwrite(image_file.string(), phantom.image))
+    throw Error(fmt::format("cannot write image '{}'", image_file.string()));
+  if (mask_file && !cv::imwrite(mask_file->string(), phantom.mask))
+    throw Error(fmt::format("cannot write mask '{}'", mask_file->string()));
+  std::ofstream out(truth_file);
+  if (!out) throw Error(fmt::format("cannot write truth '{}'", truth_file.string()));
+  out << truth_to_json(phantom, image_file.filename().string()).dump() << '\n';
+  if (!out) throw Error(fmt::format("error writing truth '{}'", truth_file.string()));
+}
+
+std::filesystem::path write_library(const PhantomGenerator& generator, PhantomOptions base,
+                                    const LibraryOptions& library, const std::filesystem::path& directory) {
+  if (library.genes < 1) throw Error(fmt::format("a library needs at least one gene, not {}", library.genes));
+  std::filesystem::create_directories(directory);
+  const std::filesystem::path manifest_path = directory / "manifest.csv";
+  std::ofstream manifest(manifest_path);
+  if (!manifest) throw Error(fmt::format("cannot write '{}'", manifest_path.string()));
+  manifest << "file,gene,section,truth,gene_seed,seed\n";
+  for (int g = 0; g < library.genes; ++g) {
+    PhantomOptions options = base;
+    options.gene_seed = library.first_gene_seed + g;
+    options.seed = library.first_seed + g;
+    options.artefacts = library.artefacts ? Artefacts::parse(*library.artefacts, options.seed) : Artefacts::random(options.seed);
+    const std::string gene = fmt::format("gene{:04d}", options.gene_seed);
+    const std::string image = fmt::format("s{:02d}_{}{}", generator.atlas().section, gene, library.image_extension);
+    const std::string truth = fmt::format("s{:02d}_{}.truth.json", generator.atlas().section, gene);
+    write_phantom(generator.generate(options), directory / image, directory / truth);
+    manifest << image << ',' << gene << ',' << generator.atlas().section << ',' << truth << ','
+             << options.gene_seed << ',' << options.seed << '\n';
+  }
+  if (!manifest) throw Error(fmt::format("error writing '{}'", manifest_path.string()));
+  return manifest_path;
+}
+
+}  // namespace geneatlas::phantom

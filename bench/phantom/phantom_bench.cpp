@@ -1,5 +1,6 @@
 // Phantom generation on one core: a full-size (>= 3500 x 2000 px, 3.3 µm/px) image of a
-// brain-sized atlas with ~160k cells; the phases separately; and PNG encoding.
+// brain-sized atlas (392 M0 quads, 401k level-5 quads) with ~170k cells; locating the
+// cells; PNG encoding; the truth JSON.
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -13,7 +14,7 @@ namespace geneatlas::phantom {
 namespace {
 
 const PhantomGenerator& ellipse_generator() {
-  static const PhantomGenerator generator(test::ellipse_atlas(10000, 5600, 12));
+  static const PhantomGenerator generator(test::ellipse_atlas(10000, 5600, 14));
   return generator;
 }
 

@@ -193,6 +193,22 @@ TEST(Phantom, MaskIsTheLabelImageWithoutHolesAndRemovedParts) {
   EXPECT_LT(torn.truth.cells.size(), clean.truth.cells.size());
 }
 
+TEST(Phantom, LabelImageAgreesWithTheCountingMesh) {
+  // The label image is drawn from a coarser level than the counting mesh; both must give
+  // the same regions up to boundary pixels.
+  const PhantomGenerator& g = generator();
+  const Phantom p = g.generate(small_options(8, 1));
+  const int k = g.count_level();
+  const Positions px = viz::to_pixels(g.hierarchy().positions(p.truth.m0_deformed_um, k), p.truth.pixel_map);
+  std::vector<int> ids;
+  for (const auto& r : g.atlas().regions) ids.push_back(r.id);
+  const cv::Mat fine = viz::rasterize_regions(g.hierarchy().level(k), px, ids, p.labels.size());
+  ASSERT_LT(p.truth.raster_level, k);
+  for (int label = 1; label <= static_cast<int>(ids.size()); ++label)
+    EXPECT_GT(viz::dice(fine, p.labels, label), 0.99) << "label " << label;
+  EXPECT_LT(cv::countNonZero(fine != p.labels), 0.003 * cv::countNonZero(fine > 0));
+}
+
 TEST(Phantom, CellDensityIsPhysical) {
   const Phantom p = generator().generate(small_options(6, 1));
   const double density = p.truth.cells.size() / (p.truth.tissue_area_um2 * 1e-6);

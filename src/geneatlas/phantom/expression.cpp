@@ -98,7 +98,7 @@ Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts
       break;
     }
     case ProgrammeKind::kUbiquitous:
-      p.amplitude = rng.uniform(0.35, 0.8);
+      p.amplitude = rng.uniform(0.25, 0.7);
       p.region_factors.resize(facts.num_regions);
       for (double& f : p.region_factors) f = rng.uniform(0.8, 1.2);
       break;
@@ -149,7 +149,7 @@ Gene make_gene(std::uint64_t gene_seed, const AnatomyFacts& facts) {
   static constexpr ProgrammeKind kKinds[] = {ProgrammeKind::kRegion, ProgrammeKind::kGradient,
                                              ProgrammeKind::kLaminar, ProgrammeKind::kSparse,
                                              ProgrammeKind::kHotspot, ProgrammeKind::kUbiquitous};
-  static constexpr double kWeights[] = {0.28, 0.14, 0.16, 0.14, 0.14, 0.14};
+  static constexpr double kWeights[] = {0.30, 0.15, 0.16, 0.14, 0.15, 0.10};
   for (int i = 0; i < count; ++i) {
     double u = rng.uniform();
     int k = 0;

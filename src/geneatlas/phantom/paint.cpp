@@ -193,6 +193,7 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
   });
 
   cv::Mat image(size, CV_8UC3);
+  const float paper[3] = {static_cast<float>(kPaper[0]), static_cast<float>(kPaper[1]), static_cast<float>(kPaper[2])};
   const float strength = static_cast<float>(options.stain_strength);
   for (int y = 0; y < size.height; ++y) {
     coarse.select_row(y);
@@ -210,9 +211,16 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
       const float grain_noise = static_cast<float>(h & 0xffff) * (1.0f / 32768.0f) - 1.0f;
       const float sensor = (static_cast<float>((h >> 16) & 0xffff) + static_cast<float>((h >> 32) & 0xffff)) *
                                (1.0f / 65536.0f) - 1.0f;
-      float tissue = 0;
       const int label = label_row[x];
-      if (label != 0 && removed_row[x] == 0 && look.tone[label] > 0) {
+      const bool is_tissue = label != 0 && removed_row[x] == 0 && look.tone[label] > 0;
+      if (!is_tissue && stain_row[x] == 0) {  // bare slide: the common case, made cheap
+        const float light_level = light.at(x);
+        for (int c = 0; c < 3; ++c)
+          out[x][c] = static_cast<uchar>(std::clamp(paper[c] * light_level + 2.0f * sensor + 0.5f, 0.0f, 255.0f));
+        continue;
+      }
+      float tissue = 0;
+      if (is_tissue) {
         tissue = tone.at(x) * strength *
                  (1.0f + 0.10f * coarse.at(x) + 0.07f * medium.at(x) + grain.at(x) * fine.at(x) +
                   0.06f * grain_noise);

@@ -35,6 +35,7 @@ enum Stream : std::uint64_t {
 constexpr double kCellRadiusUm[2] = {5.0, 6.6};          // 3-4 px across at 3.3 µm/px
 constexpr double kLevelPeakOd[4] = {0, 0.35, 0.62, 1.0};  // none, low, medium, high
 constexpr double kDepthCellUm = 10;                       // cortical depth grid spacing
+constexpr int kRasterLevel = 3;                           // mesh level of the label image
 
 const atlas::Region* find_any(const atlas::Atlas& a, std::initializer_list<const char*> names) {
   for (const char* n : names)
@@ -311,9 +312,12 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
   truth.warp = random_warp(anatomy_rng, brain_length, options.deformation);
   truth.affine = random_linear_part(anatomy_rng, centre, options.deformation);
   const double translate_u = anatomy_rng.uniform(), translate_v = anatomy_rng.uniform();
-  // The label image is drawn from the level-4 mesh (a quarter of the quads of level 5,
-  // within a small fraction of a pixel of it at 3.3 µm/px); cells are located in level k.
-  const int raster_level = std::min(count_level_, 4);
+  // The label image is drawn from the level-3 mesh: its polygons lie within a small
+  // fraction of a pixel of level 5's at 3.3 µm/px (a test checks the agreement) and it
+  // has 1/16 of the quads, which matters because filling a quad has a large fixed cost.
+  // Cells are located in level k itself.
+  const int raster_level = std::min(count_level_, kRasterLevel);
+  truth.raster_level = raster_level;
   Positions deformed_raster, deformed_k;
   for (int attempt = 0;; ++attempt) {
     truth.m0_warped_um = apply_warp(truth.warp, atlas_.mesh.vertices);
@@ -519,10 +523,10 @@ nlohmann::json truth_to_json(const Phantom& phantom, const std::string& image_fi
   j["m0"] = {{"warped_um", positions_json(t.m0_warped_um)},
              {"deformed_um", positions_json(t.m0_deformed_um)},
              {"deformed_px", positions_json(m0_px)}};
-  j["mask"] = {{"tissue_area_um2", t.tissue_area_um2},
-               {"convention", fmt::format("tissue = pixels of the level-{} deformed atlas (viz::rasterize_regions, "
-                                          "pixel centres) outside holes (VS) and outside torn or missing parts",
-                                          t.count_level)}};
+  j["mask"] = {{"tissue_area_um2", t.tissue_area_um2}, {"raster_level", t.raster_level},
+               {"convention", fmt::format("tissue = pixels whose centre is in the level-{} deformed atlas "
+                                          "(viz::rasterize_regions), outside holes (VS) and outside torn or "
+                                          "missing parts", t.raster_level)}};
   nlohmann::json regions = nlohmann::json::array();
   for (std::size_t r = 0; r < t.region_acronyms.size(); ++r)
     regions.push_back({{"label", r + 1}, {"id", t.region_ids[r]}, {"acronym", t.region_acronyms[r]}});

@@ -88,6 +88,7 @@ struct PhantomTruth {
   double stain_strength = 1;  // slide-wide stain factor (tissue and cells alike)
   std::vector<Cell> cells;
   int count_level = 5;
+  int raster_level = 3;  // mesh level the label image (and so the mask) is drawn from
   // counts[q] = {high, medium, low, none} cells in level-`count_level` quad q (the
   // paper's four-tuple, sec. 4.1).
   std::vector<std::array<int, 4>> quad_counts;
@@ -96,7 +97,9 @@ struct PhantomTruth {
 
 struct Phantom {
   cv::Mat image;   // CV_8UC3, BGR
-  cv::Mat labels;  // CV_16U: 1 + region index of the deformed level-k atlas, 0 outside
+  // CV_16U: 1 + region index, 0 outside; viz::rasterize_regions of the deformed atlas at
+  // truth.raster_level (3: within a fraction of a pixel of the level-k mesh).
+  cv::Mat labels;
   cv::Mat mask;    // CV_8U: 255 on tissue (labels of non-hole regions, minus torn or missing parts)
   PhantomTruth truth;
 };

@@ -126,10 +126,15 @@ void add_contamination(cv::Mat& stain_od, Rng& rng, bool heavy, double pixel_siz
     const double spread_um = heavy ? rng.uniform(150, 900) : rng.uniform(60, 400);
     const double spread = spread_um / pixel_size_um;
     const double strength = heavy ? rng.uniform(0.3, 0.9) : rng.uniform(0.08, 0.35);
-    const int blobs = 4 + rng.below(12);
+    // A random walk of bumps of mixed sizes: irregular splotches and streaks, not discs.
+    const int blobs = heavy ? 40 + rng.below(60) : 10 + rng.below(30);
+    Vec2 at = centre;
+    double heading = rng.uniform(0, 2 * kPi);
     for (int b = 0; b < blobs; ++b) {
-      const Vec2 at = centre + spread * 0.6 * Vec2(rng.normal(), rng.normal());
-      add_bump(stain_od, at, spread * rng.uniform(0.2, 0.7), strength * rng.uniform(0.4, 1.0));
+      heading += rng.normal(0, 0.9);
+      at += spread * rng.uniform(0.05, 0.25) * Vec2(std::cos(heading), std::sin(heading));
+      const double size = spread * std::pow(rng.uniform(), 2.0) * (heavy ? 0.6 : 0.45) + 2.0;
+      add_bump(stain_od, at, size, strength * rng.uniform(0.3, 1.0) * std::min(1.0, 0.2 * spread / size));
     }
     // Precipitate granules: cell-sized dark grains, the part that fools a cell detector.
     const int granules = static_cast<int>(spread * spread * (heavy ? 0.01 : 0.004));

@@ -502,7 +502,7 @@ nlohmann::json truth_to_json(const Phantom& phantom, const std::string& image_fi
   j["seed"] = t.seed;
   j["gene_seed"] = t.gene_seed;
   j["image"] = {{"file", image_file}, {"width", phantom.image.cols}, {"height", phantom.image.rows},
-                {"pixel_size_um", t.pixel_size_um}, {"channels", "BGR 8-bit"}};
+                {"pixel_size_um", t.pixel_size_um}, {"channels", "RGB, 8 bits (cv::imread gives BGR)"}};
   j["pixel_map"] = {{"linear", matrix_json(t.pixel_map.linear)},
                     {"offset", {t.pixel_map.offset.x(), t.pixel_map.offset.y()}},
                     {"convention", "pixel = linear * atlas_um + offset; atlas µm x posterior, y dorsal; pixel x right, "

@@ -1,5 +1,6 @@
 #include "geneatlas/phantom/expression.h"
 
+#include <algorithm>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -101,6 +102,17 @@ TEST(MakeGene, EveryProgrammeKindOccursAndSeedsAreDeterministic) {
   }
   EXPECT_EQ(kinds.size(), 7u);
   EXPECT_GT(mixes, 60);
+}
+
+TEST(MakeGene, PicksRegionsByNameWhateverTheirOrderInTheTable) {
+  atlas::Atlas shuffled = test::ellipse_atlas();
+  std::reverse(shuffled.regions.begin(), shuffled.regions.end());
+  const PhantomGenerator a(test::ellipse_atlas(), 2), b(shuffled, 2);
+  int differences = 0;
+  for (std::uint64_t seed = 1; seed <= 100; ++seed)
+    differences += to_json(make_gene(seed, a.facts()), a.facts().region_acronyms) !=
+                   to_json(make_gene(seed, b.facts()), b.facts().region_acronyms);
+  EXPECT_EQ(differences, 0);
 }
 
 }  // namespace

@@ -33,7 +33,27 @@ std::vector<int> tissue_regions(const AnatomyFacts& facts) {
   return out;
 }
 
-int pick(Rng& rng, const std::vector<int>& items) { return items[rng.below(static_cast<int>(items.size()))]; }
+// A region chosen by name rather than by index: the one whose acronym hashes lowest with
+// a fresh draw, so one gene seed picks the same regions in every section that has them.
+std::uint64_t name_hash(const std::string& acronym) {
+  std::uint64_t h = 1469598103934665603ULL;  // FNV-1a
+  for (unsigned char c : acronym) h = (h ^ c) * 1099511628211ULL;
+  return h;
+}
+
+int pick(Rng& rng, const std::vector<int>& regions, const AnatomyFacts& facts) {
+  const std::uint64_t draw = rng.bits();
+  int best = regions.front();
+  std::uint64_t best_score = ~0ULL;
+  for (int r : regions) {
+    const std::uint64_t score = mix64(draw ^ name_hash(facts.region_acronyms[r]));
+    if (score < best_score) {
+      best_score = score;
+      best = r;
+    }
+  }
+  return best;
+}
 
 Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts,
                          const std::vector<int>& regions) {
@@ -44,7 +64,7 @@ Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts
     case ProgrammeKind::kRegion: {
       const int count = 1 + rng.below(std::min<int>(3, static_cast<int>(regions.size())));
       while (static_cast<int>(p.region_indices.size()) < count) {
-        const int r = pick(rng, regions);
+        const int r = pick(rng, regions, facts);
         if (std::find(p.region_indices.begin(), p.region_indices.end(), r) == p.region_indices.end()) {
           p.region_indices.push_back(r);
           p.region_factors.push_back(rng.uniform(0.3, 1.0));
@@ -56,7 +76,7 @@ Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts
     case ProgrammeKind::kGradient: {
       Vec2 lo = facts.bbox_min, hi = facts.bbox_max;
       if (rng.chance(0.5)) {
-        const int r = pick(rng, regions);
+        const int r = pick(rng, regions, facts);
         p.region_indices.push_back(r);
         lo = facts.region_min[r];
         hi = facts.region_max[r];
@@ -84,12 +104,12 @@ Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts
       break;
     }
     case ProgrammeKind::kSparse:
-      if (rng.chance(0.4)) p.region_indices.push_back(pick(rng, regions));
+      if (rng.chance(0.4)) p.region_indices.push_back(pick(rng, regions, facts));
       p.fraction = rng.uniform(0.01, 0.06);
       p.amplitude = rng.uniform(0.6, 1.0);
       break;
     case ProgrammeKind::kHotspot: {
-      const int r = pick(rng, regions);
+      const int r = pick(rng, regions, facts);
       p.region_indices.push_back(r);
       const auto& samples = facts.region_samples[r];
       p.centre = samples[rng.below(static_cast<int>(samples.size()))];
@@ -97,11 +117,14 @@ Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts
       p.amplitude = rng.uniform(0.7, 1.0);
       break;
     }
-    case ProgrammeKind::kUbiquitous:
+    case ProgrammeKind::kUbiquitous: {
       p.amplitude = rng.uniform(0.25, 0.7);
-      p.region_factors.resize(facts.num_regions);
-      for (double& f : p.region_factors) f = rng.uniform(0.8, 1.2);
+      // Per-region factors keyed by name, like the picks.
+      const std::uint64_t draw = rng.bits();
+      for (int r = 0; r < facts.num_regions; ++r)
+        p.region_factors.push_back(0.8 + 0.4 * unit_double(mix64(draw ^ name_hash(facts.region_acronyms[r]))));
       break;
+    }
     case ProgrammeKind::kAbsent:
       break;
   }
@@ -232,7 +255,12 @@ nlohmann::json to_json(const Gene& gene, const std::vector<std::string>& region_
         j["centre_um"] = {p.centre.x(), p.centre.y()};
         j["sigma_um"] = p.radius_um;
         break;
-      case ProgrammeKind::kUbiquitous: j["region_factors"] = p.region_factors; break;
+      case ProgrammeKind::kUbiquitous: {
+        nlohmann::json factors = nlohmann::json::object();
+        for (std::size_t r = 0; r < p.region_factors.size(); ++r) factors[region_acronyms.at(r)] = p.region_factors[r];
+        j["region_factors"] = factors;
+        break;
+      }
       case ProgrammeKind::kAbsent: break;
     }
     programmes.push_back(j);

@@ -45,6 +45,14 @@ class Lattice {
     const float* b = a + columns_;
     for (int i = 0; i < columns_; ++i) row_[i] = a[i] + w * (b[i] - a[i]);
   }
+  // Bilinear value at any pixel position (for building one lattice from another).
+  double value_at(int x, int y) const {
+    const int i = std::min(x / step_, columns_ - 2), j = std::min(y / step_, rows_ - 2);
+    const double u = std::min(1.0, static_cast<double>(x - i * step_) / step_);
+    const double v = std::min(1.0, static_cast<double>(y - j * step_) / step_);
+    const auto node = [&](int a, int b) { return static_cast<double>(values_[static_cast<std::size_t>(b) * columns_ + a]); };
+    return (1 - v) * ((1 - u) * node(i, j) + u * node(i + 1, j)) + v * ((1 - u) * node(i, j + 1) + u * node(i + 1, j + 1));
+  }
   float at(int x) const {
     const int i = x_index_[x];
     return row_[i] + x_weight_[x] * (row_[i + 1] - row_[i]);
@@ -165,21 +173,25 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
     };
   };
   Lattice coarse(size, 48, node_noise(0x1111));
-  Lattice medium(size, 11, node_noise(0x2222));
+  const auto medium = node_noise(0x2222);
   Lattice fine(size, 3, node_noise(0x3333));
-  // Region tone and grain on a lattice, so that internal structures differ softly (over
-  // ~kToneStep px) rather than with a drawn border; holes and background count as average.
+  // Region tone (with the coarse and medium stain texture folded in) and the strength of
+  // the fine grain, on a 12 px lattice: internal structures differ softly rather than
+  // with a drawn border; holes and background count as average tissue.
   constexpr int kToneStep = 12;
   auto label_at = [&](int i, int j) {
     return labels.at<std::uint16_t>(std::min(j * kToneStep, size.height - 1), std::min(i * kToneStep, size.width - 1));
   };
-  Lattice tone(size, kToneStep, [&](int i, int j) {
+  auto tone_at = [&](int i, int j) {
     const float t = look.tone[label_at(i, j)];
     return t > 0 ? t : 1.0f;
+  };
+  Lattice base(size, kToneStep, [&](int i, int j) {
+    return tone_at(i, j) * (1.0 + 0.10 * coarse.value_at(i * kToneStep, j * kToneStep) + 0.07 * medium(i, j));
   });
-  Lattice grain(size, kToneStep, [&](int i, int j) {
+  Lattice detail(size, kToneStep, [&](int i, int j) {
     const int l = label_at(i, j);
-    return look.tone[l] > 0 ? look.grain[l] : 0.15f;
+    return tone_at(i, j) * (look.tone[l] > 0 ? look.grain[l] : 0.15f);
   });
   // Illumination: off-centre vignetting and a linear gradient (or flat).
   Rng light_rng(options.illumination_seed);
@@ -201,11 +213,9 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
   const float paper[3] = {static_cast<float>(kPaper[0]), static_cast<float>(kPaper[1]), static_cast<float>(kPaper[2])};
   const float strength = static_cast<float>(options.stain_strength);
   for (int y = 0; y < size.height; ++y) {
-    coarse.select_row(y);
-    medium.select_row(y);
     fine.select_row(y);
-    tone.select_row(y);
-    grain.select_row(y);
+    base.select_row(y);
+    detail.select_row(y);
     light.select_row(y);
     const auto* label_row = labels.ptr<std::uint16_t>(y);
     const auto* removed_row = removed.ptr<std::uint8_t>(y);
@@ -226,9 +236,7 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
       }
       float tissue = 0;
       if (is_tissue) {
-        tissue = tone.at(x) * strength *
-                 (1.0f + 0.10f * coarse.at(x) + 0.07f * medium.at(x) + grain.at(x) * fine.at(x) +
-                  0.06f * grain_noise);
+        tissue = strength * (base.at(x) * (1.0f + 0.06f * grain_noise) + detail.at(x) * fine.at(x));
       }
       const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, tissue_entries - 1);
       const int si = std::clamp(static_cast<int>(stain_row[x] * kStainSteps), 0, stain_entries - 1);

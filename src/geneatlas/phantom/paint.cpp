@@ -37,13 +37,24 @@ class Lattice {
     }
     row_.resize(columns_);
   }
-  // Prepares row y; then at(x) is the interpolated value.
-  void select_row(int y) {
+  // Row y, interpolated between lattice rows, as plain pointers: the pixel loop stores
+  // bytes, which may alias anything, so values it reads through members would be reloaded.
+  struct Row {
+    const float* values;
+    const int* index;
+    const float* weight;
+    float at(int x) const {
+      const int i = index[x];
+      return values[i] + weight[x] * (values[i + 1] - values[i]);
+    }
+  };
+  Row select_row(int y) {
     const int j = y / step_;
     const float w = static_cast<float>(y % step_) / step_;
     const float* a = &values_[static_cast<std::size_t>(j) * columns_];
     const float* b = a + columns_;
     for (int i = 0; i < columns_; ++i) row_[i] = a[i] + w * (b[i] - a[i]);
+    return {row_.data(), x_index_.data(), x_weight_.data()};
   }
   // Bilinear value at any pixel position (for building one lattice from another).
   double value_at(int x, int y) const {
@@ -52,10 +63,6 @@ class Lattice {
     const double v = std::min(1.0, static_cast<double>(y - j * step_) / step_);
     const auto node = [&](int a, int b) { return static_cast<double>(values_[static_cast<std::size_t>(b) * columns_ + a]); };
     return (1 - v) * ((1 - u) * node(i, j) + u * node(i + 1, j)) + v * ((1 - u) * node(i, j + 1) + u * node(i + 1, j + 1));
-  }
-  float at(int x) const {
-    const int i = x_index_[x];
-    return row_[i] + x_weight_[x] * (row_[i + 1] - row_[i]);
   }
 
  private:
@@ -212,40 +219,39 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
   cv::Mat image(size, CV_8UC3);
   const float paper[3] = {static_cast<float>(kPaper[0]), static_cast<float>(kPaper[1]), static_cast<float>(kPaper[2])};
   const float strength = static_cast<float>(options.stain_strength);
+  const float* tone_of_label = look.tone.data();
+  const float* tissue_table = tissue_lut.data();
+  const float* stain_table = stain_lut.data();
+  const int width = size.width;
   for (int y = 0; y < size.height; ++y) {
-    fine.select_row(y);
-    base.select_row(y);
-    detail.select_row(y);
-    light.select_row(y);
+    const Lattice::Row fine_row = fine.select_row(y), base_row = base.select_row(y),
+                       detail_row = detail.select_row(y), light_row = light.select_row(y);
     const auto* label_row = labels.ptr<std::uint16_t>(y);
     const auto* removed_row = removed.ptr<std::uint8_t>(y);
     const auto* stain_row = stain_od.ptr<float>(y);
-    auto* out = image.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < size.width; ++x) {
-      const std::uint64_t h = mix64(seed ^ (static_cast<std::uint64_t>(y) * size.width + x));
+    auto* out = image.ptr<uchar>(y);
+    for (int x = 0; x < width; ++x) {
+      const std::uint64_t h = mix64(seed ^ (static_cast<std::uint64_t>(y) * width + x));
       const float grain_noise = static_cast<float>(h & 0xffff) * (1.0f / 32768.0f) - 1.0f;
       const float sensor = (static_cast<float>((h >> 16) & 0xffff) + static_cast<float>((h >> 32) & 0xffff)) *
                                (1.0f / 65536.0f) - 1.0f;
       const int label = label_row[x];
-      const bool is_tissue = label != 0 && removed_row[x] == 0 && look.tone[label] > 0;
+      const bool is_tissue = label != 0 && removed_row[x] == 0 && tone_of_label[label] > 0;
+      const float illumination = light_row.at(x);
+      float value[3];
       if (!is_tissue && stain_row[x] == 0) {  // bare slide: the common case, made cheap
-        const float light_level = light.at(x);
+        for (int c = 0; c < 3; ++c) value[c] = paper[c] * illumination;
+      } else {
+        float tissue = 0;
+        if (is_tissue)
+          tissue = strength * (base_row.at(x) * (1.0f + 0.06f * grain_noise) + detail_row.at(x) * fine_row.at(x));
+        const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, tissue_entries - 1);
+        const int si = std::clamp(static_cast<int>(stain_row[x] * kStainSteps), 0, stain_entries - 1);
         for (int c = 0; c < 3; ++c)
-          out[x][c] = static_cast<uchar>(std::clamp(paper[c] * light_level + 2.0f * sensor + 0.5f, 0.0f, 255.0f));
-        continue;
+          value[c] = tissue_table[c * tissue_entries + ti] * stain_table[c * stain_entries + si] * illumination;
       }
-      float tissue = 0;
-      if (is_tissue) {
-        tissue = strength * (base.at(x) * (1.0f + 0.06f * grain_noise) + detail.at(x) * fine.at(x));
-      }
-      const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, tissue_entries - 1);
-      const int si = std::clamp(static_cast<int>(stain_row[x] * kStainSteps), 0, stain_entries - 1);
-      const float illumination = light.at(x);
-      for (int c = 0; c < 3; ++c) {
-        const float v = tissue_lut[c * tissue_entries + ti] * stain_lut[c * stain_entries + si] * illumination +
-                        2.0f * sensor;
-        out[x][c] = static_cast<uchar>(std::clamp(v + 0.5f, 0.0f, 255.0f));
-      }
+      for (int c = 0; c < 3; ++c)
+        out[3 * x + c] = static_cast<uchar>(std::clamp(value[c] + 2.0f * sensor + 0.5f, 0.0f, 255.0f));
     }
   }
   return image;

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "ellipse_atlas.h"
+#include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/subdiv/locate.h"
 
@@ -95,8 +96,8 @@ TEST(Phantom, DeformationIsWithinTheStatedBoundsAndTheBrainIsInside) {
     const Phantom p = g.generate(options);
     const PhantomTruth& t = p.truth;
     EXPECT_LE(std::abs(t.affine.rotation_deg), 30.0);
-    EXPECT_NEAR(t.affine.scale.x(), 1.0, 0.1 + 0.015);
-    EXPECT_NEAR(t.affine.scale.y(), 1.0, 0.1 + 0.015);
+    EXPECT_NEAR(t.affine.scale.x(), 1.0, 1.1 * 1.015 - 1 + 1e-9);  // scale and half the anisotropy
+    EXPECT_NEAR(t.affine.scale.y(), 1.0, 1.1 * 1.015 - 1 + 1e-9);
     const Positions& m0 = g.atlas().mesh.vertices;
     double max_warp = 0;
     for (Eigen::Index i = 0; i < m0.rows(); ++i) {
@@ -299,6 +300,33 @@ TEST(Phantom, WritesFilesAndALibrary) {
   EXPECT_EQ(rows, 2);
   EXPECT_THROW(write_phantom(generator().generate(small_options(1, 1)), dir / "no" / "such.png", dir / "t.json"), Error);
   std::filesystem::remove_all(dir);
+}
+
+TEST(PhantomOnDefaultAtlas, EverySectionMakesAConsistentPhantom) {
+  std::vector<atlas::Atlas> sections;
+  try {
+    sections = atlas::default_atlas_set();
+  } catch (const Error&) {
+    GTEST_SKIP() << "this build embeds no default atlas";
+  }
+  for (const atlas::Atlas& section : sections) {
+    const PhantomGenerator g(section);
+    PhantomOptions options = small_options(section.section, 7, Artefacts::all());
+    options.pixel_size_um = 6.6;  // a quarter of the pixels: this checks geometry, not looks
+    const Phantom p = g.generate(options);
+    std::vector<std::array<int, 4>> recount(p.truth.quad_counts.size(), {0, 0, 0, 0});
+    for (const Cell& c : p.truth.cells) ++recount[c.quad][3 - static_cast<int>(c.level)];
+    EXPECT_EQ(recount, p.truth.quad_counts) << section.name;
+    const double density = p.truth.cells.size() / (p.truth.tissue_area_um2 * 1e-6);
+    EXPECT_GT(density, 3000) << section.name;
+    EXPECT_LT(density, 4300) << section.name;
+    EXPECT_EQ(cv::countNonZero(p.mask & (p.labels == 0)), 0) << section.name;
+    // The tissue stays clear of the image border.
+    EXPECT_EQ(cv::countNonZero(p.labels.row(0)) + cv::countNonZero(p.labels.row(p.labels.rows - 1)) +
+                  cv::countNonZero(p.labels.col(0)) + cv::countNonZero(p.labels.col(p.labels.cols - 1)),
+              0)
+        << section.name;
+  }
 }
 
 TEST(Artefacts, ParseAndPrint) {

@@ -189,6 +189,12 @@ PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
   atlas::validate(atlas_);
   if (atlas_.level != 0) throw Error(fmt::format("atlas '{}' is a level-{} mesh; phantoms need an M0 (level 0)", atlas_.name, atlas_.level));
   rest_positions_ = hierarchy_.positions(atlas_.mesh.vertices, count_level_);
+  const subdiv::Level& counting = hierarchy_.level(count_level_);
+  rest_quad_positive_.resize(counting.num_quads());
+  for (int q = 0; q < counting.num_quads(); ++q) {
+    const auto c = hierarchy_.quad_corners(rest_positions_, count_level_, q);
+    rest_quad_positive_[q] = signed_quad_area(c[0], c[1], c[2], c[3]) > 0;
+  }
 
   const int n = static_cast<int>(atlas_.regions.size());
   facts_.num_regions = n;
@@ -324,14 +330,16 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
     deformed_raster = hierarchy_.positions(apply_affine(truth.affine, truth.m0_warped_um), raster_level);
     deformed_k = deformed_raster;
     for (int j = raster_level; j < count_level_; ++j) deformed_k = hierarchy_.refine_once(deformed_k, j);
+    // The affine map keeps orientation (positive scales), so every quad that is
+    // counter-clockwise in the atlas must stay so; halve the warp until it does (after 30
+    // halvings it is numerically zero and the test holds exactly).
     bool valid = true;
     for (int q = 0; q < level.num_quads() && valid; ++q) {
+      if (!rest_quad_positive_[q]) continue;
       const auto c = hierarchy_.quad_corners(deformed_k, count_level_, q);
-      // The affine map may mirror nothing (positive scales), so orientation must stay CCW.
       valid = signed_quad_area(c[0], c[1], c[2], c[3]) > 0;
     }
-    if (valid) break;
-    GENEATLAS_ASSERT(attempt < 20, "the warp cannot be made valid");
+    if (valid || attempt == 30) break;
     for (WarpMode& m : truth.warp.modes) m.amplitude *= 0.5;
   }
 

@@ -125,6 +125,7 @@ class PhantomGenerator {
   int count_level_;
   subdiv::Hierarchy hierarchy_;
   Positions rest_positions_;  // undeformed level-k positions
+  std::vector<std::uint8_t> rest_quad_positive_;  // level-k quad is counter-clockwise at rest
   AnatomyFacts facts_;
   std::vector<int> region_ids_;
   std::vector<double> region_density_;  // cell density factor per region index

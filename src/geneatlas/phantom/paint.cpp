@@ -232,26 +232,32 @@ cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& st
     auto* out = image.ptr<uchar>(y);
     for (int x = 0; x < width; ++x) {
       const std::uint64_t h = mix64(seed ^ (static_cast<std::uint64_t>(y) * width + x));
-      const float grain_noise = static_cast<float>(h & 0xffff) * (1.0f / 32768.0f) - 1.0f;
-      const float sensor = (static_cast<float>((h >> 16) & 0xffff) + static_cast<float>((h >> 32) & 0xffff)) *
+      // 32-bit ints: converting those to float is one instruction, 64-bit ones are not.
+      const float grain_noise = static_cast<float>(static_cast<int>(h & 0xffff)) * (1.0f / 32768.0f) - 1.0f;
+      const float sensor = static_cast<float>(static_cast<int>((h >> 16) & 0xffff) + static_cast<int>((h >> 32) & 0xffff)) *
                                (1.0f / 65536.0f) - 1.0f;
       const int label = label_row[x];
       const bool is_tissue = label != 0 && removed_row[x] == 0 && tone_of_label[label] > 0;
       const float illumination = light_row.at(x);
-      float value[3];
+      float b, g, r;
       if (!is_tissue && stain_row[x] == 0) {  // bare slide: the common case, made cheap
-        for (int c = 0; c < 3; ++c) value[c] = paper[c] * illumination;
+        b = paper[0] * illumination;
+        g = paper[1] * illumination;
+        r = paper[2] * illumination;
       } else {
         float tissue = 0;
         if (is_tissue)
           tissue = strength * (base_row.at(x) * (1.0f + 0.06f * grain_noise) + detail_row.at(x) * fine_row.at(x));
         const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, tissue_entries - 1);
         const int si = std::clamp(static_cast<int>(stain_row[x] * kStainSteps), 0, stain_entries - 1);
-        for (int c = 0; c < 3; ++c)
-          value[c] = tissue_table[c * tissue_entries + ti] * stain_table[c * stain_entries + si] * illumination;
+        b = tissue_table[ti] * stain_table[si] * illumination;
+        g = tissue_table[tissue_entries + ti] * stain_table[stain_entries + si] * illumination;
+        r = tissue_table[2 * tissue_entries + ti] * stain_table[2 * stain_entries + si] * illumination;
       }
-      for (int c = 0; c < 3; ++c)
-        out[3 * x + c] = static_cast<uchar>(std::clamp(value[c] + 2.0f * sensor + 0.5f, 0.0f, 255.0f));
+      const float noise = 2.0f * sensor + 0.5f;
+      out[3 * x] = static_cast<uchar>(std::clamp(b + noise, 0.0f, 255.0f));
+      out[3 * x + 1] = static_cast<uchar>(std::clamp(g + noise, 0.0f, 255.0f));
+      out[3 * x + 2] = static_cast<uchar>(std::clamp(r + noise, 0.0f, 255.0f));
     }
   }
   return image;

@@ -11,3 +11,4 @@ geneatlas_add_test(subdiv_opensubdiv_test SOURCES opensubdiv_test.cpp
 geneatlas_add_test(subdiv_averaging_reference_test SOURCES averaging_reference_test.cpp
   DEPS geneatlas_test_shapes geneatlas::subdiv)
 geneatlas_add_test(subdiv_curves_test SOURCES curves_test.cpp DEPS geneatlas_test_shapes geneatlas::subdiv)
+geneatlas_add_test(subdiv_locate_test SOURCES locate_test.cpp DEPS geneatlas_test_shapes geneatlas::subdiv)

@@ -1,0 +1,138 @@
+#include "geneatlas/fit/alignment.h"
+
+#include <map>
+
+#include <Eigen/Eigenvalues>
+#include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
+
+#include "geneatlas/core/error.h"
+
+namespace geneatlas::fit {
+
+Moments mask_moments(const cv::Mat& mask) {
+  if (mask.empty() || mask.type() != CV_8U) throw Error("tissue mask: expected a non-empty CV_8U image");
+  const cv::Moments m = cv::moments(mask, /*binaryImage=*/true);
+  if (m.m00 <= 0) throw Error("tissue mask: no tissue pixel");
+  Moments out;
+  out.area = m.m00;
+  out.centroid = Vec2(m.m10 / m.m00 + 0.5, m.m01 / m.m00 + 0.5);
+  // Each pixel is a unit square, whose own variance is 1/12 along each axis.
+  out.covariance << m.mu20 / m.m00 + 1.0 / 12, m.mu11 / m.m00, m.mu11 / m.m00, m.mu02 / m.m00 + 1.0 / 12;
+  return out;
+}
+
+Moments quad_moments(const subdiv::Level& level, const Positions& positions) {
+  GENEATLAS_ASSERT(positions.rows() == level.num_vertices, "positions do not match the level");
+  // Polygon moments by Green's theorem, about a reference point for numerical stability.
+  const Vec2 ref = positions.colwise().mean().transpose();
+  double area = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+  for (const mesh::Quad& quad : level.quads) {
+    double qa = 0, qx = 0, qy = 0, qxx = 0, qyy = 0, qxy = 0;
+    for (int i = 0; i < 4; ++i) {
+      const Vec2 a = positions.row(quad[i]).transpose() - ref;
+      const Vec2 b = positions.row(quad[(i + 1) % 4]).transpose() - ref;
+      const double c = a.x() * b.y() - b.x() * a.y();
+      qa += c / 2;
+      qx += (a.x() + b.x()) * c / 6;
+      qy += (a.y() + b.y()) * c / 6;
+      qxx += (a.x() * a.x() + a.x() * b.x() + b.x() * b.x()) * c / 12;
+      qyy += (a.y() * a.y() + a.y() * b.y() + b.y() * b.y()) * c / 12;
+      qxy += (a.x() * b.y() + 2 * a.x() * a.y() + 2 * b.x() * b.y() + b.x() * a.y()) * c / 24;
+    }
+    const double sign = qa < 0 ? -1.0 : 1.0;
+    area += sign * qa, sx += sign * qx, sy += sign * qy;
+    sxx += sign * qxx, syy += sign * qyy, sxy += sign * qxy;
+  }
+  Moments out;
+  if (area <= 0) return out;
+  out.area = area;
+  const Vec2 mean(sx / area, sy / area);
+  out.centroid = mean + ref;
+  out.covariance << sxx / area - mean.x() * mean.x(), sxy / area - mean.x() * mean.y(),
+      sxy / area - mean.x() * mean.y(), syy / area - mean.y() * mean.y();
+  return out;
+}
+
+std::array<viz::PixelMap, 4> pca_candidates(const Moments& atlas, const Moments& tissue) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> atlas_axes(atlas.covariance);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> tissue_axes(tissue.covariance);
+  // Eigenvalues ascending: column 1 is the major axis.
+  if (!(atlas_axes.eigenvalues()(0) > 0)) throw Error("atlas: its outline has a degenerate covariance");
+  if (!(tissue_axes.eigenvalues()(0) > 0)) throw Error("tissue mask: degenerate covariance (a line or a point)");
+  Eigen::Matrix2d atlas_frame, tissue_frame;
+  atlas_frame << atlas_axes.eigenvectors().col(1), atlas_axes.eigenvectors().col(0);
+  tissue_frame << tissue_axes.eigenvectors().col(1), tissue_axes.eigenvectors().col(0);
+  const double major_scale = std::sqrt(tissue_axes.eigenvalues()(1) / atlas_axes.eigenvalues()(1));
+  const double minor_scale = std::sqrt(tissue_axes.eigenvalues()(0) / atlas_axes.eigenvalues()(0));
+  std::array<viz::PixelMap, 4> candidates;
+  for (int c = 0; c < 4; ++c) {
+    const double major_sign = (c & 1) ? -1.0 : 1.0, minor_sign = (c & 2) ? -1.0 : 1.0;
+    const Eigen::Matrix2d scale = Eigen::Vector2d(major_sign * major_scale, minor_sign * minor_scale).asDiagonal();
+    candidates[c].linear = tissue_frame * scale * atlas_frame.transpose();
+    candidates[c].offset = tissue.centroid - candidates[c].linear * atlas.centroid;
+  }
+  return candidates;
+}
+
+std::vector<std::vector<int>> outline_loops(const subdiv::Hierarchy& hierarchy,
+                                            const std::vector<subdiv::CreaseCurve>& curves, int k) {
+  std::vector<std::vector<int>> loops, open_curves;
+  std::multimap<int, int> curve_starting_at;
+  for (const subdiv::CreaseCurve& curve : curves) {
+    if (!curve.on_outer_boundary()) continue;
+    std::vector<int> ids = subdiv::curve_vertex_ids(hierarchy, curve, k);
+    if (curve.closed) {
+      loops.push_back(std::move(ids));
+    } else {
+      curve_starting_at.emplace(ids.front(), static_cast<int>(open_curves.size()));
+      open_curves.push_back(std::move(ids));
+    }
+  }
+  std::vector<bool> used(open_curves.size(), false);
+  for (std::size_t start = 0; start < open_curves.size(); ++start) {
+    if (used[start]) continue;
+    std::vector<int> loop;
+    int current = static_cast<int>(start);
+    while (current >= 0 && !used[current]) {
+      used[current] = true;
+      const std::vector<int>& ids = open_curves[current];
+      loop.insert(loop.end(), ids.begin(), ids.end() - 1);  // the last is the next one's first
+      current = -1;
+      const auto [first, last] = curve_starting_at.equal_range(ids.back());
+      for (auto it = first; it != last; ++it)
+        if (!used[it->second]) current = it->second;
+    }
+    if (loop.size() >= 3) loops.push_back(std::move(loop));
+  }
+  return loops;
+}
+
+cv::Mat rasterize_outline(const std::vector<std::vector<int>>& loops, const Positions& positions,
+                          cv::Size size) {
+  constexpr int kShift = 4;  // 1/16-pixel precision, as in viz::rasterize_quads
+  constexpr double kScale = 1 << kShift;
+  std::vector<std::vector<cv::Point>> polygons;
+  for (const std::vector<int>& loop : loops) {
+    std::vector<cv::Point>& polygon = polygons.emplace_back();
+    for (int v : loop)
+      polygon.emplace_back(cvRound((positions(v, 0) - 0.5) * kScale), cvRound((positions(v, 1) - 0.5) * kScale));
+  }
+  cv::Mat mask(size, CV_8U, cv::Scalar(0));
+  cv::fillPoly(mask, polygons, cv::Scalar(255), cv::LINE_8, kShift);
+  return mask;
+}
+
+double overlap_error(const cv::Mat& outline_mask, const cv::Mat& tissue_mask) {
+  if (outline_mask.size() != tissue_mask.size())
+    throw Error(fmt::format("overlap error: outline {}x{} and tissue mask {}x{} differ in size",
+                            outline_mask.cols, outline_mask.rows, tissue_mask.cols, tissue_mask.rows));
+  const cv::Mat tissue = tissue_mask != 0, outline = outline_mask != 0;
+  const int tissue_area = cv::countNonZero(tissue);
+  if (tissue_area == 0) throw Error("overlap error: the tissue mask is empty");
+  cv::Mat differ;
+  cv::bitwise_xor(tissue, outline, differ);
+  return static_cast<double>(cv::countNonZero(differ)) / tissue_area;
+}
+
+}  // namespace geneatlas::fit

@@ -1,0 +1,334 @@
+#include "geneatlas/fit/fitter.h"
+
+#include <chrono>
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/IterativeLinearSolvers>
+#include <fmt/format.h>
+
+#include "geneatlas/core/error.h"
+
+namespace geneatlas::fit {
+
+namespace {
+
+using ColMatrix = Eigen::SparseMatrix<double>;
+using Clock = std::chrono::steady_clock;
+
+double milliseconds_since(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// Rows of S for `ids`, with x and y interleaved: row 2i (2i+1) maps the unknowns
+// (x0 y0 x1 y1 ...) to the x (y) coordinate of vertex ids[i].
+ColMatrix interleaved_rows(const SparseMatrix& s, const std::vector<int>& ids) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  for (std::size_t i = 0; i < ids.size(); ++i)
+    for (SparseMatrix::InnerIterator it(s, ids[i]); it; ++it)
+      for (int c = 0; c < 2; ++c)
+        triplets.emplace_back(static_cast<int>(2 * i + c), static_cast<int>(2 * it.col() + c), it.value());
+  ColMatrix rows(static_cast<int>(2 * ids.size()), 2 * s.cols());
+  rows.setFromTriplets(triplets.begin(), triplets.end());
+  return rows;
+}
+
+// A (x) I_2 in the interleaved unknowns.
+ColMatrix kron_identity2(const ColMatrix& a) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  for (int col = 0; col < a.outerSize(); ++col)
+    for (ColMatrix::InnerIterator it(a, col); it; ++it)
+      for (int c = 0; c < 2; ++c)
+        triplets.emplace_back(static_cast<int>(2 * it.row() + c), 2 * col + c, it.value());
+  ColMatrix out(2 * a.rows(), 2 * a.cols());
+  out.setFromTriplets(triplets.begin(), triplets.end());
+  return out;
+}
+
+CurveVertices internal_vertices(const subdiv::Hierarchy& hierarchy,
+                                const std::vector<subdiv::CreaseCurve>& curves, int k) {
+  CurveVertices out;
+  for (const subdiv::CreaseCurve& curve : curves) {
+    if (curve.on_outer_boundary()) continue;
+    const std::vector<int> ids = subdiv::curve_vertex_ids(hierarchy, curve, k);
+    const int n = static_cast<int>(ids.size());
+    for (int i = 0; i < n; ++i) {
+      out.ids.push_back(ids[i]);
+      out.prev.push_back(ids[curve.closed ? (i + n - 1) % n : std::max(i - 1, 0)]);
+      out.next.push_back(ids[curve.closed ? (i + 1) % n : std::min(i + 1, n - 1)]);
+    }
+  }
+  return out;
+}
+
+Positions gather(const Positions& positions, const std::vector<int>& ids) {
+  Positions out(ids.size(), 2);
+  for (std::size_t i = 0; i < ids.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = positions.row(ids[i]);
+  return out;
+}
+
+Eigen::Map<Eigen::VectorXd> as_vector(Positions& p) { return {p.data(), p.size()}; }
+
+// The fit term's normal equations, H_f z = g_f, for one set of matches.
+struct FitSystem {
+  ColMatrix hessian;
+  Eigen::VectorXd rhs;
+  double total_weight = 0;
+};
+
+FitSystem fit_system(const FitQuadratic& q, const ColMatrix& rows, double weight) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  Eigen::VectorXd g(rows.rows());
+  for (std::size_t v = 0; v < q.blocks.size(); ++v) {
+    const int r = static_cast<int>(2 * v);
+    for (int a = 0; a < 2; ++a) {
+      g(r + a) = q.linear[v](a);
+      for (int b = 0; b < 2; ++b)
+        if (q.blocks[v](a, b) != 0) triplets.emplace_back(r + a, r + b, q.blocks[v](a, b));
+    }
+  }
+  ColMatrix blocks(rows.rows(), rows.rows());
+  blocks.setFromTriplets(triplets.begin(), triplets.end());
+  FitSystem out;
+  out.hessian = weight * ColMatrix(rows.transpose() * (blocks * rows));
+  out.rhs = weight * (rows.transpose() * g);
+  out.total_weight = weight * q.total_weight;
+  return out;
+}
+
+}  // namespace
+
+Fitter::Fitter(atlas::Atlas atlas, FitOptions options)
+    : atlas_(std::move(atlas)), options_(options), hierarchy_(atlas_.mesh, options.level) {
+  const int k = options_.level;
+  curves_ = subdiv::extract_crease_curves(hierarchy_);
+  subdivision_ = hierarchy_.subdivision_matrix(k);
+  atlas_level_ = subdivision_ * atlas_.mesh.vertices;
+  const subdiv::Level& level = hierarchy_.level(k);
+  atlas_moments_ = quad_moments(level, atlas_level_);
+  outline_ = outline_loops(hierarchy_, curves_, k);
+  if (outline_.empty()) throw Error(fmt::format("atlas '{}': no outer boundary curve", atlas_.name));
+  outer_ = loop_vertices(outline_);
+  internal_ = internal_vertices(hierarchy_, curves_, k);
+  outer_rows_ = interleaved_rows(subdivision_, outer_.ids);
+  internal_rows_ = interleaved_rows(subdivision_, internal_.ids);
+  const ColMatrix ds = ColMatrix(deformation_operator(level, atlas_level_)) * ColMatrix(subdivision_);
+  // 4^-k as in the paper, and per level-0 quad so the weight does not depend on the atlas's resolution.
+  deformation_normal_ = std::pow(4.0, -k) / atlas_.mesh.num_quads() * kron_identity2(ColMatrix(ds.transpose() * ds));
+  triangle_signs_.reserve(2 * level.num_quads());
+  for (int q = 0; q < level.num_quads(); ++q) {
+    const auto c = hierarchy_.quad_corners(atlas_level_, k, q);
+    triangle_signs_.push_back(cross(c[0], c[1], c[2]) > 0 ? 1 : -1);
+    triangle_signs_.push_back(cross(c[0], c[2], c[3]) > 0 ? 1 : -1);
+  }
+}
+
+Positions Fitter::level_positions(const FitResult& result) const { return subdivision_ * result.vertices; }
+
+cv::Mat Fitter::outline_mask(const FitResult& result) const {
+  return rasterize_outline(outline_, level_positions(result), result.image_size);
+}
+
+double Fitter::deformation_energy(const FitResult& result) const {
+  // The aligned mesh's areas are the atlas's times |det|, so its eq. 2 coefficients are
+  // the atlas's divided by |det|.
+  Positions x = result.vertices;
+  const auto z = as_vector(x);
+  const double det = result.affine.linear.determinant();
+  return z.dot(deformation_normal_ * z) / (det * det);
+}
+
+bool Fitter::folded(const Positions& level_positions, double orientation) const {
+  const int k = options_.level;
+  for (int q = 0; q < hierarchy_.level(k).num_quads(); ++q) {
+    const auto c = hierarchy_.quad_corners(level_positions, k, q);
+    if (orientation * cross(c[0], c[1], c[2]) * triangle_signs_[2 * q] <= 0) return true;
+    if (orientation * cross(c[0], c[2], c[3]) * triangle_signs_[2 * q + 1] <= 0) return true;
+  }
+  return false;
+}
+
+void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& result) const {
+  const Eigen::Index n = 2 * result.vertices.rows();
+  const double det = result.affine.linear.determinant();
+  const double orientation = det < 0 ? -1.0 : 1.0;
+  // Dimensionless energies (FitOptions::deformation_weight); l^2 = tissue area.
+  double deformation_scale = options_.deformation_weight * tissue_area / (det * det);
+  const double anchor = options_.anchor_weight / (result.vertices.rows() * tissue_area);
+
+  Positions aligned = result.vertices;
+  Positions x = aligned;
+  Positions level = subdivision_ * x;
+  ColMatrix identity(n, n);
+  identity.setIdentity();
+  Eigen::ConjugateGradient<ColMatrix, Eigen::Lower | Eigen::Upper> solver;
+  solver.setTolerance(1e-10);
+  solver.setMaxIterations(static_cast<int>(10 * n));
+
+  MatchOptions outer_match{options_.normal_cone_degrees, options_.search_radius_fraction * image.tissue_mask.cols, false};
+  MatchOptions internal_match = outer_match;
+  internal_match.either_sign = true;
+  const bool use_internal = options_.internal_weight > 0 && image.edge_points.rows() > 0 && internal_.size() > 0;
+
+  for (int iteration = 0; iteration < options_.max_iterations; ++iteration) {
+    const Positions outer_positions = gather(level, outer_.ids);
+    const std::vector<Correspondence> outer_matches =
+        match_points(image.boundary_points, image.boundary_normals, outer_positions,
+                     curve_normals(outer_, level, orientation), outer_match);
+    FitSystem system = fit_system(fit_quadratic(outer_matches, image.boundary_points, image.boundary_normals,
+                                                outer_.size()),
+                                  outer_rows_, 1.0);
+    result.matched_points = static_cast<int>(outer_matches.size());
+    if (use_internal) {
+      const std::vector<Correspondence> internal_matches =
+          match_points(image.edge_points, image.edge_normals, gather(level, internal_.ids),
+                       curve_normals(internal_, level, 1.0), internal_match);
+      const FitSystem internal = fit_system(
+          fit_quadratic(internal_matches, image.edge_points, image.edge_normals, internal_.size()),
+          internal_rows_, options_.internal_weight);
+      system.hessian += internal.hessian;
+      system.rhs += internal.rhs;
+      system.total_weight += internal.total_weight;
+    }
+    if (!(system.total_weight > 0)) {
+      result.flagged = true;
+      result.reasons.push_back("no boundary point matched the aligned atlas outline");
+      break;
+    }
+    const double fit_scale = 1.0 / (system.total_weight * tissue_area);
+    const Eigen::VectorXd rhs = fit_scale * system.rhs + anchor * as_vector(aligned);
+
+    Positions next = x;
+    Positions next_level;
+    bool accepted = false;
+    for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
+      const ColMatrix hessian = fit_scale * system.hessian + deformation_scale * deformation_normal_ + anchor * identity;
+      solver.compute(hessian);
+      as_vector(next) = solver.solveWithGuess(rhs, as_vector(x));
+      next_level = subdivision_ * next;
+      accepted = solver.info() == Eigen::Success && next.allFinite() && !folded(next_level, orientation);
+      if (!accepted) deformation_scale *= 4;  // stiffer until the step keeps every quad's orientation
+    }
+    if (!accepted) {
+      result.flagged = true;
+      result.reasons.push_back(fmt::format("local fit stopped at iteration {}: every step folded the mesh", iteration + 1));
+      break;
+    }
+    const double moved = (next_level - level).rowwise().norm().maxCoeff();
+    x = next;
+    level = next_level;
+    result.iterations = iteration + 1;
+    if (moved < options_.convergence_px) break;
+  }
+  result.vertices = x;
+  result.deformation_weight = deformation_scale * det * det / tissue_area;
+  result.error = overlap_error(rasterize_outline(outline_, level, result.image_size), image.tissue_mask);
+}
+
+FitResult Fitter::fit(const FitImage& image) const {
+  const Clock::time_point start = Clock::now();
+  const cv::Mat& mask = image.tissue_mask;
+  if (mask.empty() || mask.type() != CV_8U) throw Error("fit: the tissue mask must be a non-empty CV_8U image");
+  if (image.boundary_points.rows() != image.boundary_normals.rows())
+    throw Error(fmt::format("fit: {} boundary points but {} normals", image.boundary_points.rows(),
+                            image.boundary_normals.rows()));
+  if (image.edge_points.rows() != image.edge_normals.rows())
+    throw Error(fmt::format("fit: {} edge points but {} normals", image.edge_points.rows(), image.edge_normals.rows()));
+
+  FitResult result;
+  result.section = atlas_.section;
+  result.atlas_name = atlas_.name;
+  result.level = options_.level;
+  result.image_size = mask.size();
+  result.deformation_weight = options_.deformation_weight;
+  auto finish = [&]() {
+    if (result.error > options_.flag_error) {
+      result.flagged = true;
+      result.reasons.push_back(fmt::format("error {:.1f}% is above {:.1f}%", 100 * result.error, 100 * options_.flag_error));
+    }
+    result.timings.total_ms = milliseconds_since(start);
+    return result;
+  };
+
+  // Fallback map: the atlas at the nominal pixel size, centred in the image.
+  result.affine = viz::PixelMap::uniform(image.pixel_size_um, Vec2::Zero());
+  result.affine.offset = Vec2(mask.cols / 2.0, mask.rows / 2.0) - result.affine.linear * atlas_moments_.centroid;
+  result.vertices = viz::to_pixels(atlas_.mesh.vertices, result.affine);
+
+  const int tissue_area = cv::countNonZero(mask);
+  constexpr int kMinTissuePixels = 100;
+  if (tissue_area < kMinTissuePixels) {
+    result.reasons.push_back(fmt::format("tissue mask has {} pixels (fewer than {})", tissue_area, kMinTissuePixels));
+    result.flagged = true;
+    result.error_affine = result.error = 1;
+    return finish();
+  }
+  std::array<viz::PixelMap, 4> candidates;
+  try {
+    candidates = pca_candidates(atlas_moments_, mask_moments(mask));
+  } catch (const Error& e) {
+    result.reasons.push_back(e.what());
+    result.flagged = true;
+    result.error_affine = result.error = overlap_error(outline_mask(result), mask);
+    return finish();
+  }
+  result.error_affine = 2;
+  for (const viz::PixelMap& candidate : candidates) {
+    const double error =
+        overlap_error(rasterize_outline(outline_, viz::to_pixels(atlas_level_, candidate), mask.size()), mask);
+    if (error < result.error_affine) result.error_affine = error, result.affine = candidate;
+  }
+  result.vertices = viz::to_pixels(atlas_.mesh.vertices, result.affine);
+  result.error = result.error_affine;
+  const double scale_ratio = std::sqrt(std::abs(result.affine.linear.determinant())) * image.pixel_size_um;
+  if (scale_ratio > options_.flag_scale_ratio || scale_ratio < 1 / options_.flag_scale_ratio) {
+    result.flagged = true;
+    result.reasons.push_back(fmt::format("the atlas was scaled by {:.2f} times the nominal {} um per pixel",
+                                         scale_ratio, image.pixel_size_um));
+  }
+  result.timings.affine_ms = milliseconds_since(start);
+
+  constexpr int kMinBoundaryPoints = 10;
+  if (options_.local_fit) {
+    if (image.boundary_points.rows() < kMinBoundaryPoints) {
+      result.flagged = true;
+      result.reasons.push_back(fmt::format("{} boundary points (fewer than {}): no local fit",
+                                           image.boundary_points.rows(), kMinBoundaryPoints));
+    } else {
+      const Clock::time_point local_start = Clock::now();
+      const FitResult aligned = result;
+      local_fit(image, tissue_area, result);
+      if (result.error > result.error_affine) {
+        result.vertices = aligned.vertices;
+        result.error = aligned.error;
+        result.flagged = true;
+        result.reasons.push_back("the local fit did not reduce the error; kept the affine alignment");
+      }
+      result.timings.local_ms = milliseconds_since(local_start);
+    }
+  }
+  return finish();
+}
+
+FitResult fit_atlas(const atlas::Atlas& atlas, const FitImage& image, const FitOptions& options) {
+  return Fitter(atlas, options).fit(image);
+}
+
+SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image) {
+  if (fitters.empty()) throw Error("fit: no atlas section to choose from");
+  SectionChoice choice;
+  std::vector<FitResult> results;
+  for (const Fitter& fitter : fitters) {
+    results.push_back(fitter.fit(image));
+    choice.affine_errors.push_back(results.back().error_affine);
+    choice.errors.push_back(results.back().error);
+  }
+  const auto& scores = choice.affine_errors;
+  choice.best_index = static_cast<std::size_t>(std::min_element(scores.begin(), scores.end()) - scores.begin());
+  for (std::size_t i = 0; i < results.size(); ++i)
+    if (i != choice.best_index) choice.margin = std::min(choice.margin, scores[i] - scores[choice.best_index]);
+  choice.best = std::move(results[choice.best_index]);
+  return choice;
+}
+
+}  // namespace geneatlas::fit

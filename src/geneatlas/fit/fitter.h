@@ -1,0 +1,125 @@
+#pragma once
+// Fitting an atlas section onto an analysed image: PCA alignment (paper sec. 3.1), then
+// iterated least squares on the level-0 vertex positions (sec. 3.2). docs/fitting.md.
+//
+// Frames: the atlas is in µm with y up; everything the fitter returns is in image pixels
+// with y down (image_data.h), related to the atlas by `affine` and the fitted vertices.
+#include <string>
+#include <vector>
+
+#include <Eigen/LU>
+#include <Eigen/SparseCore>
+
+#include "geneatlas/atlas/atlas.h"
+#include "geneatlas/fit/alignment.h"
+#include "geneatlas/fit/energy.h"
+#include "geneatlas/fit/image_data.h"
+#include "geneatlas/subdiv/curves.h"
+#include "geneatlas/subdiv/hierarchy.h"
+#include "geneatlas/viz/raster.h"
+
+namespace geneatlas::fit {
+
+struct FitOptions {
+  int level = 3;  // k: the fit works on M^k(x) = S_k x
+  // Weight of the deformation term against the fit term. Both are made dimensionless
+  // (docs/fitting.md): E = E_f / (W l^2) + deformation_weight * l^2 E_d / N0, with W the
+  // sum of the correspondence weights, l = sqrt(tissue area) in pixels and N0 the number
+  // of level-0 quads, so the balance depends neither on the image resolution, nor on how
+  // densely the boundary is sampled, nor on the atlas's resolution.
+  double deformation_weight = 3e-4;
+  // A weak pull of every level-0 vertex toward its affinely aligned position, in the same
+  // units (per vertex, averaged), that only removes the null space of tangential slides.
+  double anchor_weight = 1e-6;
+  double normal_cone_degrees = 45;
+  double search_radius_fraction = 0.05;  // of the image width
+  int max_iterations = 30;
+  double convergence_px = 0.05;  // stop when no level-k vertex moved more than this
+  // Beyond the paper: weight of internal edge points (FitImage::edge_points) against
+  // the boundary points; 0 uses the outer boundary only, as the paper does.
+  double internal_weight = 0;
+  bool local_fit = true;
+  double flag_error = 0.08;  // flag images whose final error is above this fraction
+  // Flag when the fitted scale differs from 1 / pixel_size_um by more than this factor.
+  double flag_scale_ratio = 1.5;
+};
+
+struct FitTimings {
+  double affine_ms = 0, local_ms = 0, total_ms = 0;
+};
+
+struct FitResult {
+  int section = 0;
+  std::string atlas_name;
+  int level = 3;
+  cv::Size image_size;
+  viz::PixelMap affine;  // atlas µm -> pixels, the chosen PCA candidate
+  Positions vertices;    // fitted M0 vertex positions, pixels
+  double error_affine = 1, error = 1;  // overlap error (fraction of tissue area)
+  bool flagged = false;
+  std::vector<std::string> reasons;
+  int iterations = 0;
+  int matched_points = 0;  // correspondences in the last iteration
+  double deformation_weight = 0;  // the weight finally used (raised when a step folded)
+  FitTimings timings;
+};
+
+// Everything that depends only on the atlas section, computed once; fit() is const and
+// may be called for many images (and from several threads).
+class Fitter {
+ public:
+  // Throws geneatlas::Error if the atlas mesh is invalid or has no outer boundary.
+  explicit Fitter(atlas::Atlas atlas, FitOptions options = {});
+
+  // Never throws for bad image content (empty or garbage masks, no boundary points): such
+  // results come back flagged with reasons. Throws geneatlas::Error only for malformed
+  // input (wrong mask type, point and normal counts that differ).
+  FitResult fit(const FitImage& image) const;
+
+  const atlas::Atlas& atlas() const { return atlas_; }
+  const FitOptions& options() const { return options_; }
+  const subdiv::Hierarchy& hierarchy() const { return hierarchy_; }
+  const std::vector<subdiv::CreaseCurve>& curves() const { return curves_; }
+  // Level-k vertex positions (pixels) of a result.
+  Positions level_positions(const FitResult& result) const;
+  // The fitted outline as a CV_8U mask (255 inside) at the image size.
+  cv::Mat outline_mask(const FitResult& result) const;
+  // The deformation energy E_d^k (pixels) of a result relative to its affine alignment.
+  double deformation_energy(const FitResult& result) const;
+
+ private:
+  struct Solve;
+  void local_fit(const FitImage& image, double tissue_area, FitResult& result) const;
+  bool folded(const Positions& level_positions, double orientation) const;
+
+  atlas::Atlas atlas_;
+  FitOptions options_;
+  subdiv::Hierarchy hierarchy_;
+  std::vector<subdiv::CreaseCurve> curves_;
+  SparseMatrix subdivision_;  // S_k
+  Positions atlas_level_;     // S_k * atlas M0 positions (µm)
+  Moments atlas_moments_;
+  std::vector<std::vector<int>> outline_;
+  CurveVertices outer_, internal_;
+  SparseMatrix outer_rows_, internal_rows_;  // rows of S_k for those vertices, x/y interleaved
+  Eigen::SparseMatrix<double> deformation_normal_;  // (D S)^T (D S) (x) I_2, atlas frame
+  std::vector<std::int8_t> triangle_signs_;  // sign of each level-k triangle in the atlas
+};
+
+// One-shot wrapper: precompute and fit.
+FitResult fit_atlas(const atlas::Atlas& atlas, const FitImage& image, const FitOptions& options = {});
+
+// Fits every section and keeps the one whose outline agrees best with the tissue up to an
+// affine map (least error_affine): the local fit can bend any section's outline onto the
+// tissue, so the final errors hardly tell sections apart (`--section auto`).
+struct SectionChoice {
+  FitResult best;
+  std::size_t best_index = 0;         // into the fitter list
+  std::vector<double> affine_errors;  // per fitter, same order
+  std::vector<double> errors;         // after the local fit
+  double margin = 1;  // second-least affine error minus the least (1 with one section)
+};
+// Throws geneatlas::Error if `fitters` is empty.
+SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image);
+
+}  // namespace geneatlas::fit

@@ -1,0 +1,97 @@
+#include "geneatlas/fit/alignment.h"
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "fit/synthetic.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/fit/fitter.h"
+#include "support/shapes.h"
+
+namespace geneatlas::fit {
+namespace {
+
+TEST(QuadMoments, MatchRectangleFormulas) {
+  // Unit grid 4 x 2: area 8, centroid (2, 1), variances w^2/12 and h^2/12.
+  const subdiv::Hierarchy h(test::grid(4, 2), 0);
+  const Moments m = quad_moments(h.level(0), test::grid(4, 2).vertices);
+  EXPECT_NEAR(m.area, 8, 1e-12);
+  EXPECT_NEAR(m.centroid.x(), 2, 1e-12);
+  EXPECT_NEAR(m.centroid.y(), 1, 1e-12);
+  EXPECT_NEAR(m.covariance(0, 0), 16.0 / 12, 1e-12);
+  EXPECT_NEAR(m.covariance(1, 1), 4.0 / 12, 1e-12);
+  EXPECT_NEAR(m.covariance(0, 1), 0, 1e-12);
+}
+
+TEST(MaskMoments, MatchRectangleFormulas) {
+  cv::Mat mask(50, 80, CV_8U, cv::Scalar(0));
+  mask(cv::Rect(10, 20, 40, 10)).setTo(255);  // x in [10, 50), y in [20, 30)
+  const Moments m = mask_moments(mask);
+  EXPECT_NEAR(m.area, 400, 1e-9);
+  EXPECT_NEAR(m.centroid.x(), 30, 1e-9);
+  EXPECT_NEAR(m.centroid.y(), 25, 1e-9);
+  EXPECT_NEAR(m.covariance(0, 0), 1600.0 / 12, 1e-6);
+  EXPECT_NEAR(m.covariance(1, 1), 100.0 / 12, 1e-6);
+}
+
+TEST(OverlapError, CountsPixelsInExactlyOneMask) {
+  cv::Mat tissue(40, 40, CV_8U, cv::Scalar(0)), outline(40, 40, CV_8U, cv::Scalar(0));
+  tissue(cv::Rect(0, 0, 20, 20)).setTo(1);
+  outline(cv::Rect(10, 0, 20, 20)).setTo(255);  // overlaps half: 200 + 200 pixels differ
+  EXPECT_NEAR(overlap_error(outline, tissue), 1.0, 1e-12);
+  EXPECT_NEAR(overlap_error(tissue * 255, tissue), 0.0, 1e-12);
+  EXPECT_NEAR(overlap_error(cv::Mat::zeros(40, 40, CV_8U), tissue), 1.0, 1e-12);
+  EXPECT_THROW(overlap_error(cv::Mat::zeros(10, 10, CV_8U), tissue), Error);
+}
+
+TEST(Outline, LoopBoundsTheSameAreaAsTheQuads) {
+  const atlas::Atlas egg = test::egg_atlas(12, 8);
+  const subdiv::Hierarchy h(egg.mesh, 3);
+  const auto loops = outline_loops(h, subdiv::extract_crease_curves(h), 3);
+  ASSERT_EQ(loops.size(), 1u);
+  const Positions level = h.positions(egg.mesh.vertices, 3);
+  const viz::PixelMap map = test::pose(0, 20, false, Vec2(300, 200));
+  const Positions pixels = viz::to_pixels(level, map);
+  const cv::Size size(600, 400);
+  const cv::Mat by_outline = rasterize_outline(loops, pixels, size);
+  const cv::Mat by_quads = viz::rasterize_regions(h.level(3), pixels, {0, 1, 2, 3}, size) != 0;
+  // Same region up to pixels along the edge.
+  EXPECT_LT(overlap_error(by_outline, by_quads), 0.005);
+  // Brain on the left in the atlas frame: the loop runs counter-clockwise there.
+  double twice_area = 0;
+  for (std::size_t i = 0; i < loops[0].size(); ++i) {
+    const auto a = level.row(loops[0][i]), b = level.row(loops[0][(i + 1) % loops[0].size()]);
+    twice_area += a.x() * b.y() - b.x() * a.y();
+  }
+  EXPECT_GT(twice_area, 0);
+}
+
+struct PoseCase {
+  double degrees;
+  double um_per_px;
+  bool mirrored;
+};
+
+class PcaAlignment : public testing::TestWithParam<PoseCase> {};
+
+TEST_P(PcaAlignment, RecoversAKnownRotationScaleAndMirror) {
+  const PoseCase c = GetParam();
+  const atlas::Atlas egg = test::egg_atlas(12, 8);
+  const viz::PixelMap truth = test::pose(c.degrees, c.um_per_px, c.mirrored, Vec2(400, 350));
+  const test::SyntheticCase synthetic = test::make_case(egg, truth, 0.0, cv::Size(800, 700));
+  FitOptions options;
+  options.local_fit = false;
+  const FitResult result = Fitter(egg, options).fit(synthetic.image);
+  EXPECT_LT((result.affine.linear - truth.linear).norm() / truth.linear.norm(), 0.01)
+      << result.affine.linear << "\nvs\n" << truth.linear;
+  EXPECT_LT((result.affine.offset - truth.offset).norm(), 2.0);
+  EXPECT_LT(result.error_affine, 0.01);
+  EXPECT_FALSE(result.flagged) << (result.reasons.empty() ? "" : result.reasons[0]);
+}
+
+INSTANTIATE_TEST_SUITE_P(Poses, PcaAlignment,
+                         testing::Values(PoseCase{0, 20, false}, PoseCase{30, 20, false}, PoseCase{-75, 25, false},
+                                         PoseCase{160, 18, false}, PoseCase{0, 20, true}, PoseCase{110, 22, true}));
+
+}  // namespace
+}  // namespace geneatlas::fit

@@ -1,0 +1,188 @@
+#include "geneatlas/fit/fitter.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "fit/synthetic.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/fit/output.h"
+
+namespace geneatlas::fit {
+namespace {
+
+constexpr int kRegions = 4;
+
+struct Warped {
+  atlas::Atlas atlas = test::egg_atlas(12, 8);
+  test::SyntheticCase synthetic =
+      test::make_case(atlas, test::pose(20, 12, false, Vec2(550, 400)), 25.0, cv::Size(1100, 800));
+};
+
+const Warped& warped() {
+  static const Warped w;
+  return w;
+}
+
+// Every level-k triangle keeps the orientation it has in the atlas (after the affine map).
+bool keeps_orientation(const Fitter& fitter, const FitResult& result) {
+  const int k = result.level;
+  const subdiv::Level& level = fitter.hierarchy().level(k);
+  const Positions atlas_level = fitter.hierarchy().positions(fitter.atlas().mesh.vertices, k);
+  const Positions fitted = fitter.level_positions(result);
+  const double orientation = result.affine.linear.determinant() < 0 ? -1 : 1;
+  for (const mesh::Quad& q : level.quads)
+    for (const auto& t : {std::array<int, 3>{q[0], q[1], q[2]}, std::array<int, 3>{q[0], q[2], q[3]}}) {
+      auto corner = [&](const Positions& p, int i) { return Vec2(p.row(t[i]).transpose()); };
+      const double before = cross(corner(atlas_level, 0), corner(atlas_level, 1), corner(atlas_level, 2));
+      const double after = cross(corner(fitted, 0), corner(fitted, 1), corner(fitted, 2));
+      if (before * after * orientation <= 0) return false;
+    }
+  return true;
+}
+
+TEST(Fitter, LocalFitBringsTheErrorNearZeroAndTheRegionsOntoTheTruth) {
+  const Fitter fitter(warped().atlas);
+  const FitResult result = fitter.fit(warped().synthetic.image);
+  FitOptions affine_only;
+  affine_only.local_fit = false;
+  const Fitter aligner(warped().atlas, affine_only);
+  const FitResult aligned = aligner.fit(warped().synthetic.image);
+
+  const double dice_affine = test::mean_dice(label_image(aligner, aligned), warped().synthetic.true_labels, kRegions);
+  const double dice = test::mean_dice(label_image(fitter, result), warped().synthetic.true_labels, kRegions);
+  std::printf("affine error %.4f -> fit error %.4f in %d iterations; mean Dice %.4f -> %.4f\n", result.error_affine,
+              result.error, result.iterations, dice_affine, dice);
+  EXPECT_GT(result.error_affine, 0.03);  // the warp is not affine
+  EXPECT_LT(result.error, 0.015);
+  EXPECT_LT(result.error, result.error_affine / 3);
+  EXPECT_GT(dice, 0.95);
+  EXPECT_GT(dice, dice_affine);
+  for (int r = 1; r <= kRegions; ++r)
+    EXPECT_GT(viz::dice(label_image(fitter, result), warped().synthetic.true_labels, r), 0.9) << r;
+  EXPECT_FALSE(result.flagged) << (result.reasons.empty() ? "" : result.reasons[0]);
+  EXPECT_TRUE(keeps_orientation(fitter, result));
+  EXPECT_GT(fitter.deformation_energy(result), 0);
+  EXPECT_NEAR(aligner.deformation_energy(aligned), 0, 1e-12);
+}
+
+TEST(Fitter, NoisyBoundaryPointsStillFit) {
+  const atlas::Atlas& egg = warped().atlas;
+  const test::SyntheticCase noisy =
+      test::make_case(egg, test::pose(-10, 12, true, Vec2(550, 400)), 20.0, cv::Size(1100, 800), 5, 1.5, 3);
+  const FitResult result = fit_atlas(egg, noisy.image);
+  std::printf("noisy: affine error %.4f -> fit error %.4f\n", result.error_affine, result.error);
+  EXPECT_LT(result.error, 0.02);
+  EXPECT_LT(result.error, result.error_affine / 2);
+}
+
+TEST(Fitter, PrecomputedFitterGivesTheOneShotResultForEveryImage) {
+  const Fitter fitter(warped().atlas);
+  const test::SyntheticCase other =
+      test::make_case(warped().atlas, test::pose(-40, 11, false, Vec2(550, 420)), 15.0, cv::Size(1100, 800));
+  for (const test::SyntheticCase* c : {&warped().synthetic, &other}) {
+    const FitResult reused = fitter.fit(c->image);
+    const FitResult once = fit_atlas(warped().atlas, c->image);
+    EXPECT_LT((reused.vertices - once.vertices).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_EQ(reused.error, once.error);
+  }
+}
+
+TEST(Fitter, GarbageBoundaryPointsNeverFoldTheMesh) {
+  test::SyntheticCase bad = warped().synthetic;
+  std::mt19937 random(11);
+  std::uniform_real_distribution<double> x(0, 1100), y(0, 800), angle(0, 2 * M_PI);
+  for (Eigen::Index j = 0; j < bad.image.boundary_points.rows(); ++j) {
+    const double a = angle(random);
+    bad.image.boundary_points.row(j) << x(random), y(random);
+    bad.image.boundary_normals.row(j) << std::cos(a), std::sin(a);
+  }
+  FitOptions weak;
+  weak.deformation_weight = 1e-6;  // invite folds
+  const Fitter fitter(warped().atlas, weak);
+  const FitResult result = fitter.fit(bad.image);
+  EXPECT_TRUE(keeps_orientation(fitter, result));
+  EXPECT_TRUE(result.vertices.allFinite());
+}
+
+TEST(Fitter, GarbageMaskIsFlagged) {
+  test::SyntheticCase bad = warped().synthetic;
+  cv::Mat noise(bad.image.tissue_mask.size(), CV_8U);
+  cv::randu(noise, 0, 2);
+  bad.image.tissue_mask = noise;
+  const Fitter fitter(warped().atlas);
+  const FitResult result = fitter.fit(bad.image);
+  EXPECT_TRUE(result.flagged);
+  ASSERT_FALSE(result.reasons.empty());
+  EXPECT_GT(result.error, 0.08);
+  EXPECT_TRUE(keeps_orientation(fitter, result));
+}
+
+TEST(Fitter, EmptyMaskAndMissingPointsAreFlaggedNotThrown) {
+  test::SyntheticCase bad = warped().synthetic;
+  bad.image.tissue_mask = cv::Mat(bad.image.tissue_mask.size(), CV_8U, cv::Scalar(0));  // new pixels: the copy shares them
+  const FitResult empty = fit_atlas(warped().atlas, bad.image);
+  EXPECT_TRUE(empty.flagged);
+  EXPECT_EQ(empty.error, 1.0);
+
+  test::SyntheticCase no_points = warped().synthetic;
+  no_points.image.boundary_points.resize(0, 2);
+  no_points.image.boundary_normals.resize(0, 2);
+  const FitResult affine_only = fit_atlas(warped().atlas, no_points.image);
+  EXPECT_TRUE(affine_only.flagged);
+  EXPECT_EQ(affine_only.error, affine_only.error_affine);
+
+  test::SyntheticCase malformed = warped().synthetic;
+  malformed.image.boundary_normals.resize(3, 2);
+  EXPECT_THROW(fit_atlas(warped().atlas, malformed.image), Error);
+}
+
+TEST(Fitter, WrongPixelSizeIsFlagged) {
+  test::SyntheticCase c = warped().synthetic;
+  c.image.pixel_size_um *= 3;
+  const FitResult result = fit_atlas(warped().atlas, c.image);
+  EXPECT_TRUE(result.flagged);
+}
+
+TEST(FitBestSection, PicksTheSectionTheImageCameFrom) {
+  std::vector<Fitter> fitters;
+  for (int section = 1; section <= 3; ++section) {
+    atlas::Atlas a = test::egg_atlas(12, 8, 5000, 2800, 0.3 * (section - 1));  // the image's is 0.3
+    a.section = section;
+    fitters.emplace_back(std::move(a));
+  }
+  const SectionChoice choice = fit_best_section(fitters, warped().synthetic.image);
+  EXPECT_EQ(choice.best_index, 1u);
+  EXPECT_EQ(choice.best.section, 2);
+  EXPECT_GT(choice.margin, 0);
+  EXPECT_GT(choice.margin, 0.01);
+  EXPECT_EQ(choice.errors.size(), 3u);
+  EXPECT_LT(choice.errors[1], 0.015);
+}
+
+TEST(Output, LabelImageAndJsonRecord) {
+  const Fitter fitter(warped().atlas);
+  const FitResult result = fitter.fit(warped().synthetic.image);
+  const cv::Mat labels = label_image(fitter, result);
+  EXPECT_EQ(labels.type(), CV_16U);
+  EXPECT_EQ(labels.size(), warped().synthetic.image.tissue_mask.size());
+  double low, high;
+  cv::minMaxLoc(labels, &low, &high);
+  EXPECT_EQ(low, 0);
+  EXPECT_EQ(high, kRegions);
+  EXPECT_EQ(labels.at<std::uint16_t>(0, 0), 0);
+
+  const nlohmann::json json = to_json(result);
+  for (const char* key : {"section", "affine", "vertices", "error_affine", "error", "flagged", "reasons", "timings_ms"})
+    EXPECT_TRUE(json.contains(key)) << key;
+  EXPECT_EQ(json["vertices"].size(), static_cast<std::size_t>(warped().atlas.mesh.num_vertices()));
+  EXPECT_DOUBLE_EQ(json["error"].get<double>(), result.error);
+
+  cv::Mat gray(labels.size(), CV_8U, cv::Scalar(255));
+  const cv::Mat overlay = draw_overlay(fitter, result, gray);
+  EXPECT_EQ(overlay.type(), CV_8UC3);
+  EXPECT_GT(cv::countNonZero(overlay.reshape(1) != 255), 1000);
+}
+
+}  // namespace
+}  // namespace geneatlas::fit

@@ -1,0 +1,85 @@
+#include "fit/synthetic.h"
+
+#include <cmath>
+#include <random>
+
+#include <Eigen/LU>
+
+#include "geneatlas/fit/alignment.h"
+#include "geneatlas/fit/energy.h"
+#include "geneatlas/subdiv/curves.h"
+#include "support/shapes.h"
+
+namespace geneatlas::test {
+
+atlas::Atlas egg_atlas(int nx, int ny, double half_width_um, double half_height_um, double bend) {
+  mesh::QuadMesh m = grid(nx, ny);
+  for (int v = 0; v < m.num_vertices(); ++v) {
+    // Square to disc, then an egg (taller at the posterior end) bent dorsally.
+    const double u = 2.0 * m.vertices(v, 0) / nx - 1, w = 2.0 * m.vertices(v, 1) / ny - 1;
+    const double dx = u * std::sqrt(1 - w * w / 2), dy = w * std::sqrt(1 - u * u / 2);
+    m.vertices.row(v) << half_width_um * dx, half_height_um * (dy * (1 + 0.25 * dx) - bend * dx * dx);
+  }
+  const int c1 = nx / 3, c2 = 2 * nx / 3, half = ny / 2;
+  for (int q = 0; q < m.num_quads(); ++q) {
+    const int i = q % nx, j = q / nx;
+    m.quad_regions[q] = i < c1 ? 0 : (j < half ? 1 : (i < c2 ? 2 : 3));
+  }
+  m.crease_vertices.clear();
+  for (int j = 0; j < ny; ++j) m.crease_edges.push_back({grid_vertex(nx, c1, j), grid_vertex(nx, c1, j + 1)});
+  for (int i = c1; i < nx; ++i) m.crease_edges.push_back({grid_vertex(nx, i, half), grid_vertex(nx, i + 1, half)});
+  for (int j = half; j < ny; ++j) m.crease_edges.push_back({grid_vertex(nx, c2, j), grid_vertex(nx, c2, j + 1)});
+  m.crease_vertices = {grid_vertex(nx, c1, 0), grid_vertex(nx, c1, ny), grid_vertex(nx, c1, half),
+                       grid_vertex(nx, nx, half), grid_vertex(nx, c2, half), grid_vertex(nx, c2, ny)};
+  return as_atlas(std::move(m), "egg");
+}
+
+viz::PixelMap pose(double degrees, double um_per_px, bool mirrored, const Vec2& centre) {
+  const double a = degrees * M_PI / 180;
+  Eigen::Matrix2d screen_rotation;  // counter-clockwise on screen = clockwise in y-down coordinates
+  screen_rotation << std::cos(a), std::sin(a), -std::sin(a), std::cos(a);
+  viz::PixelMap map;
+  map.linear = screen_rotation * Eigen::Vector2d(mirrored ? -1 : 1, -1).asDiagonal() / um_per_px;
+  map.offset = centre;
+  return map;
+}
+
+SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, double amplitude_px,
+                        cv::Size size, int truth_level, double noise_px, unsigned seed) {
+  const subdiv::Hierarchy hierarchy(atlas.mesh, truth_level);
+  Positions level = viz::to_pixels(hierarchy.positions(atlas.mesh.vertices, truth_level), affine);
+  const Eigen::RowVector2d low = level.colwise().minCoeff(), high = level.colwise().maxCoeff();
+  const Eigen::RowVector2d centre = (low + high) / 2, half = (high - low) / 2;
+  for (Eigen::Index v = 0; v < level.rows(); ++v) {
+    const double u = (level(v, 0) - centre.x()) / half.x(), w = (level(v, 1) - centre.y()) / half.y();
+    level(v, 0) += amplitude_px * std::sin(M_PI * w) * std::cos(M_PI * u / 2);
+    level(v, 1) += amplitude_px * 0.8 * std::sin(M_PI * u);
+  }
+  SyntheticCase out;
+  std::vector<int> region_ids;
+  for (const atlas::Region& region : atlas.regions) region_ids.push_back(region.id);
+  const subdiv::Level& fine = hierarchy.level(truth_level);
+  out.true_labels = viz::rasterize_regions(fine, level, region_ids, size);
+  out.image.tissue_mask = out.true_labels != 0;
+
+  const auto loops = fit::outline_loops(hierarchy, subdiv::extract_crease_curves(hierarchy), truth_level);
+  const fit::CurveVertices outline = fit::loop_vertices(loops);
+  const double orientation = affine.linear.determinant() < 0 ? -1.0 : 1.0;
+  out.image.boundary_normals = fit::curve_normals(outline, level, orientation);
+  out.image.boundary_points.resize(outline.size(), 2);
+  std::mt19937 random(seed);
+  std::normal_distribution<double> noise(0.0, noise_px);
+  for (int i = 0; i < outline.size(); ++i)
+    out.image.boundary_points.row(i) =
+        level.row(outline.ids[i]) + (noise_px > 0 ? noise(random) : 0.0) * out.image.boundary_normals.row(i);
+  out.image.pixel_size_um = 1.0 / std::sqrt(std::abs(affine.linear.determinant()));
+  return out;
+}
+
+double mean_dice(const cv::Mat& labels_a, const cv::Mat& labels_b, int num_regions) {
+  double sum = 0;
+  for (int r = 1; r <= num_regions; ++r) sum += viz::dice(labels_a, labels_b, r);
+  return sum / num_regions;
+}
+
+}  // namespace geneatlas::test

@@ -1,0 +1,7 @@
+# Uses the synthetic cases of tests/fit (built with the tests).
+if(TARGET geneatlas_fit_synthetic)
+  add_executable(fit_bench fit_bench.cpp)
+  target_link_libraries(fit_bench PRIVATE geneatlas_fit_synthetic benchmark::benchmark)
+  add_executable(fit_report fit_report.cpp)
+  target_link_libraries(fit_report PRIVATE geneatlas_fit_synthetic)
+endif()

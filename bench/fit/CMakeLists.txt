@@ -4,4 +4,7 @@ if(TARGET geneatlas_fit_synthetic)
   target_link_libraries(fit_bench PRIVATE geneatlas_fit_synthetic benchmark::benchmark)
   add_executable(fit_report fit_report.cpp)
   target_link_libraries(fit_report PRIVATE geneatlas_fit_synthetic)
+  # Needs the elastix and transformix programs (Debian package elastix) at run time.
+  add_executable(fit_vs_elastix fit_vs_elastix.cpp)
+  target_link_libraries(fit_vs_elastix PRIVATE geneatlas_fit_synthetic)
 endif()

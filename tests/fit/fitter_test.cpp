@@ -76,6 +76,20 @@ TEST(Fitter, NoisyBoundaryPointsStillFit) {
   EXPECT_LT(result.error, result.error_affine / 2);
 }
 
+TEST(Fitter, InternalEdgeTermPullsTheInternalCreasesOntoTheirEdges) {
+  FitOptions with_edges;
+  with_edges.internal_weight = 1.0;
+  const Fitter plain(warped().atlas), internal(warped().atlas, with_edges);
+  const FitResult a = plain.fit(warped().synthetic.image), b = internal.fit(warped().synthetic.image);
+  const double dice_plain = test::mean_dice(label_image(plain, a), warped().synthetic.true_labels, kRegions);
+  const double dice_internal = test::mean_dice(label_image(internal, b), warped().synthetic.true_labels, kRegions);
+  std::printf("mean Dice without internal edges %.4f, with %.4f; error %.4f, %.4f\n", dice_plain, dice_internal,
+              a.error, b.error);
+  EXPECT_GT(dice_internal, dice_plain + 0.01);
+  EXPECT_GT(dice_internal, 0.98);
+  EXPECT_LT(b.error, 0.015);
+}
+
 TEST(Fitter, PrecomputedFitterGivesTheOneShotResultForEveryImage) {
   const Fitter fitter(warped().atlas);
   const test::SyntheticCase other =

@@ -62,7 +62,8 @@ SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, 
   out.true_labels = viz::rasterize_regions(fine, level, region_ids, size);
   out.image.tissue_mask = out.true_labels != 0;
 
-  const auto loops = fit::outline_loops(hierarchy, subdiv::extract_crease_curves(hierarchy), truth_level);
+  const auto curves = subdiv::extract_crease_curves(hierarchy);
+  const auto loops = fit::outline_loops(hierarchy, curves, truth_level);
   const fit::CurveVertices outline = fit::loop_vertices(loops);
   const double orientation = affine.linear.determinant() < 0 ? -1.0 : 1.0;
   out.image.boundary_normals = fit::curve_normals(outline, level, orientation);
@@ -72,6 +73,15 @@ SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, 
   for (int i = 0; i < outline.size(); ++i)
     out.image.boundary_points.row(i) =
         level.row(outline.ids[i]) + (noise_px > 0 ? noise(random) : 0.0) * out.image.boundary_normals.row(i);
+  std::vector<Eigen::RowVector2d> edge_points, edge_normals;
+  for (const subdiv::CurvePolyline& line : subdiv::crease_polylines(hierarchy, curves, level, truth_level))
+    if (line.right_region >= 0)
+      for (Eigen::Index i = 0; i < line.points.rows(); ++i)
+        edge_points.push_back(line.points.row(i)), edge_normals.push_back(line.normals.row(i));
+  out.image.edge_points.resize(edge_points.size(), 2);
+  out.image.edge_normals.resize(edge_points.size(), 2);
+  for (std::size_t i = 0; i < edge_points.size(); ++i)
+    out.image.edge_points.row(i) = edge_points[i], out.image.edge_normals.row(i) = edge_normals[i];
   out.image.pixel_size_um = 1.0 / std::sqrt(std::abs(affine.linear.determinant()));
   return out;
 }

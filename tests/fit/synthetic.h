@@ -25,7 +25,8 @@ struct SyntheticCase {
 // Atlas -> pixels by `affine`, then the warp p += amplitude * (sin(pi v) cos(pi u / 2),
 // 0.8 sin(pi u)) with (u, v) the position relative to the centre of the aligned shape,
 // in half-extents. Drawn at `truth_level`. Boundary points are the outline vertices at
-// that level, with outward normals, optionally jittered along the normal by noise_px.
+// that level, with outward normals, optionally jittered along the normal by noise_px;
+// edge points are the vertices of the internal crease curves at that level.
 SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, double amplitude_px,
                         cv::Size size, int truth_level = 5, double noise_px = 0, unsigned seed = 1);
 

@@ -62,7 +62,14 @@ TEST(Fitter, LocalFitBringsTheErrorNearZeroAndTheRegionsOntoTheTruth) {
     EXPECT_GT(viz::dice(label_image(fitter, result), warped().synthetic.true_labels, r), 0.9) << r;
   EXPECT_FALSE(result.flagged) << (result.reasons.empty() ? "" : result.reasons[0]);
   EXPECT_TRUE(keeps_orientation(fitter, result));
-  EXPECT_GT(fitter.deformation_energy(result), 0);
+  // The operator precomputed in the atlas frame, rescaled by 1/det^2, equals eq. 2 built
+  // on the aligned mesh in pixels.
+  const int k = result.level;
+  const Positions aligned_level = aligner.level_positions(aligned);
+  const double direct = deformation_energy(deformation_operator(fitter.hierarchy().level(k), aligned_level),
+                                           fitter.level_positions(result), k);
+  EXPECT_GT(direct, 0);
+  EXPECT_NEAR(fitter.deformation_energy(result), direct, 1e-9 * direct);
   EXPECT_NEAR(aligner.deformation_energy(aligned), 0, 1e-12);
 }
 

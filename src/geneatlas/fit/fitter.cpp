@@ -135,7 +135,7 @@ double Fitter::deformation_energy(const FitResult& result) const {
   Positions x = result.vertices;
   const auto z = as_vector(x);
   const double det = result.affine.linear.determinant();
-  return z.dot(deformation_normal_ * z) / (det * det);
+  return z.dot(deformation_normal_ * z) * atlas_.mesh.num_quads() / (det * det);
 }
 
 bool Fitter::folded(const Positions& level_positions, double orientation) const {

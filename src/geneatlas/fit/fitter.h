@@ -84,7 +84,8 @@ class Fitter {
   Positions level_positions(const FitResult& result) const;
   // The fitted outline as a CV_8U mask (255 inside) at the image size.
   cv::Mat outline_mask(const FitResult& result) const;
-  // The deformation energy E_d^k (pixels) of a result relative to its affine alignment.
+  // The paper's E_d^k (eq. 2, pixels, with 4^-k) of a result relative to its affine
+  // alignment, from the operator precomputed in the atlas frame.
   double deformation_energy(const FitResult& result) const;
 
  private:

@@ -83,6 +83,20 @@ TEST(Fitter, NoisyBoundaryPointsStillFit) {
   EXPECT_LT(result.error, result.error_affine / 2);
 }
 
+TEST(Fitter, FitsBoundaryPointsTracedFromTheMask) {
+  // Points and normals from the mask's pixel contour, as an image analysis finds them.
+  test::SyntheticCase traced = warped().synthetic;
+  test::contour_boundary(traced.image.tissue_mask, traced.image.boundary_points, traced.image.boundary_normals);
+  ASSERT_GT(traced.image.boundary_points.rows(), 1000);
+  const Fitter fitter(warped().atlas);
+  const FitResult result = fitter.fit(traced.image);
+  const double dice = test::mean_dice(label_image(fitter, result), traced.true_labels, kRegions);
+  std::printf("traced contour (%ld points): error %.4f -> %.4f, mean Dice %.4f\n",
+              static_cast<long>(traced.image.boundary_points.rows()), result.error_affine, result.error, dice);
+  EXPECT_LT(result.error, 0.015);
+  EXPECT_GT(dice, 0.95);
+}
+
 TEST(Fitter, InternalEdgeTermPullsTheInternalCreasesOntoTheirEdges) {
   FitOptions with_edges;
   with_edges.internal_weight = 1.0;

@@ -4,6 +4,7 @@
 #include <random>
 
 #include <Eigen/LU>
+#include <opencv2/imgproc.hpp>
 
 #include "geneatlas/fit/alignment.h"
 #include "geneatlas/fit/energy.h"
@@ -84,6 +85,34 @@ SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, 
     out.image.edge_points.row(i) = edge_points[i], out.image.edge_normals.row(i) = edge_normals[i];
   out.image.pixel_size_um = 1.0 / std::sqrt(std::abs(affine.linear.determinant()));
   return out;
+}
+
+void contour_boundary(const cv::Mat& mask, Positions& points, Positions& normals) {
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(mask.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  std::vector<Eigen::RowVector2d> p, n;
+  for (const std::vector<cv::Point>& contour : contours) {
+    const int size = static_cast<int>(contour.size());
+    if (size < 20) continue;
+    auto at = [&](int i) {
+      const cv::Point& c = contour[((i % size) + size) % size];
+      return Eigen::RowVector2d(c.x + 0.5, c.y + 0.5);
+    };
+    double twice_area = 0;
+    for (int i = 0; i < size; ++i) twice_area += at(i).x() * at(i + 1).y() - at(i + 1).x() * at(i).y();
+    const double outward = twice_area > 0 ? 1.0 : -1.0;  // right-hand normals of a positive loop point out
+    for (int i = 0; i < size; ++i) {
+      Eigen::RowVector2d mean = Eigen::RowVector2d::Zero();
+      for (int d = -3; d <= 3; ++d) mean += at(i + d) / 7.0;
+      const Eigen::RowVector2d chord = at(i + 6) - at(i - 6);
+      const Eigen::RowVector2d normal = outward * Eigen::RowVector2d(chord.y(), -chord.x()).normalized();
+      p.push_back(mean + 0.5 * normal);
+      n.push_back(normal);
+    }
+  }
+  points.resize(p.size(), 2);
+  normals.resize(p.size(), 2);
+  for (std::size_t i = 0; i < p.size(); ++i) points.row(i) = p[i], normals.row(i) = n[i];
 }
 
 double mean_dice(const cv::Mat& labels_a, const cv::Mat& labels_b, int num_regions) {

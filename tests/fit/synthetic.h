@@ -30,6 +30,12 @@ struct SyntheticCase {
 SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, double amplitude_px,
                         cv::Size size, int truth_level = 5, double noise_px = 0, unsigned seed = 1);
 
+// Boundary points the way an image analysis would find them, independent of the mesh:
+// every pixel of the mask's outer contours (cv::findContours), positions averaged over
+// +-3 contour pixels and moved half a pixel outward onto the pixel edge, normals from the
+// chord over +-6 contour pixels, pointing out of the tissue.
+void contour_boundary(const cv::Mat& mask, Positions& points, Positions& normals);
+
 // Rotation by `degrees` (counter-clockwise as seen on screen), uniform scale 1 / um_per_px,
 // y flipped into pixels, optionally mirrored left-right, with the atlas origin at `centre`.
 viz::PixelMap pose(double degrees, double um_per_px, bool mirrored, const Vec2& centre);

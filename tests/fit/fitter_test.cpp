@@ -138,6 +138,10 @@ TEST(Fitter, GarbageBoundaryPointsNeverFoldTheMesh) {
   const FitResult result = fitter.fit(bad.image);
   EXPECT_TRUE(keeps_orientation(fitter, result));
   EXPECT_TRUE(result.vertices.allFinite());
+  std::printf("garbage points: deformation weight %g -> %g, flagged %d\n", weak.deformation_weight,
+              result.deformation_weight, result.flagged);
+  // The guard was exercised: the weight was raised, or the fit stopped or was rejected.
+  EXPECT_TRUE(result.deformation_weight > weak.deformation_weight || result.flagged);
 }
 
 TEST(Fitter, GarbageMaskIsFlagged) {
@@ -151,6 +155,18 @@ TEST(Fitter, GarbageMaskIsFlagged) {
   ASSERT_FALSE(result.reasons.empty());
   EXPECT_GT(result.error, 0.08);
   EXPECT_TRUE(keeps_orientation(fitter, result));
+}
+
+TEST(Fitter, HalfABrainIsFlagged) {
+  test::SyntheticCase half = warped().synthetic;
+  half.image.tissue_mask = half.image.tissue_mask.clone();
+  half.image.tissue_mask(cv::Rect(550, 0, 550, 800)).setTo(0);
+  test::contour_boundary(half.image.tissue_mask, half.image.boundary_points, half.image.boundary_normals);
+  const FitResult result = fit_atlas(warped().atlas, half.image);
+  std::printf("half a brain: error %.4f -> %.4f, flagged %d\n", result.error_affine, result.error, result.flagged);
+  for (const std::string& reason : result.reasons) std::printf("  %s\n", reason.c_str());
+  EXPECT_TRUE(result.flagged);
+  EXPECT_GE(result.reasons.size(), 2u);  // the affine error and the stretch, at least
 }
 
 TEST(Fitter, EmptyMaskAndMissingPointsAreFlaggedNotThrown) {

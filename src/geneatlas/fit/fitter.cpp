@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include <Eigen/IterativeLinearSolvers>
+#include <Eigen/SVD>
 #include <fmt/format.h>
 
 #include "geneatlas/core/error.h"
@@ -280,11 +281,26 @@ FitResult Fitter::fit(const FitImage& image) const {
   }
   result.vertices = viz::to_pixels(atlas_.mesh.vertices, result.affine);
   result.error = result.error_affine;
-  const double scale_ratio = std::sqrt(std::abs(result.affine.linear.determinant())) * image.pixel_size_um;
-  if (scale_ratio > options_.flag_scale_ratio || scale_ratio < 1 / options_.flag_scale_ratio) {
+  // Scales along the principal axes, relative to the nominal pixel size: far from 1, or far
+  // from each other, means the tissue is not the section's shape (a piece missing, two
+  // sections, the wrong pixel size), which the local fit would hide by squashing the atlas.
+  const Eigen::Vector2d axis_scales =
+      Eigen::JacobiSVD<Eigen::Matrix2d>(result.affine.linear).singularValues() * image.pixel_size_um;
+  for (int axis = 0; axis < 2; ++axis)
+    if (axis_scales(axis) > options_.flag_scale_ratio || axis_scales(axis) < 1 / options_.flag_scale_ratio) {
+      result.flagged = true;
+      result.reasons.push_back(fmt::format("the atlas was scaled by {:.2f} along a principal axis (nominal {:.3g} um per pixel)",
+                                           axis_scales(axis), image.pixel_size_um));
+    }
+  if (result.error_affine > options_.flag_affine_error) {
     result.flagged = true;
-    result.reasons.push_back(fmt::format("the atlas was scaled by {:.2f} times the nominal {} um per pixel",
-                                         scale_ratio, image.pixel_size_um));
+    result.reasons.push_back(fmt::format("affine error {:.1f}% is above {:.1f}%: the tissue is not the section's shape",
+                                         100 * result.error_affine, 100 * options_.flag_affine_error));
+  }
+  if (axis_scales(0) > options_.flag_anisotropy * axis_scales(1)) {
+    result.flagged = true;
+    result.reasons.push_back(fmt::format("the atlas was stretched {:.2f} times more along one axis than the other",
+                                         axis_scales(0) / axis_scales(1)));
   }
   result.timings.affine_ms = milliseconds_since(start);
 

@@ -40,8 +40,15 @@ struct FitOptions {
   double internal_weight = 0;
   bool local_fit = true;
   double flag_error = 0.08;  // flag images whose final error is above this fraction
-  // Flag when the fitted scale differs from 1 / pixel_size_um by more than this factor.
+  // ... or whose affine error is above this one. The paper flags poor affine alignments
+  // at 8% (sec. 3.1); here the affine error of well-imaged but warped sections reaches
+  // about 9%, and the local fit can squash the atlas onto a broken section, so this
+  // catches what the final error no longer shows.
+  double flag_affine_error = 0.12;
+  // Flag when the affine scale along either principal axis differs from 1 / pixel_size_um
+  // by more than this factor, or the two axis scales differ by more than flag_anisotropy.
   double flag_scale_ratio = 1.5;
+  double flag_anisotropy = 1.25;
 };
 
 struct FitTimings {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "fit/synthetic.h"
+#include "support/shapes.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/fit/output.h"
 
@@ -193,6 +194,28 @@ TEST(Fitter, WrongPixelSizeIsFlagged) {
   c.image.pixel_size_um *= 3;
   const FitResult result = fit_atlas(warped().atlas, c.image);
   EXPECT_TRUE(result.flagged);
+}
+
+TEST(Fitter, OutlineLeavesHolesInTheMeshFilled) {
+  // A 6 x 4 grid without quad (2, 1): the hole's edges are a closed crease curve.
+  mesh::QuadMesh m = test::grid(6, 4);
+  const int hole = 1 * 6 + 2;
+  const mesh::Quad removed = m.quads[hole];
+  m.quads.erase(m.quads.begin() + hole);
+  m.quad_regions.erase(m.quad_regions.begin() + hole);
+  for (int i = 0; i < 4; ++i) m.crease_edges.push_back({removed[i], removed[(i + 1) % 4]});
+  m.vertices *= 1000.0;  // µm
+  const Fitter fitter(test::as_atlas(m));
+  const subdiv::Hierarchy& h = fitter.hierarchy();
+  ASSERT_EQ(outline_loops(h, fitter.curves(), fitter.options().level).size(), 2u);
+  FitResult placed;
+  placed.level = fitter.options().level;
+  placed.image_size = cv::Size(700, 500);
+  placed.affine = test::pose(0, 10, false, Vec2(50, 450));
+  placed.vertices = viz::to_pixels(m.vertices, placed.affine);
+  const cv::Mat outline = fitter.outline_mask(placed);
+  EXPECT_EQ(outline.at<std::uint8_t>(450 - 150, 50 + 250), 255);  // the hole's centre, (2.5, 1.5) mm
+  EXPECT_EQ(outline.at<std::uint8_t>(450 - 150, 50 + 650), 0);    // outside
 }
 
 TEST(FitBestSection, PicksTheSectionTheImageCameFrom) {

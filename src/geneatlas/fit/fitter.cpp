@@ -107,7 +107,16 @@ Fitter::Fitter(atlas::Atlas atlas, FitOptions options)
   atlas_level_ = subdivision_ * atlas_.mesh.vertices;
   const subdiv::Level& level = hierarchy_.level(k);
   atlas_moments_ = quad_moments(level, atlas_level_);
-  outline_ = outline_loops(hierarchy_, curves_, k);
+  // Outer loops only (counter-clockwise in the atlas frame): the image analysis fills holes
+  // in the tissue mask and gives no boundary points around them.
+  for (std::vector<int>& loop : outline_loops(hierarchy_, curves_, k)) {
+    double twice_area = 0;
+    for (std::size_t i = 0; i < loop.size(); ++i) {
+      const auto a = atlas_level_.row(loop[i]), b = atlas_level_.row(loop[(i + 1) % loop.size()]);
+      twice_area += a.x() * b.y() - b.x() * a.y();
+    }
+    if (twice_area > 0) outline_.push_back(std::move(loop));
+  }
   if (outline_.empty()) throw Error(fmt::format("atlas '{}': no outer boundary curve", atlas_.name));
   outer_ = loop_vertices(outline_);
   internal_ = internal_vertices(hierarchy_, curves_, k);

@@ -107,7 +107,7 @@ class Fitter {
   SparseMatrix subdivision_;  // S_k
   Positions atlas_level_;     // S_k * atlas M0 positions (µm)
   Moments atlas_moments_;
-  std::vector<std::vector<int>> outline_;
+  std::vector<std::vector<int>> outline_;  // outer loops; holes left out
   CurveVertices outer_, internal_;
   SparseMatrix outer_rows_, internal_rows_;  // rows of S_k for those vertices, x/y interleaved
   Eigen::SparseMatrix<double> deformation_normal_;  // (D S)^T (D S) (x) I_2, atlas frame

@@ -3,6 +3,7 @@
 #include <benchmark/benchmark.h>
 
 #include "fit/synthetic.h"
+#include "geneatlas/atlas/embedded.h"
 #include "geneatlas/fit/fitter.h"
 #include "geneatlas/fit/output.h"
 
@@ -44,6 +45,33 @@ void BM_Precompute(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Precompute)->Unit(benchmark::kMillisecond);
+
+// The same on the default atlas's section 6 (CCFv3, 13.2 x 7.3 mm), at 4.4 µm per pixel
+// so that it fits the 3500 x 2000 image, posed and warped likewise.
+struct DefaultCase {
+  const atlas::Atlas& atlas = atlas::default_section(6);
+  test::SyntheticCase synthetic = test::make_case(
+      atlas, test::pose(5, 4.4, false, Vec2(1750, 1000), test::bounding_box_centre(atlas)), 50.0, cv::Size(3500, 2000));
+};
+
+void BM_FitDefaultSection6(benchmark::State& state) {
+  static const DefaultCase c;
+  const Fitter fitter(c.atlas);
+  FitResult result;
+  for (auto _ : state) {
+    result = fitter.fit(c.synthetic.image);
+    benchmark::DoNotOptimize(result.vertices.data());
+  }
+  state.counters["quads"] = c.atlas.mesh.num_quads();
+  state.counters["error_affine"] = result.error_affine;
+  state.counters["error"] = result.error;
+  state.counters["iterations"] = result.iterations;
+  state.counters["flagged"] = result.flagged;
+  state.counters["dice"] = test::mean_dice(label_image(fitter, result), c.synthetic.true_labels,
+                                           static_cast<int>(c.atlas.regions.size()));
+  state.counters["points"] = static_cast<double>(c.synthetic.image.boundary_points.rows());
+}
+BENCHMARK(BM_FitDefaultSection6)->Unit(benchmark::kMillisecond)->Repetitions(5)->ReportAggregatesOnly(true);
 
 }  // namespace
 }  // namespace geneatlas::fit

@@ -35,14 +35,19 @@ atlas::Atlas egg_atlas(int nx, int ny, double half_width_um, double half_height_
   return as_atlas(std::move(m), "egg");
 }
 
-viz::PixelMap pose(double degrees, double um_per_px, bool mirrored, const Vec2& centre) {
+viz::PixelMap pose(double degrees, double um_per_px, bool mirrored, const Vec2& centre, const Vec2& atlas_centre) {
   const double a = degrees * M_PI / 180;
   Eigen::Matrix2d screen_rotation;  // counter-clockwise on screen = clockwise in y-down coordinates
   screen_rotation << std::cos(a), std::sin(a), -std::sin(a), std::cos(a);
   viz::PixelMap map;
   map.linear = screen_rotation * Eigen::Vector2d(mirrored ? -1 : 1, -1).asDiagonal() / um_per_px;
-  map.offset = centre;
+  map.offset = centre - map.linear * atlas_centre;
   return map;
+}
+
+Vec2 bounding_box_centre(const atlas::Atlas& atlas) {
+  const Positions& v = atlas.mesh.vertices;
+  return 0.5 * (v.colwise().minCoeff() + v.colwise().maxCoeff()).transpose();
 }
 
 SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, double amplitude_px,

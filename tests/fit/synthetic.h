@@ -37,8 +37,13 @@ SyntheticCase make_case(const atlas::Atlas& atlas, const viz::PixelMap& affine, 
 void contour_boundary(const cv::Mat& mask, Positions& points, Positions& normals);
 
 // Rotation by `degrees` (counter-clockwise as seen on screen), uniform scale 1 / um_per_px,
-// y flipped into pixels, optionally mirrored left-right, with the atlas origin at `centre`.
-viz::PixelMap pose(double degrees, double um_per_px, bool mirrored, const Vec2& centre);
+// y flipped into pixels, optionally mirrored left-right, taking the atlas point
+// `atlas_centre` (µm) to the pixel `centre`.
+viz::PixelMap pose(double degrees, double um_per_px, bool mirrored, const Vec2& centre,
+                   const Vec2& atlas_centre = Vec2::Zero());
+
+// The centre of an atlas's bounding box (µm).
+Vec2 bounding_box_centre(const atlas::Atlas& atlas);
 
 // Mean over regions present in either image of the per-region Dice score.
 double mean_dice(const cv::Mat& labels_a, const cv::Mat& labels_b, int num_regions);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "fit/synthetic.h"
+#include "geneatlas/atlas/embedded.h"
 #include "support/shapes.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/fit/output.h"
@@ -72,6 +73,23 @@ TEST(Fitter, LocalFitBringsTheErrorNearZeroAndTheRegionsOntoTheTruth) {
   EXPECT_GT(direct, 0);
   EXPECT_NEAR(fitter.deformation_energy(result), direct, 1e-9 * direct);
   EXPECT_NEAR(aligner.deformation_energy(aligned), 0, 1e-12);
+}
+
+TEST(Fitter, FitsTheDefaultAtlasSection) {
+  const atlas::Atlas& section = atlas::default_section(6);
+  const test::SyntheticCase c = test::make_case(
+      section, test::pose(-12, 12, false, Vec2(650, 400), test::bounding_box_centre(section)), 15.0, cv::Size(1300, 800));
+  const Fitter fitter(section);
+  const FitResult result = fitter.fit(c.image);
+  const int regions = static_cast<int>(section.regions.size());
+  const double dice = test::mean_dice(label_image(fitter, result), c.true_labels, regions);
+  std::printf("default section 6 (%d quads, %d regions): error %.4f -> %.4f, mean Dice %.4f\n",
+              section.mesh.num_quads(), regions, result.error_affine, result.error, dice);
+  EXPECT_LT(result.error, 0.015);
+  EXPECT_LT(result.error, result.error_affine / 2);
+  EXPECT_GT(dice, 0.9);
+  EXPECT_FALSE(result.flagged) << (result.reasons.empty() ? "" : result.reasons[0]);
+  EXPECT_TRUE(keeps_orientation(fitter, result));
 }
 
 TEST(Fitter, NoisyBoundaryPointsStillFit) {

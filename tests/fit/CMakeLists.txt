@@ -5,3 +5,4 @@ target_link_libraries(geneatlas_fit_synthetic PUBLIC geneatlas::fit geneatlas_te
 geneatlas_add_test(fit_energy_test SOURCES energy_test.cpp DEPS geneatlas_fit_synthetic)
 geneatlas_add_test(fit_alignment_test SOURCES alignment_test.cpp DEPS geneatlas_fit_synthetic)
 geneatlas_add_test(fit_fitter_test SOURCES fitter_test.cpp DEPS geneatlas_fit_synthetic)
+geneatlas_add_test(fit_from_image_test SOURCES from_image_test.cpp DEPS geneatlas_fit_synthetic)

@@ -1,0 +1,13 @@
+#pragma once
+// The fitter's input from the image module's analysis of a section image.
+#include "geneatlas/fit/image_data.h"
+#include "geneatlas/image/analysis.h"
+
+namespace geneatlas::fit {
+
+// Tissue = the section's outline with holes filled (the atlas fits the outline); boundary
+// points and internal edges with their normals. The image module puts pixel centres at
+// integers, the fitter (like viz) at i + 0.5, so points are shifted by half a pixel.
+FitImage fit_image(const image::ImageAnalysis& analysis);
+
+}  // namespace geneatlas::fit

@@ -1,0 +1,49 @@
+// `serve`: the HTTP API and the web page over an atlas set (and, with --db, a database).
+#include <csignal>
+#include <iostream>
+#include <string>
+
+#include "commands.h"
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/server/http_server.h"
+
+namespace geneatlas::cli {
+
+namespace {
+
+server::Server* running_server = nullptr;
+
+void stop_on_signal(int) {
+  if (running_server) running_server->stop();
+}
+
+void add_serve_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("serve", "Serve the web page and the JSON API (docs/http_api.md)");
+  static std::string db, atlas_path;
+  static server::ServerOptions options;
+  cmd->add_option("--db", db, "Expression database (from `geneatlas ingest` or `geneatlas demo`)");
+  cmd->add_option("--atlas", atlas_path, "Atlas file or folder (default: the embedded atlas set)");
+  cmd->add_option("--host", options.host, "Address to listen on")->capture_default_str();
+  cmd->add_option("--port", options.port, "Port (0: any free port)")->check(CLI::Range(0, 65535))->capture_default_str();
+  cmd->add_option("--token", options.token, "Secret that allows saving corrected fits (default: read-only)");
+  cmd->add_option("--threads", options.threads, "Request threads")->check(CLI::Range(1, 256))->capture_default_str();
+  cmd->callback([] {
+    if (!db.empty())
+      throw Error("serve --db: the expression store is not in this build yet; serve without --db for the atlas endpoints");
+    server::Server server(atlas::atlas_set_or_default(atlas_path), options);
+    const int port = server.bind();
+    running_server = &server;
+    std::signal(SIGINT, stop_on_signal);
+    std::signal(SIGTERM, stop_on_signal);
+    std::cerr << "geneatlas: serving on http://" << options.host << ':' << port << "/ ("
+              << (options.token.empty() ? "read-only" : "saving allowed with the token") << "); Ctrl-C stops\n";
+    server.run();
+    running_server = nullptr;
+  });
+}
+
+const CommandRegistrar serve_registrar{60, add_serve_command};
+
+}  // namespace
+}  // namespace geneatlas::cli

@@ -1,0 +1,291 @@
+#include "geneatlas/server/http_server.h"
+
+#include <atomic>
+#include <charconv>
+#include <cstdio>
+
+#include <fmt/format.h>
+#include <httplib.h>
+#include <nlohmann/json.hpp>
+
+#include "geneatlas/server/http_error.h"
+#include "geneatlas/server/query_request.h"
+#include "geneatlas/server/section_views.h"
+#include "geneatlas/server/web_assets.h"
+
+namespace geneatlas::server {
+namespace {
+
+using nlohmann::json;
+
+constexpr int kMaxJsonDepth = 32;
+constexpr int kMaxGeneResults = 200;
+
+// Bodies nested deeper than kMaxJsonDepth are refused before parsing.
+void check_json_depth(const std::string& text) {
+  int depth = 0;
+  bool in_string = false, escaped = false;
+  for (char c : text) {
+    if (in_string) {
+      if (escaped) escaped = false;
+      else if (c == '\\') escaped = true;
+      else if (c == '"') in_string = false;
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxJsonDepth) throw bad_request(fmt::format("request body nests deeper than {} levels", kMaxJsonDepth));
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+}
+
+json parse_body(const httplib::Request& req) {
+  if (req.body.empty()) throw bad_request("request body is empty: send a JSON object");
+  check_json_depth(req.body);
+  try {
+    return json::parse(req.body);
+  } catch (const json::parse_error& e) {
+    throw bad_request(fmt::format("request body is not valid JSON: {}", e.what()));
+  }
+}
+
+int int_param(const httplib::Request& req, const char* name, int fallback, int min, int max) {
+  if (!req.has_param(name)) return fallback;
+  const std::string text = req.get_param_value(name);
+  int value = 0;
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, value);
+  if (text.empty() || ec != std::errc() || ptr != end)
+    throw bad_request(fmt::format("parameter {}=\"{}\" is not an integer", name, text.substr(0, 40)));
+  if (value < min || value > max) throw bad_request(fmt::format("parameter {}={} is outside [{}, {}]", name, value, min, max));
+  return value;
+}
+
+std::int64_t image_id(const std::string& text) {
+  std::int64_t id = 0;
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, id);
+  if (text.empty() || ec != std::errc() || ptr != end || id < 0)
+    throw bad_request(fmt::format("image id \"{}\" is not a non-negative integer", text.substr(0, 40)));
+  return id;
+}
+
+void send_json(httplib::Response& res, const json& body, int status = 200) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void send_error(httplib::Response& res, int status, const std::string& message) {
+  send_json(res, {{"error", message}}, status);
+}
+
+// Runs a handler, turning every exception into a JSON error response.
+template <class Handler>
+httplib::Server::Handler guarded(Handler handler) {
+  return [handler](const httplib::Request& req, httplib::Response& res) {
+    try {
+      handler(req, res);
+    } catch (const HttpError& e) {
+      send_error(res, e.status(), e.what());
+    } catch (const Error& e) {
+      send_error(res, 400, e.what());
+    } catch (const std::exception& e) {
+      send_error(res, 500, fmt::format("internal error: {}", e.what()));
+    }
+  };
+}
+
+std::string default_message(int status) {
+  switch (status) {
+    case 400: return "bad request";
+    case 404: return "no such resource";
+    case 405: return "method not allowed";
+    case 413: return "request body is too large";
+    case 414: return "request URI is too long";
+    default: return fmt::format("HTTP status {}", status);
+  }
+}
+
+}  // namespace
+
+bool secrets_equal(std::string_view a, std::string_view b) {
+  // Every byte of the longer one is compared, whether or not the lengths match.
+  const std::size_t n = std::max(a.size(), b.size());
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char x = i < a.size() ? static_cast<unsigned char>(a[i]) : 0;
+    const unsigned char y = i < b.size() ? static_cast<unsigned char>(b[i]) : 0;
+    diff |= x ^ y;
+  }
+  return diff == 0;
+}
+
+struct Server::Impl {
+  ServerOptions options;
+  SectionViews sections;
+  httplib::Server http;
+  std::atomic<int> queries_in_flight{0};
+  int bound_port = -1;
+
+  Impl(std::vector<atlas::Atlas> atlases, ServerOptions opts)
+      : options(std::move(opts)), sections(std::move(atlases), options.max_level) {
+    if (sections.all().empty()) throw Error("serve: no atlas sections to serve");
+    for (const auto& view : sections.all()) atlas::validate(view->atlas());
+    routes();
+  }
+
+  // Expression data, images and queries need the store (issue 7), not yet in this build.
+  [[noreturn]] static void require_database() {
+    throw HttpError(503, "this server has no expression database: gene, image and query endpoints need --db");
+  }
+
+  void require_write_token(const httplib::Request& req) const {
+    if (options.token.empty()) throw HttpError(403, "this server is read-only: start it with --token to allow saving");
+    const std::string header = req.get_header_value("Authorization");
+    constexpr std::string_view kBearer = "Bearer ";
+    if (header.empty()) throw HttpError(401, "saving needs the header \"Authorization: Bearer TOKEN\"");
+    if (!header.starts_with(kBearer) || !secrets_equal(std::string_view(header).substr(kBearer.size()), options.token))
+      throw HttpError(403, "wrong token");
+  }
+
+  // Holds one of the max_concurrent_queries slots for the lifetime of the object.
+  class QuerySlot {
+   public:
+    explicit QuerySlot(Impl& impl) : impl_(impl) {
+      if (impl_.queries_in_flight.fetch_add(1) >= impl_.options.max_concurrent_queries) {
+        impl_.queries_in_flight.fetch_sub(1);
+        throw HttpError(503, fmt::format("the server is already answering {} queries: retry shortly",
+                                         impl_.options.max_concurrent_queries));
+      }
+    }
+    ~QuerySlot() { impl_.queries_in_flight.fetch_sub(1); }
+    QuerySlot(const QuerySlot&) = delete;
+    QuerySlot& operator=(const QuerySlot&) = delete;
+
+   private:
+    Impl& impl_;
+  };
+
+  void routes() {
+    const int max_level = options.max_level;
+    http.set_payload_max_length(options.max_body_bytes);
+    http.set_read_timeout(10, 0);
+    http.set_write_timeout(30, 0);
+    const int threads = std::max(1, options.threads);
+    http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    http.set_default_headers({{"X-Content-Type-Options", "nosniff"},
+                              {"Content-Security-Policy", "default-src 'self'; img-src 'self' data: blob:"},
+                              {"Cache-Control", "no-store"}});
+    http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+      if (res.body.empty()) send_error(res, res.status, default_message(res.status));
+    });
+    http.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
+      send_error(res, 500, "internal error");
+    });
+
+    http.Get("/api/health", guarded([this](const httplib::Request&, httplib::Response& res) {
+      send_json(res, {{"status", "ok"},
+                      {"database", false},
+                      {"writable", !options.token.empty()},
+                      {"max_level", options.max_level},
+                      {"max_top", options.max_top},
+                      {"num_sections", sections.all().size()}});
+    }));
+    http.Get("/api/sections", guarded([this](const httplib::Request&, httplib::Response& res) {
+      send_json(res, sections.list_json());
+    }));
+    http.Get(R"(/api/sections/([^/]+))", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      send_json(res, sections.at(req.matches[1].str()).summary_json());
+    }));
+    http.Get(R"(/api/sections/([^/]+)/regions)", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      send_json(res, sections.at(req.matches[1].str()).regions_json());
+    }));
+    http.Get(R"(/api/sections/([^/]+)/regions/([^/]+))", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      const SectionView& view = sections.at(req.matches[1].str());
+      const std::string name = req.matches[2].str();
+      const atlas::Region* region = view.atlas().find_region(name);
+      if (!region) throw not_found(fmt::format("section {} has no region \"{}\"", view.atlas().section, name.substr(0, 80)));
+      for (const json& r : view.regions_json())
+        if (r["id"] == region->id) return send_json(res, r);
+    }));
+    http.Get(R"(/api/sections/([^/]+)/mesh)", guarded([this, max_level](const httplib::Request& req, httplib::Response& res) {
+      const SectionView& view = sections.at(req.matches[1].str());
+      res.set_content(*view.mesh_json(int_param(req, "level", 0, 0, max_level)), "application/json");
+    }));
+    http.Get(R"(/api/sections/([^/]+)/curve_stencils)", guarded([this, max_level](const httplib::Request& req, httplib::Response& res) {
+      const SectionView& view = sections.at(req.matches[1].str());
+      res.set_content(*view.curve_stencils_json(int_param(req, "level", 4, 0, max_level)), "application/json");
+    }));
+
+    http.Get("/api/genes", guarded([](const httplib::Request& req, httplib::Response&) {
+      if (req.get_param_value("prefix").size() > 200) throw bad_request("parameter prefix is longer than 200 characters");
+      int_param(req, "limit", 20, 1, kMaxGeneResults);
+      require_database();
+    }));
+    http.Get(R"(/api/genes/([^/]+)/expression)", guarded([this, max_level](const httplib::Request& req, httplib::Response&) {
+      if (!req.has_param("section")) throw bad_request("parameter section is required");
+      sections.at(req.get_param_value("section"));
+      int_param(req, "level", 5, 0, max_level);
+      require_database();
+    }));
+    http.Get("/api/images", guarded([this](const httplib::Request& req, httplib::Response&) {
+      if (req.has_param("section")) sections.at(req.get_param_value("section"));
+      require_database();
+    }));
+    http.Get(R"(/api/images/([^/]+)(/fit|/overlay\.png)?)", guarded([](const httplib::Request& req, httplib::Response&) {
+      image_id(req.matches[1].str());
+      require_database();
+    }));
+    http.Put(R"(/api/images/([^/]+)/fit)", guarded([this](const httplib::Request& req, httplib::Response&) {
+      require_write_token(req);
+      image_id(req.matches[1].str());
+      const json body = parse_body(req);
+      if (!body.is_object() || !body.contains("control_points"))
+        throw bad_request("the corrected fit must be an object with \"control_points\": [x0, y0, x1, y1, ...] in image pixels");
+      require_database();
+    }));
+    http.Post("/api/query", guarded([this](const httplib::Request& req, httplib::Response&) {
+      const QueryRequest query = parse_query_request(parse_body(req), sections, {options.max_top});
+      const QuerySlot slot(*this);
+      require_database();
+    }));
+
+    http.Get(R"(/api/.*)", guarded([](const httplib::Request& req, httplib::Response&) {
+      throw not_found(fmt::format("no API endpoint GET {}", req.path.substr(0, 80)));
+    }));
+    http.Get(R"(/.*)", guarded([](const httplib::Request& req, httplib::Response& res) {
+      const WebAsset asset = find_web_asset(req.path);
+      res.set_content(asset.bytes.data(), asset.bytes.size(), std::string(asset.content_type).c_str());
+    }));
+  }
+};
+
+Server::Server(std::vector<atlas::Atlas> sections, ServerOptions options)
+    : impl_(std::make_unique<Impl>(std::move(sections), std::move(options))) {}
+
+Server::~Server() { stop(); }
+
+int Server::bind() {
+  auto& impl = *impl_;
+  if (impl.options.port == 0) {
+    impl.bound_port = impl.http.bind_to_any_port(impl.options.host);
+  } else if (impl.http.bind_to_port(impl.options.host, impl.options.port)) {
+    impl.bound_port = impl.options.port;
+  }
+  if (impl.bound_port < 0)
+    throw Error(fmt::format("serve: cannot listen on {}:{} (in use, or not an address of this machine)",
+                            impl.options.host, impl.options.port));
+  return impl.bound_port;
+}
+
+void Server::run() {
+  GENEATLAS_ASSERT(impl_->bound_port >= 0, "Server::run before bind");
+  impl_->http.listen_after_bind();
+}
+
+void Server::stop() { impl_->http.stop(); }
+
+int Server::port() const { return impl_->bound_port; }
+
+}  // namespace geneatlas::server

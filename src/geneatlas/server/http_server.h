@@ -1,0 +1,50 @@
+#pragma once
+// `geneatlas serve`: the JSON API (docs/http_api.md) and the embedded page over HTTP.
+//
+// Read-only unless a token is given at start-up; writes then need the header
+// "Authorization: Bearer TOKEN" (compared in constant time). Requests are served by a
+// thread pool; every error is a 4xx/5xx with the body {"error": "..."}.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "geneatlas/atlas/atlas.h"
+
+namespace geneatlas::server {
+
+struct ServerOptions {
+  std::string host = "127.0.0.1";
+  int port = 8080;                        // 0: any free port (see Server::port())
+  std::string token;                      // empty: read-only
+  int threads = 8;                        // request threads
+  std::size_t max_body_bytes = 1 << 20;   // larger bodies get 413
+  int max_level = 5;                      // finest mesh level served and paintable
+  int max_concurrent_queries = 4;         // more at once get 503 with a retry hint
+  int max_top = 1000;
+};
+
+class Server {
+ public:
+  // Throws geneatlas::Error when there are no sections or an atlas is invalid.
+  Server(std::vector<atlas::Atlas> sections, ServerOptions options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  // Binds the socket; throws geneatlas::Error naming host and port when it cannot.
+  // Returns the bound port (options.port, or the one picked when it was 0).
+  int bind();
+  // Serves until stop(); call bind() first.
+  void run();
+  void stop();
+  int port() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Constant-time equality of two secrets: the time depends only on their lengths.
+bool secrets_equal(std::string_view a, std::string_view b);
+
+}  // namespace geneatlas::server

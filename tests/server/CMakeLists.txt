@@ -7,7 +7,8 @@ geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets
                    DEPS geneatlas::server geneatlas_server_test_atlas)
 
 # The page in a real browser (Debian's chromium driven by playwright-core from npm);
-# skipped (exit 77) when chromium or tests/server/browser/node_modules is missing.
+# playwright-core is installed by the test itself (npm ci from the committed lock file);
+# skipped (exit 77) when chromium is missing or that install fails.
 add_executable(write_test_atlas write_test_atlas.cpp)
 target_link_libraries(write_test_atlas PRIVATE geneatlas_server_test_atlas)
 find_program(NODE_EXECUTABLE node)

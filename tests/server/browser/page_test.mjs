@@ -6,11 +6,12 @@
 // control point and save with the token. A screenshot of each step goes to --out.
 //
 // usage: node page_test.mjs --geneatlas BIN --write-atlas BIN --out DIR [--db DB]
-// exit 0 pass, 1 fail, 77 skipped (no chromium or no node_modules).
+// exit 0 pass, 1 fail, 77 skipped (no chromium, or playwright-core cannot be installed).
 import { spawn, execFileSync } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
+import { fileURLToPath, pathToFileURL } from 'node:url';
 
 const CHROMIUM = '/usr/bin/chromium';
 const TOKEN = 'browser-test-token';
@@ -25,13 +26,21 @@ function args() {
   return out;
 }
 
+// playwright-core from this folder's package-lock.json, installed with `npm ci` on first
+// use; null when chromium is absent or the install fails (no registry, no npm).
 async function loadPlaywright() {
   if (!existsSync(CHROMIUM)) return null;
-  try {
-    return await import('playwright-core');
-  } catch {
-    return null;
+  const here = path.dirname(fileURLToPath(import.meta.url));
+  const entry = path.join(here, 'node_modules', 'playwright-core', 'index.mjs');
+  if (!existsSync(entry)) {
+    try {
+      execFileSync('npm', ['ci', '--no-audit', '--no-fund'], { cwd: here, stdio: 'inherit', timeout: 180000 });
+    } catch (e) {
+      console.log(`npm ci failed: ${e.message}`);
+      return null;
+    }
   }
+  return import(pathToFileURL(entry).href);
 }
 
 function startServer(binary, serveArgs) {
@@ -63,7 +72,7 @@ async function main() {
   const options = args();
   const playwright = await loadPlaywright();
   if (!playwright) {
-    console.log(`skipped: needs ${CHROMIUM} and tests/server/browser/node_modules (npm ci there)`);
+    console.log(`skipped: needs ${CHROMIUM} and playwright-core (npm ci in tests/server/browser)`);
     process.exit(SKIP);
   }
   mkdirSync(options.out, { recursive: true });

@@ -5,7 +5,8 @@ import { AtlasView, drawExpressionMap } from './js/atlas_view.js';
 import { FitEditor } from './js/fit_editor.js';
 
 const $ = (id) => document.getElementById(id);
-const STENCIL_LEVEL = 4;
+// Levels of the live curve preview and of the small expression maps, at most.
+const PREVIEW_LEVEL = 4;
 
 const state = {
   health: null,
@@ -51,6 +52,12 @@ function redraw() {
 async function loadSection(section) {
   status('loading section…');
   state.section = section;
+  const summary = await getJson(`/api/sections/${section}`);
+  state.maxMeshLevel = summary.max_mesh_level;
+  $('level').replaceChildren(...Array.from({ length: summary.max_mesh_level + 1 }, (_, k) =>
+    Object.assign(document.createElement('option'), { value: k, textContent: String(k) })));
+  state.level = Math.min(state.level, summary.max_mesh_level);
+  $('level').value = String(state.level);
   state.regions = await getJson(`/api/sections/${section}/regions`);
   state.regionsById = new Map(state.regions.map((r) => [r.id, r]));
   state.selected.clear();
@@ -190,7 +197,7 @@ function resultItem(result, index) {
   const error = Object.assign(document.createElement('span'), { className: 'error-value', textContent: `error ${result.error.toFixed(3)}` });
   const map = Object.assign(document.createElement('canvas'), { width: 180, height: 110 });
   item.append(name, error, map);
-  expression(result.gene, Math.min(state.level, 4))
+  expression(result.gene, Math.min(state.level, PREVIEW_LEVEL))
     .then(({ mesh: m, data }) => drawExpressionMap(map, m, data.average))
     .catch(() => {});
   item.addEventListener('click', () => openGene(result.gene, item));
@@ -213,7 +220,7 @@ async function openGene(gene, item) {
   $('detail-title').textContent = `${gene} at section ${state.section}`;
   message($('fit-message'), '', false);
   try {
-    const { mesh: m, data } = await expression(gene, Math.max(state.level, 3));
+    const { mesh: m, data } = await expression(gene, Math.min(Math.max(state.level, 3), state.maxMeshLevel));
     drawExpressionMap($('expression-large'), m, data.average);
     const image = await getJson(`/api/images/${data.image}`);
     await showImage(image);
@@ -228,7 +235,7 @@ async function showImage(image) {
   $('image-caption').textContent = `image ${image.id} (${image.file}) · ${image.status} · ${flags}`;
   const [fit, stencils] = await Promise.all([
     getJson(`/api/images/${image.id}/fit`),
-    getJson(`/api/sections/${image.section}/curve_stencils?level=${STENCIL_LEVEL}`),
+    getJson(`/api/sections/${image.section}/curve_stencils?level=${Math.min(PREVIEW_LEVEL, state.maxMeshLevel)}`),
   ]);
   const img = $('overlay');
   await new Promise((resolve, reject) => {
@@ -272,10 +279,7 @@ async function start() {
   const sections = await getJson('/api/sections');
   $('section').replaceChildren(...sections.map((s) =>
     Object.assign(document.createElement('option'), { value: s.section, textContent: `${s.section}: ${s.name}` })));
-  $('level').replaceChildren(...Array.from({ length: state.health.max_level + 1 }, (_, k) =>
-    Object.assign(document.createElement('option'), { value: k, textContent: String(k) })));
-  state.level = Math.min(2, state.health.max_level);
-  $('level').value = String(state.level);
+  state.level = 2;
   if (!state.health.database) status('no expression database: atlas only');
 
   $('section').addEventListener('change', () => loadSection(Number($('section').value)));

@@ -266,6 +266,30 @@ TEST(ReadOnlyServer, RefusesWrites) {
   thread.join();
 }
 
+TEST(MeshLimit, LevelsBeyondTheQuadBudgetAre400) {
+  ServerOptions options;
+  options.port = 0;
+  options.max_mesh_quads = 5000;  // 64 level-0 quads: level 3 has 4096, level 4 16384
+  Server server(test::server_test_atlases(), options);
+  const int port = server.bind();
+  std::thread thread([&] { server.run(); });
+  httplib::Client c("127.0.0.1", port);
+  auto r = c.Get("/api/sections/6/mesh?level=3");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  r = c.Get("/api/sections/6/mesh?level=4");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_NE(r->body.find("16384 quads"), std::string::npos) << r->body;
+  r = c.Get("/api/sections/6/curve_stencils");  // the default level follows the budget
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(json::parse(r->body)["level"], 3);
+  EXPECT_EQ(json::parse(c.Get("/api/sections/6")->body)["max_mesh_level"], 3);
+  server.stop();
+  thread.join();
+}
+
 TEST(SecretsEqual, ComparesWholeStrings) {
   EXPECT_TRUE(secrets_equal("abc", "abc"));
   EXPECT_TRUE(secrets_equal("", ""));

@@ -12,7 +12,7 @@ using nlohmann::json;
 
 class QueryRequestTest : public ::testing::Test {
  protected:
-  SectionViews sections{test::server_test_atlases(), 5};
+  SectionViews sections{test::server_test_atlases(), 5, 100000};
   int status_of(const json& body) {
     try {
       parse_query_request(body, sections);

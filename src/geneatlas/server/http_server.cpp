@@ -129,7 +129,7 @@ struct Server::Impl {
   int bound_port = -1;
 
   Impl(std::vector<atlas::Atlas> atlases, ServerOptions opts)
-      : options(std::move(opts)), sections(std::move(atlases), options.max_level) {
+      : options(std::move(opts)), sections(std::move(atlases), options.max_level, options.max_mesh_quads) {
     if (sections.all().empty()) throw Error("serve: no atlas sections to serve");
     for (const auto& view : sections.all()) atlas::validate(view->atlas());
     routes();
@@ -215,7 +215,8 @@ struct Server::Impl {
     }));
     http.Get(R"(/api/sections/([^/]+)/curve_stencils)", guarded([this, max_level](const httplib::Request& req, httplib::Response& res) {
       const SectionView& view = sections.at(req.matches[1].str());
-      res.set_content(*view.curve_stencils_json(int_param(req, "level", 4, 0, max_level)), "application/json");
+      const int level = int_param(req, "level", std::min(4, view.max_mesh_level()), 0, max_level);
+      res.set_content(*view.curve_stencils_json(level), "application/json");
     }));
 
     http.Get("/api/genes", guarded([](const httplib::Request& req, httplib::Response&) {

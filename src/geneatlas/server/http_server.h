@@ -18,7 +18,8 @@ struct ServerOptions {
   std::string token;                      // empty: read-only
   int threads = 8;                        // request threads
   std::size_t max_body_bytes = 1 << 20;   // larger bodies get 413
-  int max_level = 5;                      // finest mesh level served and paintable
+  int max_level = 5;                      // finest level paintable and of expression maps
+  int max_mesh_quads = 300000;            // the mesh endpoints serve levels up to this size
   int max_concurrent_queries = 4;         // more at once get 503 with a retry hint
   int max_top = 1000;
 };

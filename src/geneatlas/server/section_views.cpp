@@ -22,12 +22,16 @@ nlohmann::json flat_positions(const Positions& p) {
 
 }  // namespace
 
-SectionView::SectionView(atlas::Atlas atlas, int max_level)
-    : atlas_(std::move(atlas)), max_level_(max_level) {}
+SectionView::SectionView(atlas::Atlas atlas, int max_level, int max_mesh_quads)
+    : atlas_(std::move(atlas)), max_level_(max_level) {
+  while (max_mesh_level_ < max_level_ &&
+         static_cast<std::int64_t>(atlas_.mesh.num_quads()) << (2 * (max_mesh_level_ + 1)) <= max_mesh_quads)
+    ++max_mesh_level_;
+}
 
 const subdiv::Hierarchy& SectionView::hierarchy() const {
   std::call_once(hierarchy_built_, [this] {
-    hierarchy_ = std::make_unique<subdiv::Hierarchy>(atlas_.mesh, max_level_);
+    hierarchy_ = std::make_unique<subdiv::Hierarchy>(atlas_.mesh, max_mesh_level_);
     curves_ = subdiv::extract_crease_curves(*hierarchy_);
   });
   return *hierarchy_;
@@ -36,6 +40,13 @@ const subdiv::Hierarchy& SectionView::hierarchy() const {
 void SectionView::check_level(int level) const {
   if (level < 0 || level > max_level_)
     throw bad_request(fmt::format("level {} is outside [0, {}]", level, max_level_));
+}
+
+void SectionView::check_mesh_level(int level) const {
+  check_level(level);
+  if (level > max_mesh_level_)
+    throw bad_request(fmt::format("the level-{} mesh of section {} has {} quads; this server draws meshes up to level {}",
+                                  level, atlas_.section, num_quads(level), max_mesh_level_));
 }
 
 int SectionView::num_quads(int level) const {
@@ -53,6 +64,7 @@ nlohmann::json SectionView::summary_json() const {
           {"num_vertices", atlas_.mesh.num_vertices()},
           {"num_quads", atlas_.mesh.num_quads()},
           {"max_level", max_level_},
+          {"max_mesh_level", max_mesh_level_},
           {"bounds", {v.col(0).minCoeff(), v.col(1).minCoeff(), v.col(0).maxCoeff(), v.col(1).maxCoeff()}}};
 }
 
@@ -75,7 +87,7 @@ nlohmann::json SectionView::regions_json() const {
 }
 
 std::shared_ptr<const std::string> SectionView::mesh_json(int level) const {
-  check_level(level);
+  check_mesh_level(level);
   {
     std::lock_guard lock(cache_mutex_);
     if (auto it = mesh_cache_.find(level); it != mesh_cache_.end()) return it->second;
@@ -106,7 +118,7 @@ std::shared_ptr<const std::string> SectionView::mesh_json(int level) const {
 }
 
 std::shared_ptr<const std::string> SectionView::curve_stencils_json(int level) const {
-  check_level(level);
+  check_mesh_level(level);
   {
     std::lock_guard lock(cache_mutex_);
     if (auto it = stencil_cache_.find(level); it != stencil_cache_.end()) return it->second;
@@ -140,8 +152,8 @@ std::shared_ptr<const std::string> SectionView::curve_stencils_json(int level) c
   return stencil_cache_.emplace(level, text).first->second;
 }
 
-SectionViews::SectionViews(std::vector<atlas::Atlas> atlases, int max_level) {
-  for (atlas::Atlas& a : atlases) views_.push_back(std::make_unique<SectionView>(std::move(a), max_level));
+SectionViews::SectionViews(std::vector<atlas::Atlas> atlases, int max_level, int max_mesh_quads) {
+  for (atlas::Atlas& a : atlases) views_.push_back(std::make_unique<SectionView>(std::move(a), max_level, max_mesh_quads));
 }
 
 const SectionView& SectionViews::at(int section) const {

@@ -20,13 +20,16 @@
 
 namespace geneatlas::server {
 
-// One section with its subdivision hierarchy (built on first use, up to max_level).
+// One section with its subdivision hierarchy, built on first use up to the finest level
+// whose mesh has at most max_mesh_quads quads (so that a large atlas costs bounded memory).
 class SectionView {
  public:
-  SectionView(atlas::Atlas atlas, int max_level);
+  SectionView(atlas::Atlas atlas, int max_level, int max_mesh_quads);
 
   const atlas::Atlas& atlas() const { return atlas_; }
   int max_level() const { return max_level_; }
+  // The finest level that mesh_json and curve_stencils_json serve.
+  int max_mesh_level() const { return max_mesh_level_; }
 
   // {"section", "name", "units", "attribution", "num_regions", "num_vertices", "num_quads",
   //  "max_level", "bounds": [min_x, min_y, max_x, max_y]}: level-0 figures.
@@ -36,7 +39,7 @@ class SectionView {
   // The level-k mesh: {"section", "level", "vertices", "quads", "quad_regions",
   // "curves": [{"points", "closed", "left_region", "right_region"}], "crease_vertices":
   // [ids], "control_points": level-0 vertices (flat)}. Throws HttpError 400 for a level
-  // outside [0, max_level]. The JSON text is cached per level.
+  // outside [0, max_mesh_level]. The JSON text is cached per level.
   std::shared_ptr<const std::string> mesh_json(int level) const;
   // For each crease curve, the level-k rows of the subdivision matrix at its points:
   // {"level", "num_control_points", "curves": [{"closed", "left_region", "right_region",
@@ -51,9 +54,11 @@ class SectionView {
  private:
   const subdiv::Hierarchy& hierarchy() const;
   void check_level(int level) const;
+  void check_mesh_level(int level) const;
 
   atlas::Atlas atlas_;
   int max_level_;
+  int max_mesh_level_ = 0;
   mutable std::once_flag hierarchy_built_;
   mutable std::unique_ptr<subdiv::Hierarchy> hierarchy_;
   mutable std::vector<subdiv::CreaseCurve> curves_;
@@ -64,7 +69,7 @@ class SectionView {
 // The sections of a server, by section number.
 class SectionViews {
  public:
-  SectionViews(std::vector<atlas::Atlas> atlases, int max_level);
+  SectionViews(std::vector<atlas::Atlas> atlases, int max_level, int max_mesh_quads);
 
   // Throws HttpError 404 naming the valid sections.
   const SectionView& at(int section) const;

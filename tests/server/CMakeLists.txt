@@ -1,5 +1,5 @@
-add_library(geneatlas_server_test_atlas STATIC test_atlas.cpp)
-target_link_libraries(geneatlas_server_test_atlas PUBLIC geneatlas_test_shapes)
+add_library(geneatlas_server_test_atlas STATIC test_atlas.cpp fake_backend.cpp)
+target_link_libraries(geneatlas_server_test_atlas PUBLIC geneatlas_test_shapes geneatlas::server)
 
 geneatlas_add_test(server_http_test SOURCES http_server_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
@@ -9,13 +9,13 @@ geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets
 # The page in a real browser (Debian's chromium driven by playwright-core from npm);
 # playwright-core is installed by the test itself (npm ci from the committed lock file);
 # skipped (exit 77) when chromium is missing or that install fails.
-add_executable(write_test_atlas write_test_atlas.cpp)
-target_link_libraries(write_test_atlas PRIVATE geneatlas_server_test_atlas)
+add_executable(serve_fake serve_fake.cpp)
+target_link_libraries(serve_fake PRIVATE geneatlas_server_test_atlas)
 find_program(NODE_EXECUTABLE node)
 if(NODE_EXECUTABLE)
   add_test(NAME server_browser_test
            COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/page_test.mjs
-                   --geneatlas $<TARGET_FILE:geneatlas> --write-atlas $<TARGET_FILE:write_test_atlas>
+                   --server $<TARGET_FILE:serve_fake>
                    --out ${CMAKE_CURRENT_BINARY_DIR}/browser_artifacts)
   set_tests_properties(server_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
 endif()

@@ -8,6 +8,9 @@
 #include <httplib.h>
 #include <nlohmann/json.hpp>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "server/fake_backend.h"
 #include "server/test_atlas.h"
 
 namespace geneatlas::server {
@@ -17,21 +20,16 @@ using nlohmann::json;
 
 constexpr const char* kToken = "correct horse battery staple";
 
-class ServerFixture : public ::testing::Test {
- protected:
-  void start(ServerOptions options) {
-    options.port = 0;  // a free port
-    server_ = std::make_unique<Server>(test::server_test_atlases(), options);
+// A server over the test atlas on a free port, serving from its own thread until destroyed.
+class RunningServer {
+ public:
+  explicit RunningServer(ServerOptions options, std::shared_ptr<ExpressionBackend> backend = nullptr) {
+    options.port = 0;
+    server_ = std::make_unique<Server>(test::server_test_atlases(), options, std::move(backend));
     port_ = server_->bind();
     thread_ = std::thread([this] { server_->run(); });
   }
-  void SetUp() override {
-    ServerOptions options;
-    options.token = kToken;
-    options.max_body_bytes = 64 * 1024;
-    start(options);
-  }
-  void TearDown() override {
+  ~RunningServer() {
     server_->stop();
     thread_.join();
   }
@@ -40,7 +38,30 @@ class ServerFixture : public ::testing::Test {
     c.set_url_encode(false);  // send hostile paths exactly as written
     return c;
   }
+
+ private:
+  std::unique_ptr<Server> server_;
+  std::thread thread_;
+  int port_ = 0;
+};
+
+ServerOptions fixture_options() {
+  ServerOptions options;
+  options.token = kToken;
+  options.max_body_bytes = 64 * 1024;
+  return options;
+}
+
+class ServerFixture : public ::testing::Test {
+ protected:
+  httplib::Client client() const { return running_.client(); }
   static json body_of(const httplib::Result& r) { return json::parse(r->body); }
+  // The JSON body of a GET that must answer 200 (null, with a test failure, otherwise).
+  json get_json(const std::string& path) const {
+    const auto r = client().Get(path);
+    EXPECT_TRUE(r && r->status == 200) << path << ": " << (r ? r->body : "no response");
+    return r && r->status == 200 ? json::parse(r->body) : json();
+  }
   // The response has this status and a JSON {"error": ...} containing `words`.
   static void expect_error(const httplib::Result& r, int status, const std::string& words) {
     ASSERT_TRUE(r) << "no response";
@@ -52,20 +73,15 @@ class ServerFixture : public ::testing::Test {
   }
   httplib::Result post_query(const std::string& body) { return client().Post("/api/query", body, "application/json"); }
 
-  std::unique_ptr<Server> server_;
-  std::thread thread_;
-  int port_ = 0;
+  RunningServer running_{fixture_options(), std::make_shared<test::FakeBackend>()};
 };
 
 TEST_F(ServerFixture, HealthAndSections) {
-  auto r = client().Get("/api/health");
-  ASSERT_TRUE(r);
-  EXPECT_EQ(r->status, 200);
-  EXPECT_EQ(body_of(r)["writable"], true);
+  const json health = get_json("/api/health");
+  EXPECT_EQ(health["writable"], true);
+  EXPECT_EQ(health["database"], true);
 
-  r = client().Get("/api/sections");
-  ASSERT_TRUE(r);
-  const json sections = body_of(r);
+  const json sections = get_json("/api/sections");
   ASSERT_EQ(sections.size(), 2u);
   EXPECT_EQ(sections[0]["section"], 6);
   EXPECT_EQ(sections[0]["num_quads"], 64);
@@ -74,9 +90,7 @@ TEST_F(ServerFixture, HealthAndSections) {
 }
 
 TEST_F(ServerFixture, RegionsAndLookupByAnyName) {
-  auto r = client().Get("/api/sections/6/regions");
-  ASSERT_TRUE(r);
-  const json regions = body_of(r);
+  const json regions = get_json("/api/sections/6/regions");
   ASSERT_EQ(regions.size(), 3u);
   int total = 0;
   for (const json& region : regions) total += region["num_quads"].get<int>();
@@ -84,23 +98,13 @@ TEST_F(ServerFixture, RegionsAndLookupByAnyName) {
   EXPECT_EQ(regions[1]["name"], "Thalamus");
   EXPECT_EQ(regions[1]["num_quads"], 16);  // lower-right quarter of the 8 x 8 grid
 
-  for (const char* name : {"Thalamus", "thalamus", "TH", "VPM"}) {
-    r = client().Get(std::string("/api/sections/6/regions/") + name);
-    ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 200) << name;
-    EXPECT_EQ(body_of(r)["id"], 1) << name;
-  }
-  expect_error(client().Get("/api/sections/6/regions/Cerebellum"), 404, "no region \"Cerebellum\"");
-  expect_error(client().Get("/api/sections/7/regions"), 404, "sections are 6, 11");
-  expect_error(client().Get("/api/sections/six/regions"), 400, "not an integer");
-  expect_error(client().Get("/api/sections/99999999999999999999"), 400, "not an integer");
+  for (const char* name : {"Thalamus", "thalamus", "TH", "VPM"})
+    EXPECT_EQ(get_json(std::string("/api/sections/6/regions/") + name)["id"], 1) << name;
 }
 
 TEST_F(ServerFixture, MeshAtALevel) {
-  auto r = client().Get("/api/sections/6/mesh?level=2");
-  ASSERT_TRUE(r);
-  ASSERT_EQ(r->status, 200);
-  const json mesh = body_of(r);
+  const json mesh = get_json("/api/sections/6/mesh?level=2");
+  ASSERT_FALSE(mesh.is_null());
   EXPECT_EQ(mesh["level"], 2);
   ASSERT_EQ(mesh["quads"].size(), 4u * 64 * 16);
   ASSERT_EQ(mesh["quad_regions"].size(), 64u * 16);
@@ -123,9 +127,6 @@ TEST_F(ServerFixture, MeshAtALevel) {
   }
   EXPECT_GE(straight_curves, 3);  // left and right arm of the horizontal crease, and the vertical one
 
-  expect_error(client().Get("/api/sections/6/mesh?level=6"), 400, "outside [0, 5]");
-  expect_error(client().Get("/api/sections/6/mesh?level=-1"), 400, "outside");
-  expect_error(client().Get("/api/sections/6/mesh?level=two"), 400, "not an integer");
 }
 
 // Applies curve stencils to flat control points: the points of curve c.
@@ -148,10 +149,8 @@ std::vector<double> apply_stencil(const json& curve, const std::vector<double>& 
 
 TEST_F(ServerFixture, CurveStencilsReproduceTheMeshCurvesAndFollowMovedControlPoints) {
   const json mesh = body_of(client().Get("/api/sections/6/mesh?level=3"));
-  auto r = client().Get("/api/sections/6/curve_stencils?level=3");
-  ASSERT_TRUE(r);
-  ASSERT_EQ(r->status, 200);
-  const json stencils = body_of(r);
+  const json stencils = get_json("/api/sections/6/curve_stencils?level=3");
+  ASSERT_FALSE(stencils.is_null());
   ASSERT_EQ(stencils["curves"].size(), mesh["curves"].size());
   const std::vector<double> control = mesh["control_points"];
   for (std::size_t c = 0; c < mesh["curves"].size(); ++c) {
@@ -183,8 +182,38 @@ TEST_F(ServerFixture, PageAssets) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(r->get_header_value("Content-Type"), "text/javascript; charset=utf-8");
-  expect_error(client().Get("/no-such-file.js"), 404, "no page asset");
-  expect_error(client().Get("/api/no-such-endpoint"), 404, "no API endpoint");
+}
+
+// Every GET that names something unknown or passes a bad parameter: status and message.
+TEST_F(ServerFixture, BadGetRequests) {
+  struct Case {
+    std::string path;
+    int status;
+    std::string words;
+  };
+  const std::vector<Case> cases = {
+      {"/api/sections/6/regions/Cerebellum", 404, "no region \"Cerebellum\""},
+      {"/api/sections/7/regions", 404, "sections are 6, 11"},
+      {"/api/sections/six/regions", 400, "not an integer"},
+      {"/api/sections/99999999999999999999", 400, "not an integer"},
+      {"/api/genes/Npy/expression?level=2", 400, "section is required"},
+      {"/api/genes/Nope/expression?section=6", 404, "no gene \"Nope\""},
+      {"/api/genes/Npy/expression?section=11", 404, "no image at section 11"},
+      {"/api/genes/Npy/expression?section=6&level=6", 400, "outside [0, 5]"},
+      {"/api/sections/6/mesh?level=6", 400, "outside [0, 5]"},
+      {"/api/sections/6/mesh?level=-1", 400, "outside"},
+      {"/api/sections/6/mesh?level=two", 400, "not an integer"},
+      {"/no-such-file.js", 404, "no page asset"},
+      {"/api/no-such-endpoint", 404, "no API endpoint"},
+      {"/api/genes?prefix=n&limit=0", 400, "limit=0 is outside [1, 200]"},
+      {"/api/images/777", 404, "no image 777"},
+      {"/api/images/-3", 400, "not a non-negative integer"},
+      {"/api/images?section=5", 404, "unknown section 5"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.path);
+    expect_error(client().Get(c.path), c.status, c.words);
+  }
 }
 
 TEST_F(ServerFixture, PathTraversalIsRefused) {
@@ -216,8 +245,7 @@ TEST_F(ServerFixture, QueryBodiesAreValidated) {
   expect_error(post_query(R"({"section": 6, "regions": ["TH"], "target": {"paint": {"level": 2, "quads": [[1024, "high"]]}}})"), 400, "not a quad id");
   expect_error(post_query(R"({"section": 6, "regions": ["TH"], "target": {"paint": {"level": 9, "quads": [[1, "high"]]}}})"), 400, "outside [0, 5]");
   expect_error(post_query(R"({"section": 6, "region_paint": {"level": 1, "quads": [3, 3]}, "target": "low"})"), 400, "twice");
-  // A valid query passes validation and reaches the (missing) database.
-  expect_error(post_query(R"({"section": 6, "regions": ["Thalamus"], "target": {"paint": {"level": 3, "quads": [[1, "high"], [0, "high"]]}}, "norm": "chi2", "top": 5})"), 503, "no expression database");
+  expect_error(post_query(R"({"section": 6, "regions": ["Thalamus"], "target": {"gene": "Nope"}})"), 404, "no gene \"Nope\"");
 }
 
 TEST_F(ServerFixture, HugeBodiesGet413) {
@@ -234,7 +262,8 @@ TEST_F(ServerFixture, SavingAFitNeedsTheToken) {
   httplib::Headers right = {{"Authorization", std::string("Bearer ") + kToken}};
   expect_error(client().Put("/api/images/x/fit", right, fit, "application/json"), 400, "not a non-negative integer");
   expect_error(client().Put("/api/images/3/fit", right, "{bad", "application/json"), 400, "not valid JSON");
-  expect_error(client().Put("/api/images/3/fit", right, fit, "application/json"), 503, "no expression database");
+  expect_error(client().Put("/api/images/3/fit", right, fit, "application/json"), 400, "needs 162 (81 points)");
+  expect_error(client().Put("/api/images/99/fit", right, fit, "application/json"), 404, "no image 99");
 }
 
 TEST_F(ServerFixture, ManyConcurrentReaders) {
@@ -251,29 +280,161 @@ TEST_F(ServerFixture, ManyConcurrentReaders) {
   EXPECT_EQ(ok, 120);
 }
 
+TEST_F(ServerFixture, GenesByPrefix) {
+  const json genes = get_json("/api/genes?prefix=n");
+  ASSERT_FALSE(genes.is_null());
+  ASSERT_EQ(genes.size(), 2u);
+  EXPECT_EQ(genes[0]["name"], "Neurod6");
+  EXPECT_EQ(genes[1]["name"], "Npy");
+  EXPECT_EQ(body_of(client().Get("/api/genes?prefix=N&limit=1")).size(), 1u);
+  EXPECT_EQ(body_of(client().Get("/api/genes?prefix=xyz")).size(), 0u);
+  expect_error(client().Get("/api/genes?prefix=" + std::string(201, 'a')), 400, "longer than 200");
+}
+
+TEST_F(ServerFixture, ExpressionMapAveragesTheFinestLevel) {
+  // Npy is high where x < 5.5 and y < 1.5 cells inside the thalamus (x >= 4, y < 4).
+  const json map = get_json("/api/genes/Npy/expression?section=6&level=0");
+  ASSERT_FALSE(map.is_null());
+  ASSERT_EQ(map["average"].size(), 64u);
+  EXPECT_DOUBLE_EQ(map["average"][4].get<double>(), 3.0);    // x in [4, 5], y in [0, 1]: all high
+  EXPECT_DOUBLE_EQ(map["average"][5].get<double>(), 1.5);    // half of it
+  EXPECT_DOUBLE_EQ(map["average"][12].get<double>(), 1.5);   // y in [1, 2]: half
+  EXPECT_DOUBLE_EQ(map["average"][13].get<double>(), 0.75);  // a quarter
+  EXPECT_DOUBLE_EQ(map["average"][3].get<double>(), 0.0);    // hypothalamus
+  EXPECT_EQ(map["cells"][0], 4 * 1024);
+  EXPECT_EQ(body_of(client().Get("/api/genes/Npy/expression?section=6&level=2"))["average"].size(), 1024u);
+}
+
+TEST_F(ServerFixture, ImagesAndTheirOverlay) {
+  const json images = get_json("/api/images?gene=Epha4");
+  ASSERT_FALSE(images.is_null());
+  ASSERT_EQ(images.size(), 1u);
+  EXPECT_EQ(images[0]["status"], "flagged");
+  EXPECT_EQ(images[0]["flags"].size(), 1u);
+  const int id = images[0]["id"];
+  EXPECT_EQ(get_json(fmt::format("/api/images/{}", id))["gene"], "Epha4");
+
+  const auto r = client().Get(fmt::format("/api/images/{}/overlay.png", id));
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "image/png");
+  const cv::Mat png = cv::imdecode(std::vector<unsigned char>(r->body.begin(), r->body.end()), cv::IMREAD_COLOR);
+  ASSERT_EQ(png.cols, test::FakeBackend::kImageSize);
+  // The outer boundary (green) runs along the fitted square's edges: x = 10 px and 410 px.
+  const cv::Vec3b left = png.at<cv::Vec3b>(200, 10), inside = png.at<cv::Vec3b>(200, 100);
+  EXPECT_GT(left[1], 150);
+  EXPECT_LT(left[0], 100);
+  EXPECT_EQ(inside[0], inside[1]);  // grey away from every line
+
+  const json fit = body_of(client().Get(fmt::format("/api/images/{}/fit", id)));
+  ASSERT_EQ(fit["control_points"].size(), 162u);
+  EXPECT_DOUBLE_EQ(fit["control_points"][0].get<double>(), 10.0);   // atlas (0, 0) -> pixel (10, 410)
+  EXPECT_DOUBLE_EQ(fit["control_points"][1].get<double>(), 410.0);
+}
+
+TEST_F(ServerFixture, SavingACorrectedFitRecounts) {
+  const json fit = body_of(client().Get("/api/images/2/fit"));
+  const std::int64_t before = body_of(client().Get("/api/images/2"))["cells"];
+  httplib::Headers token = {{"Authorization", std::string("Bearer ") + kToken}};
+  // Move the bottom-right corner (vertex 8, pixel (410, 410)) outward: more cells inside.
+  json moved = fit["control_points"];
+  moved[16] = 418.0;
+  moved[17] = 418.0;
+  auto r = client().Put("/api/images/2/fit", token, json({{"control_points", moved}}).dump(), "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  EXPECT_GT(body_of(r)["cells"].get<std::int64_t>(), before);
+  EXPECT_EQ(body_of(client().Get("/api/images/2/fit"))["control_points"][16], 418.0);
+
+  json folded = fit["control_points"];
+  folded[2 * 10] = 300.0;  // vertex 10 (column 1, row 1) pulled far right, past its neighbours: quads turn over
+  expect_error(client().Put("/api/images/2/fit", token, json({{"control_points", folded}}).dump(), "application/json"), 400, "folds");
+  json outside = fit["control_points"];
+  outside[0] = -5.0;
+  expect_error(client().Put("/api/images/2/fit", token, json({{"control_points", outside}}).dump(), "application/json"), 400, "outside the 420 x 420 image");
+  json not_number = fit["control_points"];
+  not_number[3] = "x";
+  expect_error(client().Put("/api/images/2/fit", token, json({{"control_points", not_number}}).dump(), "application/json"), 400, "control_points[3] is not a finite number");
+}
+
+// The paper's figure 12: a hot spot painted in the lower-left corner of the thalamus.
+TEST_F(ServerFixture, PaintedHotSpotFindsNpy) {
+  const json mesh = body_of(client().Get("/api/sections/6/mesh?level=3"));
+  json painted = json::array();
+  for (std::size_t q = 0; q < mesh["quad_regions"].size(); ++q) {
+    double x = 0, y = 0;
+    for (int c = 0; c < 4; ++c) {
+      const int v = mesh["quads"][4 * q + c];
+      x += mesh["vertices"][2 * v].get<double>() / 4 / test::kTestCellUm;
+      y += mesh["vertices"][2 * v + 1].get<double>() / 4 / test::kTestCellUm;
+    }
+    if (mesh["quad_regions"][q] == 1 && x < 5.5 && y < 1.5) painted.push_back({q, "high"});
+  }
+  ASSERT_EQ(painted.size(), 144u);  // 1.5 x 1.5 cells at 8 x 8 level-3 quads per cell
+  const json query = {{"section", 6}, {"regions", {"Thalamus"}}, {"target", {{"paint", {{"level", 3}, {"quads", painted}}}}}, {"top", 3}};
+  auto r = post_query(query.dump());
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const json results = body_of(r)["results"];
+  ASSERT_EQ(results.size(), 3u);
+  EXPECT_EQ(results[0]["gene"], "Npy");
+  EXPECT_EQ(results[0]["error"], 0.0);
+  // Then the two genes with no expression in the thalamus, tied and ordered by name: each
+  // misses the hot spot's 2304 level-5 quads by 3 levels.
+  EXPECT_EQ(results[1]["gene"], "Neurod6");
+  EXPECT_EQ(results[1]["error"], 3.0 * 2304);
+  EXPECT_EQ(results[2]["gene"], "Zic1");
+  EXPECT_EQ(results[2]["error"], 3.0 * 2304);
+}
+
+// The paper's figure 13: genes similar to Neurod6 over the cortex; Neurod6 left out.
+TEST_F(ServerFixture, SimilarToNeurod6FindsEpha4) {
+  auto r = post_query(R"({"section": 6, "regions": ["Isocortex"], "target": {"gene": "neurod6"}, "norm": "l1", "top": 10})");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const json results = body_of(r)["results"];
+  ASSERT_EQ(results.size(), 5u);  // six genes less Neurod6
+  EXPECT_EQ(results[0]["gene"], "Epha4");
+  EXPECT_EQ(results[0]["error"], 2.0 * 2048);  // they differ where 6.75 < y < 7 cells: 2 x 8 cells^2
+  EXPECT_EQ(results[1]["gene"], "Calb1");
+  EXPECT_EQ(results[1]["error"], 8192.0 + 24576.0);
+  for (const json& m : results) EXPECT_NE(m["gene"], "Neurod6");
+  for (std::size_t i = 1; i < results.size(); ++i) EXPECT_LE(results[i - 1]["error"], results[i]["error"]);
+  r = post_query(R"({"section": 6, "regions": ["TH"], "target": "high", "norm": "chi2", "top": 1})");
+  EXPECT_EQ(body_of(r)["results"][0]["gene"], "Gad1");
+  EXPECT_EQ(body_of(r)["results"][0]["error"], 0.0);
+}
+
+TEST(NoDatabase, DataEndpointsAnswer503AfterValidation) {
+  const RunningServer server({});
+  httplib::Client c = server.client();
+  EXPECT_EQ(json::parse(c.Get("/api/health")->body)["database"], false);
+  for (const char* path : {"/api/genes?prefix=a", "/api/genes/Npy/expression?section=6", "/api/images", "/api/images/1",
+                           "/api/images/1/overlay.png", "/api/images/1/fit"}) {
+    const auto r = c.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 503) << path;
+    EXPECT_NE(r->body.find("no expression database"), std::string::npos) << path;
+  }
+  EXPECT_EQ(c.Get("/api/genes/Npy/expression?section=7")->status, 404);  // validated first
+  const auto q = c.Post("/api/query", R"({"section": 6, "regions": ["TH"], "target": "high"})", "application/json");
+  EXPECT_EQ(q->status, 503);
+}
+
 TEST(ReadOnlyServer, RefusesWrites) {
-  ServerOptions options;
-  options.port = 0;
-  Server server(test::server_test_atlases(), options);
-  const int port = server.bind();
-  std::thread thread([&] { server.run(); });
-  httplib::Client c("127.0.0.1", port);
+  const RunningServer server({}, std::make_shared<test::FakeBackend>());
+  httplib::Client c = server.client();
   const auto r = c.Put("/api/images/3/fit", {{"Authorization", "Bearer "}}, "{}", "application/json");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 403);
   EXPECT_NE(r->body.find("read-only"), std::string::npos);
-  server.stop();
-  thread.join();
 }
 
 TEST(MeshLimit, LevelsBeyondTheQuadBudgetAre400) {
   ServerOptions options;
-  options.port = 0;
   options.max_mesh_quads = 5000;  // 64 level-0 quads: level 3 has 4096, level 4 16384
-  Server server(test::server_test_atlases(), options);
-  const int port = server.bind();
-  std::thread thread([&] { server.run(); });
-  httplib::Client c("127.0.0.1", port);
+  const RunningServer server(options);
+  httplib::Client c = server.client();
   auto r = c.Get("/api/sections/6/mesh?level=3");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
@@ -286,8 +447,6 @@ TEST(MeshLimit, LevelsBeyondTheQuadBudgetAre400) {
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(json::parse(r->body)["level"], 3);
   EXPECT_EQ(json::parse(c.Get("/api/sections/6")->body)["max_mesh_level"], 3);
-  server.stop();
-  thread.join();
 }
 
 TEST(SecretsEqual, ComparesWholeStrings) {

@@ -62,6 +62,9 @@ export class FitEditor {
 
   toCanvas(x, y) { return [x * this.scale, y * this.scale]; }
 
+  // The limit crease curves of the current control points (image pixels).
+  curves() { return curvesFromStencils(this.stencils, this.control); }
+
   // Canvas pixel of control point i (for tests).
   pointPixel(i) { return this.toCanvas(this.control[2 * i], this.control[2 * i + 1]); }
 
@@ -101,7 +104,7 @@ export class FitEditor {
     const toPixel = (x, y) => this.toCanvas(x, y);
     ctx.lineWidth = 2;
     ctx.strokeStyle = '#00e0ff';
-    for (const points of curvesFromStencils(this.stencils, this.control)) {
+    for (const points of this.curves()) {
       ctx.beginPath();
       for (let i = 0; i < points.length; i += 2) {
         const [x, y] = toPixel(points[i], points[i + 1]);

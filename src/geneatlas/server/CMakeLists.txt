@@ -19,6 +19,6 @@ add_custom_command(
   VERBATIM)
 
 geneatlas_add_module(server
-  SOURCES section_views.cpp query_request.cpp web_assets.cpp http_server.cpp ${embedded_web_source}
-  DEPS geneatlas::atlas nlohmann_json::nlohmann_json fmt::fmt)
+  SOURCES section_views.cpp query_request.cpp web_assets.cpp overlay.cpp http_server.cpp ${embedded_web_source}
+  DEPS geneatlas::viz nlohmann_json::nlohmann_json fmt::fmt)
 target_link_libraries(geneatlas_server PRIVATE PkgConfig::HTTPLIB Threads::Threads)

@@ -1,6 +1,7 @@
 #include "geneatlas/server/http_server.h"
 
 #include <atomic>
+#include <chrono>
 #include <charconv>
 #include <cstdio>
 
@@ -9,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geneatlas/server/http_error.h"
+#include "geneatlas/server/overlay.h"
 #include "geneatlas/server/query_request.h"
 #include "geneatlas/server/section_views.h"
 #include "geneatlas/server/web_assets.h"
@@ -76,6 +78,14 @@ void send_json(httplib::Response& res, const json& body, int status = 200) {
   res.set_content(body.dump(), "application/json");
 }
 
+json image_json(const ImageSummary& image) {
+  return {{"id", image.id},         {"gene", image.gene},     {"section", image.section},
+          {"file", image.file},     {"status", image.status}, {"flags", image.flags},
+          {"fit_error", image.fit_error ? json(*image.fit_error) : json()},
+          {"used", image.used},     {"width", image.width},   {"height", image.height},
+          {"cells", image.cells}};
+}
+
 void send_error(httplib::Response& res, int status, const std::string& message) {
   send_json(res, {{"error", message}}, status);
 }
@@ -125,19 +135,22 @@ struct Server::Impl {
   ServerOptions options;
   SectionViews sections;
   httplib::Server http;
+  std::shared_ptr<ExpressionBackend> backend;
   std::atomic<int> queries_in_flight{0};
   int bound_port = -1;
 
-  Impl(std::vector<atlas::Atlas> atlases, ServerOptions opts)
-      : options(std::move(opts)), sections(std::move(atlases), options.max_level, options.max_mesh_quads) {
+  Impl(std::vector<atlas::Atlas> atlases, ServerOptions opts, std::shared_ptr<ExpressionBackend> data)
+      : options(std::move(opts)),
+        sections(std::move(atlases), options.max_level, options.max_mesh_quads),
+        backend(std::move(data)) {
     if (sections.all().empty()) throw Error("serve: no atlas sections to serve");
     for (const auto& view : sections.all()) atlas::validate(view->atlas());
     routes();
   }
 
-  // Expression data, images and queries need the store (issue 7), not yet in this build.
-  [[noreturn]] static void require_database() {
-    throw HttpError(503, "this server has no expression database: gene, image and query endpoints need --db");
+  ExpressionBackend& data() const {
+    if (!backend) throw HttpError(503, "this server has no expression database: gene, image and query endpoints need --db");
+    return *backend;
   }
 
   void require_write_token(const httplib::Request& req) const {
@@ -186,7 +199,7 @@ struct Server::Impl {
 
     http.Get("/api/health", guarded([this](const httplib::Request&, httplib::Response& res) {
       send_json(res, {{"status", "ok"},
-                      {"database", false},
+                      {"database", backend != nullptr},
                       {"writable", !options.token.empty()},
                       {"max_level", options.max_level},
                       {"max_top", options.max_top},
@@ -219,37 +232,75 @@ struct Server::Impl {
       res.set_content(*view.curve_stencils_json(level), "application/json");
     }));
 
-    http.Get("/api/genes", guarded([](const httplib::Request& req, httplib::Response&) {
-      if (req.get_param_value("prefix").size() > 200) throw bad_request("parameter prefix is longer than 200 characters");
-      int_param(req, "limit", 20, 1, kMaxGeneResults);
-      require_database();
+    http.Get("/api/genes", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      const std::string prefix = req.get_param_value("prefix");
+      if (prefix.size() > 200) throw bad_request("parameter prefix is longer than 200 characters");
+      const int limit = int_param(req, "limit", 20, 1, kMaxGeneResults);
+      json out = json::array();
+      for (const GeneSummary& g : data().genes_with_prefix(prefix, limit))
+        out.push_back({{"name", g.name}, {"aliases", g.aliases}, {"sections", g.sections}});
+      send_json(res, out);
     }));
-    http.Get(R"(/api/genes/([^/]+)/expression)", guarded([this, max_level](const httplib::Request& req, httplib::Response&) {
+    http.Get(R"(/api/genes/([^/]+)/expression)", guarded([this, max_level](const httplib::Request& req, httplib::Response& res) {
       if (!req.has_param("section")) throw bad_request("parameter section is required");
-      sections.at(req.get_param_value("section"));
-      int_param(req, "level", 5, 0, max_level);
-      require_database();
+      const SectionView& view = sections.at(req.get_param_value("section"));
+      const int level = int_param(req, "level", max_level, 0, max_level);
+      const std::string gene = req.matches[1].str();
+      const ExpressionMap map = data().expression(gene, view.atlas().section, level);
+      GENEATLAS_ASSERT(map.average.size() == static_cast<std::size_t>(view.num_quads(level)) &&
+                           map.cells.size() == map.average.size(),
+                       "expression map size differs from the section's quads");
+      json average = json::array();
+      for (const auto& a : map.average) average.push_back(a ? json(*a) : json());
+      send_json(res, {{"gene", gene}, {"section", view.atlas().section}, {"level", level}, {"image", map.image},
+                      {"average", average}, {"cells", map.cells}});
     }));
-    http.Get("/api/images", guarded([this](const httplib::Request& req, httplib::Response&) {
-      if (req.has_param("section")) sections.at(req.get_param_value("section"));
-      require_database();
+    http.Get("/api/images", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      std::optional<int> section;
+      if (req.has_param("section")) section = sections.at(req.get_param_value("section")).atlas().section;
+      std::optional<std::string> gene;
+      if (req.has_param("gene")) gene = req.get_param_value("gene");
+      json out = json::array();
+      for (const ImageSummary& image : data().images(gene, section)) out.push_back(image_json(image));
+      send_json(res, out);
     }));
-    http.Get(R"(/api/images/([^/]+)(/fit|/overlay\.png)?)", guarded([](const httplib::Request& req, httplib::Response&) {
-      image_id(req.matches[1].str());
-      require_database();
+    http.Get(R"(/api/images/([^/]+))", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      send_json(res, image_json(data().image(image_id(req.matches[1].str()))));
     }));
-    http.Put(R"(/api/images/([^/]+)/fit)", guarded([this](const httplib::Request& req, httplib::Response&) {
+    http.Get(R"(/api/images/([^/]+)/fit)", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      const std::int64_t id = image_id(req.matches[1].str());
+      const ImageSummary image = data().image(id);
+      const Positions points = data().fitted_control_points(id);
+      json flat = json::array();
+      for (Eigen::Index i = 0; i < points.rows(); ++i) flat.push_back(points(i, 0)), flat.push_back(points(i, 1));
+      send_json(res, {{"image", id}, {"section", image.section}, {"width", image.width}, {"height", image.height},
+                      {"control_points", flat}});
+    }));
+    http.Get(R"(/api/images/([^/]+)/overlay\.png)", guarded([this](const httplib::Request& req, httplib::Response& res) {
+      const std::int64_t id = image_id(req.matches[1].str());
+      const ImageSummary image = data().image(id);
+      const std::string png = overlay_png(sections.at(image.section), data().image_pixels(id), data().fitted_control_points(id));
+      res.set_content(png, "image/png");
+    }));
+    http.Put(R"(/api/images/([^/]+)/fit)", guarded([this](const httplib::Request& req, httplib::Response& res) {
       require_write_token(req);
-      image_id(req.matches[1].str());
+      const std::int64_t id = image_id(req.matches[1].str());
       const json body = parse_body(req);
-      if (!body.is_object() || !body.contains("control_points"))
-        throw bad_request("the corrected fit must be an object with \"control_points\": [x0, y0, x1, y1, ...] in image pixels");
-      require_database();
+      const ImageSummary image = data().image(id);
+      const Positions points = parse_corrected_fit(body, sections.at(image.section), image.width, image.height,
+                                                   data().fitted_control_points(id));
+      send_json(res, image_json(data().save_fit(id, points)));
     }));
-    http.Post("/api/query", guarded([this](const httplib::Request& req, httplib::Response&) {
+    http.Post("/api/query", guarded([this](const httplib::Request& req, httplib::Response& res) {
       const QueryRequest query = parse_query_request(parse_body(req), sections, {options.max_top});
+      ExpressionBackend& backend = data();
       const QuerySlot slot(*this);
-      require_database();
+      const auto start = std::chrono::steady_clock::now();
+      const QueryAnswer answer = backend.query(query);
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      json results = json::array();
+      for (const RankedGene& r : answer.results) results.push_back({{"gene", r.gene}, {"error", r.error}});
+      send_json(res, {{"results", results}, {"milliseconds", ms}, {"engine", answer.engine}});
     }));
 
     http.Get(R"(/api/.*)", guarded([](const httplib::Request& req, httplib::Response&) {
@@ -262,8 +313,8 @@ struct Server::Impl {
   }
 };
 
-Server::Server(std::vector<atlas::Atlas> sections, ServerOptions options)
-    : impl_(std::make_unique<Impl>(std::move(sections), std::move(options))) {}
+Server::Server(std::vector<atlas::Atlas> sections, ServerOptions options, std::shared_ptr<ExpressionBackend> backend)
+    : impl_(std::make_unique<Impl>(std::move(sections), std::move(options), std::move(backend))) {}
 
 Server::~Server() { stop(); }
 

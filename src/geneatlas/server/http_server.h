@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "geneatlas/atlas/atlas.h"
+#include "geneatlas/server/expression_backend.h"
 
 namespace geneatlas::server {
 
@@ -26,8 +27,10 @@ struct ServerOptions {
 
 class Server {
  public:
-  // Throws geneatlas::Error when there are no sections or an atlas is invalid.
-  Server(std::vector<atlas::Atlas> sections, ServerOptions options);
+  // `backend` answers genes, images and queries; without one (nullptr) those endpoints
+  // answer 503. Throws geneatlas::Error when there are no sections or an atlas is invalid.
+  Server(std::vector<atlas::Atlas> sections, ServerOptions options,
+         std::shared_ptr<ExpressionBackend> backend = nullptr);
   ~Server();
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;

@@ -152,6 +152,21 @@ std::shared_ptr<const std::string> SectionView::curve_stencils_json(int level) c
   return stencil_cache_.emplace(level, text).first->second;
 }
 
+std::vector<subdiv::CurvePolyline> SectionView::curves_of(const Positions& level0, int level) const {
+  check_mesh_level(level);
+  const subdiv::Hierarchy& h = hierarchy();
+  return subdiv::crease_polylines(h, curves_, h.positions(level0, level), level);
+}
+
+std::vector<std::array<Vec2, 4>> SectionView::quads_of(const Positions& level0, int level) const {
+  check_mesh_level(level);
+  const subdiv::Hierarchy& h = hierarchy();
+  const Positions positions = h.positions(level0, level);
+  std::vector<std::array<Vec2, 4>> quads;
+  for (int q = 0; q < h.level(level).num_quads(); ++q) quads.push_back(h.quad_corners(positions, level, q));
+  return quads;
+}
+
 SectionViews::SectionViews(std::vector<atlas::Atlas> atlases, int max_level, int max_mesh_quads) {
   for (atlas::Atlas& a : atlases) views_.push_back(std::make_unique<SectionView>(std::move(a), max_level, max_mesh_quads));
 }

@@ -51,6 +51,12 @@ class SectionView {
   // Level-k quad count; throws HttpError 400 for a level outside [0, max_level].
   int num_quads(int level) const;
 
+  // The crease polylines of the mesh whose level-0 vertices are `level0` (same topology as
+  // the atlas, any frame: a fitted image's pixels too), at level k <= max_mesh_level.
+  std::vector<subdiv::CurvePolyline> curves_of(const Positions& level0, int level) const;
+  // The quad corners at level k of that mesh, for drawing.
+  std::vector<std::array<Vec2, 4>> quads_of(const Positions& level0, int level) const;
+
  private:
   const subdiv::Hierarchy& hierarchy() const;
   void check_level(int level) const;

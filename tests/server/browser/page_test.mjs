@@ -1,13 +1,15 @@
 // The page in a real browser: Debian's chromium driven by playwright-core (no browser is
-// downloaded). Starts `geneatlas serve` on a free port over the server tests' atlas (and a
-// database when --db is given), then walks the paper's figure-12 query by hand: select the
+// downloaded). Starts a server on a free port: the test server over the in-memory
+// FakeBackend (--server BIN), or `geneatlas serve --db DB` (--geneatlas BIN --db DB, e.g. on
+// the demo database). Then it does the paper's figure-12 query by hand: select the
 // thalamus, paint a hot spot in its lower-left corner, run the query and check the ranked
-// list against the API's own answer; with a database, open the best gene's image, drag a
-// control point and save with the token. A screenshot of each step goes to --out.
+// list against the API's own answer; open the best gene's image, drag a control point and
+// save with the token; and the figure-13 query: genes similar to Neurod6 over the cortex,
+// the gene found by search-as-you-type. A screenshot of each step goes to --out.
 //
-// usage: node page_test.mjs --geneatlas BIN --write-atlas BIN --out DIR [--db DB]
+// usage: node page_test.mjs (--server BIN | --geneatlas BIN --db DB) --out DIR [--section 6]
 // exit 0 pass, 1 fail, 77 skipped (no chromium, or playwright-core cannot be installed).
-import { spawn, execFileSync } from 'node:child_process';
+import { execFileSync, spawn } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
@@ -21,8 +23,8 @@ function args() {
   const out = {};
   const argv = process.argv.slice(2);
   for (let i = 0; i < argv.length; i += 2) out[argv[i].replace(/^--/, '')] = argv[i + 1];
-  for (const key of ['geneatlas', 'write-atlas', 'out'])
-    if (!out[key]) throw new Error(`missing --${key}`);
+  if (!out.out || !(out.server || (out.geneatlas && out.db))) throw new Error('usage: --server BIN | --geneatlas BIN --db DB, and --out DIR');
+  out.section = Number(out.section || 6);
   return out;
 }
 
@@ -43,9 +45,12 @@ async function loadPlaywright() {
   return import(pathToFileURL(entry).href);
 }
 
-function startServer(binary, serveArgs) {
+function startServer(options) {
+  const [binary, serveArgs] = options.db
+    ? [options.geneatlas, ['serve', '--db', options.db]]
+    : [options.server, []];
   return new Promise((resolve, reject) => {
-    const child = spawn(binary, ['serve', ...serveArgs, '--port', '0', '--token', TOKEN], { stdio: ['ignore', 'ignore', 'pipe'] });
+    const child = spawn(binary, [...serveArgs, '--port', '0', '--token', TOKEN], { stdio: ['ignore', 'ignore', 'pipe'] });
     let text = '';
     child.stderr.on('data', (chunk) => {
       text += chunk;
@@ -76,11 +81,7 @@ async function main() {
     process.exit(SKIP);
   }
   mkdirSync(options.out, { recursive: true });
-  const atlasFile = path.join(options.out, 'atlas.json');
-  execFileSync(options['write-atlas'], [atlasFile]);
-  const serveArgs = ['--atlas', atlasFile];
-  if (options.db) serveArgs.push('--db', options.db);
-  const server = await startServer(options.geneatlas, serveArgs);
+  const server = await startServer(options);
   // A fresh profile each run (playwright passes it as --user-data-dir).
   const browser = await playwright.chromium.launchPersistentContext(mkdtempSync(path.join(tmpdir(), 'geneatlas-chromium-')), {
     executablePath: CHROMIUM,
@@ -90,7 +91,7 @@ async function main() {
            '--disable-component-update', '--disable-sync'],
   });
   try {
-    await walkThrough(browser, server.url, options.out);
+    await walkThrough(browser, server.url, options.out, options.section);
   } finally {
     await browser.close();
     server.child.kill('SIGTERM');
@@ -99,7 +100,7 @@ async function main() {
   process.exit(failures ? 1 : 0);
 }
 
-async function walkThrough(browser, url, out) {
+async function walkThrough(browser, url, out, section) {
   const page = await browser.newPage();
   const pageErrors = [];
   page.on('pageerror', (e) => pageErrors.push(e.message));
@@ -112,6 +113,8 @@ async function walkThrough(browser, url, out) {
   // 1. The page loads and draws the first section.
   await page.goto(url);
   await page.waitForFunction(() => window.geneatlas.ready, null, { timeout: 15000 });
+  await page.selectOption('#section', String(section));
+  await page.waitForFunction((s) => window.geneatlas.state.section === s && window.geneatlas.state.mesh, section);
   const health = (await api('/api/health')).body;
   check(await page.evaluate(() => window.geneatlas.state.mesh.quad_regions.length > 0), 'atlas mesh drawn');
   await shot('01_loaded.png');
@@ -120,7 +123,7 @@ async function walkThrough(browser, url, out) {
   await page.fill('#region-name', 'Thalamus');
   await page.press('#region-name', 'Enter');
   await page.waitForFunction(() => window.geneatlas.state.selected.size === 1);
-  const thalamus = (await api('/api/sections/6/regions/Thalamus')).body;
+  const thalamus = (await api(`/api/sections/${section}/regions/Thalamus`)).body;
   check(await page.evaluate((id) => window.geneatlas.state.selected.has(id), thalamus.id), 'thalamus selected by name');
   const box = await page.locator('#atlas').boundingBox();
   const quads = await page.evaluate((id) => {
@@ -160,26 +163,53 @@ async function walkThrough(browser, url, out) {
   await page.check('input[name="target"][value="paint"]');
   const [request] = await Promise.all([page.waitForRequest((r) => r.url().endsWith('/api/query')), page.click('#run-query')]);
   const body = JSON.parse(request.postData());
-  check(body.section === 6 && body.regions.length === 1 && body.regions[0] === 'Thalamus', 'query names the thalamus');
+  check(body.section === section && body.regions.length === 1 && body.regions[0] === 'Thalamus', 'query names the thalamus');
   check(body.target.paint.quads.every(([q, l]) => expected.has(q) && l === 'high') &&
         body.target.paint.quads.length === expected.size, 'query target is the painted hot spot');
+  const answer = await compareWithApi(page, body, api, 'figure 12');
+  await shot('04_query_results.png');
+
+  if (health.database && answer.status === 200 && answer.body.results.length) {
+    await correctAFit(page, shot, answer.body.results[0].gene, api);
+    await similarToGene(page, shot, api);
+  } else {
+    console.log('note: no expression database, so images, the fit correction and gene targets were not exercised');
+  }
+  check(pageErrors.length === 0, `no script errors on the page ${pageErrors.join('; ')}`);
+}
+
+// The page's ranked list (or error) equals the API's answer to the same body.
+async function compareWithApi(page, body, api, what) {
   const answer = await api('/api/query', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) });
   await page.waitForFunction(() => document.querySelector('#query-message').textContent !== 'searching…');
   if (answer.status === 200) {
     await page.waitForFunction((n) => document.querySelectorAll('#results li').length === n, answer.body.results.length);
     const shown = await page.$$eval('#results li', (items) => items.map((li) => li.dataset.gene));
-    check(JSON.stringify(shown) === JSON.stringify(answer.body.results.map((r) => r.gene)), 'ranked list matches the API');
+    check(shown.length > 0 && JSON.stringify(shown) === JSON.stringify(answer.body.results.map((r) => r.gene)),
+          `${what}: ranked list matches the API (${shown.slice(0, 3).join(', ')} ...)`);
   } else {
-    check((await page.textContent('#query-message')) === answer.body.error, `page shows the API's error (${answer.status})`);
+    check((await page.textContent('#query-message')) === answer.body.error, `${what}: page shows the API's error (${answer.status})`);
   }
-  await shot('04_query_results.png');
+  return answer;
+}
 
-  if (health.database && answer.status === 200 && answer.body.results.length) {
-    await correctAFit(page, shot, answer.body.results[0].gene, api);
-  } else {
-    console.log('note: no expression database, so opening an image and correcting its fit were not exercised');
-  }
-  check(pageErrors.length === 0, `no script errors on the page ${pageErrors.join('; ')}`);
+// 7. Figure 13: select the cortex, find Neurod6 by typing its first letters, run.
+async function similarToGene(page, shot, api) {
+  await page.click('#clear-paint');
+  await page.fill('#region-name', 'Isocortex');
+  await page.press('#region-name', 'Enter');
+  await page.check('input[name="target"][value="gene"]');
+  await page.click('#target-gene');
+  await page.keyboard.type('Neu');
+  await page.waitForFunction(() => [...document.querySelectorAll('#gene-names option')].some((o) => o.value === 'Neurod6'));
+  check(true, 'search-as-you-type suggests Neurod6');
+  await page.fill('#target-gene', 'Neurod6');
+  const [request] = await Promise.all([page.waitForRequest((r) => r.url().endsWith('/api/query')), page.click('#run-query')]);
+  const body = JSON.parse(request.postData());
+  check(body.target.gene === 'Neurod6' && body.regions[0] === 'Isocortex', 'query is Neurod6 over the isocortex');
+  const answer = await compareWithApi(page, body, api, 'figure 13');
+  check(answer.status === 200 && answer.body.results.every((r) => r.gene !== 'Neurod6'), 'Neurod6 itself is left out');
+  await shot('08_similar_to_neurod6.png');
 }
 
 // 5-6. Open the gene's image, drag a control point, save with the token: re-counted.
@@ -191,19 +221,35 @@ async function correctAFit(page, shot, gene, api) {
   const before = (await api(`/api/images/${imageId}/fit`)).body.control_points;
   await page.check('#edit-fit');
   const stack = await page.locator('#correction').boundingBox();
-  const [px, py] = await page.evaluate(() => window.geneatlas.editor.pointPixel(0));
+  // The control point nearest the middle of the mesh, so a small move cannot fold it.
+  const [px, py] = await page.evaluate(() => {
+    const { editor } = window.geneatlas;
+    const n = editor.control.length / 2;
+    let cx = 0, cy = 0;
+    for (let i = 0; i < n; ++i) { cx += editor.control[2 * i] / n; cy += editor.control[2 * i + 1] / n; }
+    let best = 0;
+    for (let i = 1; i < n; ++i)
+      if (Math.hypot(editor.control[2 * i] - cx, editor.control[2 * i + 1] - cy) <
+          Math.hypot(editor.control[2 * best] - cx, editor.control[2 * best + 1] - cy)) best = i;
+    window.geneatlas.draggedPoint = best;
+    return editor.pointPixel(best);
+  });
+  const curvesBefore = await page.evaluate(() => window.geneatlas.editor.curves().flat());
   await page.mouse.move(stack.x + px, stack.y + py);
   await page.mouse.down();
   await page.mouse.move(stack.x + px + 15, stack.y + py + 10, { steps: 5 });
   await page.mouse.up();
   check(await page.evaluate(() => window.geneatlas.editor.changed()), 'control point dragged');
+  const curvesAfter = await page.evaluate(() => window.geneatlas.editor.curves().flat());
+  check(curvesAfter.some((v, i) => Math.abs(v - curvesBefore[i]) > 0.5), 'the limit curves moved with it');
   await shot('06_fit_dragged.png');
   await page.fill('#token', TOKEN);
   await page.click('#save-fit');
   await page.waitForFunction(() => /saved|rror|token/.test(document.querySelector('#fit-message').textContent));
   check((await page.textContent('#fit-message')).startsWith('saved'), 'corrected fit saved with the token');
   const after = (await api(`/api/images/${imageId}/fit`)).body.control_points;
-  check(Math.abs(after[0] - before[0]) > 1, 'the server stored the moved control point');
+  const moved = await page.evaluate(() => window.geneatlas.draggedPoint);
+  check(Math.abs(after[2 * moved] - before[2 * moved]) > 1, 'the server stored the moved control point');
   await shot('07_fit_saved.png');
 }
 

@@ -7,6 +7,7 @@
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/server/http_server.h"
+#include "geneatlas/server/open_database.h"
 
 namespace geneatlas::cli {
 
@@ -23,20 +24,23 @@ void add_serve_command(CLI::App& app) {
   static std::string db, atlas_path;
   static server::ServerOptions options;
   cmd->add_option("--db", db, "Expression database (from `geneatlas ingest` or `geneatlas demo`)");
-  cmd->add_option("--atlas", atlas_path, "Atlas file or folder (default: the embedded atlas set)");
+  cmd->add_option("--atlas", atlas_path, "Atlas file or folder, without --db (default: the embedded atlas set)");
   cmd->add_option("--host", options.host, "Address to listen on")->capture_default_str();
   cmd->add_option("--port", options.port, "Port (0: any free port)")->check(CLI::Range(0, 65535))->capture_default_str();
   cmd->add_option("--token", options.token, "Secret that allows saving corrected fits (default: read-only)");
   cmd->add_option("--threads", options.threads, "Request threads")->check(CLI::Range(1, 256))->capture_default_str();
   cmd->callback([] {
-    if (!db.empty())
-      throw Error("serve --db: the expression store is not in this build yet; serve without --db for the atlas endpoints");
-    server::Server server(atlas::atlas_set_or_default(atlas_path), options);
+    if (!db.empty() && !atlas_path.empty()) throw Error("serve: give --db or --atlas, not both (a database has its own atlas)");
+    server::OpenedDatabase data;
+    if (db.empty()) data.sections = atlas::atlas_set_or_default(atlas_path);
+    else data = server::open_database(db);
+    server::Server server(std::move(data.sections), options, data.backend);
     const int port = server.bind();
     running_server = &server;
     std::signal(SIGINT, stop_on_signal);
     std::signal(SIGTERM, stop_on_signal);
     std::cerr << "geneatlas: serving on http://" << options.host << ':' << port << "/ ("
+              << (db.empty() ? "atlas only" : db) << ", "
               << (options.token.empty() ? "read-only" : "saving allowed with the token") << "); Ctrl-C stops\n";
     server.run();
     running_server = nullptr;

@@ -14,7 +14,6 @@ namespace geneatlas::test {
 namespace {
 
 constexpr int kFine = 5;
-constexpr int kCellsPerQuad = 4;
 constexpr int kSection = 6;
 
 bool starts_with_ignoring_case(std::string_view text, std::string_view prefix) {
@@ -38,22 +37,30 @@ std::array<double, 4> counts_at(int level, double cells) {
 
 }  // namespace
 
-viz::PixelMap FakeBackend::atlas_to_pixels() { return viz::PixelMap::uniform(10.0, Vec2(-100.0, 8 * kTestCellUm + 100.0)); }
+viz::PixelMap test_atlas_to_pixels() { return viz::PixelMap::uniform(10.0, Vec2(-100.0, 8 * kTestCellUm + 100.0)); }
 
-FakeBackend::FakeBackend() : atlas_(server_test_atlases()[0]) {
-  const subdiv::Hierarchy hierarchy(atlas_.mesh, kFine);
-  const Positions fine = hierarchy.positions(atlas_.mesh.vertices, kFine);
-  level5_regions_ = hierarchy.level(kFine).quad_regions;
+cv::Mat test_image_pixels() {
+  cv::Mat pixels(kTestImageSize, kTestImageSize, CV_8UC1, cv::Scalar(235));
+  cv::ellipse(pixels, {kTestImageSize / 2, kTestImageSize / 2}, {190, 185}, 0, 0, 360, cv::Scalar(180), cv::FILLED);
+  return pixels;
+}
+
+std::vector<TestGene> test_genes() {
+  const atlas::Atlas atlas = server_test_atlases()[0];
+  const subdiv::Hierarchy hierarchy(atlas.mesh, kFine);
+  const Positions fine = hierarchy.positions(atlas.mesh.vertices, kFine);
+  const std::vector<int>& regions = hierarchy.level(kFine).quad_regions;
   const int n = hierarchy.level(kFine).num_quads();
-  const int thalamus = atlas_.find_region("Thalamus")->id, cortex = atlas_.find_region("Isocortex")->id;
+  const int thalamus = atlas.find_region("Thalamus")->id, cortex = atlas.find_region("Isocortex")->id;
+  std::vector<TestGene> genes;
   const auto pattern = [&](const std::string& name, auto level_of) {
-    Gene g{name, std::vector<std::uint8_t>(n)};
+    TestGene g{name, std::vector<std::uint8_t>(n)};
     for (int q = 0; q < n; ++q) {
       Vec2 centre = Vec2::Zero();
       for (const Vec2& c : hierarchy.quad_corners(fine, kFine, q)) centre += c / 4;
-      g.level5[q] = static_cast<std::uint8_t>(level_of(centre / kTestCellUm, level5_regions_[q]));
+      g.level5[q] = static_cast<std::uint8_t>(level_of(centre / kTestCellUm, regions[q]));
     }
-    genes_.push_back(std::move(g));
+    genes.push_back(std::move(g));
   };
   pattern("Npy", [&](Vec2 p, int r) { return r == thalamus && p.x() < 5.5 && p.y() < 1.5 ? 3 : 0; });
   pattern("Gad1", [&](Vec2, int r) { return r == thalamus ? 3 : 0; });
@@ -61,10 +68,15 @@ FakeBackend::FakeBackend() : atlas_(server_test_atlases()[0]) {
   pattern("Epha4", [&](Vec2 p, int) { return p.y() > 6.75 ? 3 : 1; });
   pattern("Calb1", [&](Vec2, int) { return 2; });
   pattern("Zic1", [&](Vec2, int) { return 0; });
-  std::sort(genes_.begin(), genes_.end(), [](const Gene& a, const Gene& b) { return a.name < b.name; });
+  std::sort(genes.begin(), genes.end(), [](const TestGene& a, const TestGene& b) { return a.name < b.name; });
+  return genes;
+}
+
+FakeBackend::FakeBackend() : atlas_(server_test_atlases()[0]), genes_(test_genes()) {
+  level5_regions_ = subdiv::Hierarchy(atlas_.mesh, kFine).level(kFine).quad_regions;
   for (std::size_t i = 0; i < genes_.size(); ++i) {
     const std::int64_t id = static_cast<std::int64_t>(i) + 1;
-    fits_[id] = viz::to_pixels(atlas_.mesh.vertices, atlas_to_pixels());
+    fits_[id] = viz::to_pixels(atlas_.mesh.vertices, test_atlas_to_pixels());
     cells_[id] = cells_inside(fits_[id]);
   }
 }
@@ -93,7 +105,7 @@ server::ExpressionMap FakeBackend::expression(const std::string& name, int secti
     double sum = 0;
     for (std::size_t c = q * children; c < (q + 1) * children; ++c) sum += g.level5[c];
     map.average.push_back(sum / children);
-    map.cells.push_back(static_cast<std::uint32_t>(children * kCellsPerQuad));
+    map.cells.push_back(static_cast<std::uint32_t>(children * kTestCellsPerQuad));
   }
   return map;
 }
@@ -101,7 +113,7 @@ server::ExpressionMap FakeBackend::expression(const std::string& name, int secti
 server::ImageSummary FakeBackend::image(std::int64_t id) const {
   if (id < 1 || id > static_cast<std::int64_t>(genes_.size())) throw server::not_found(fmt::format("no image {}", id));
   const Gene& g = genes_[id - 1];
-  const bool flagged = g.name == "Epha4";
+  const bool flagged = g.name == "Zic1";
   std::lock_guard lock(mutex_);
   return {id, g.name, kSection, fmt::format("{}_s06.png", g.name), flagged ? "flagged" : "ok",
           flagged ? std::vector<std::string>{"fit error 0.11 above 0.08"} : std::vector<std::string>{},
@@ -118,9 +130,7 @@ std::vector<server::ImageSummary> FakeBackend::images(const std::optional<std::s
 
 cv::Mat FakeBackend::image_pixels(std::int64_t id) const {
   image(id);
-  cv::Mat pixels(kImageSize, kImageSize, CV_8UC1, cv::Scalar(235));
-  cv::ellipse(pixels, {kImageSize / 2, kImageSize / 2}, {190, 185}, 0, 0, 360, cv::Scalar(180), cv::FILLED);
-  return pixels;
+  return test_image_pixels();
 }
 
 Positions FakeBackend::fitted_control_points(std::int64_t id) const {
@@ -191,13 +201,13 @@ server::QueryAnswer FakeBackend::query(const server::QueryRequest& request) cons
   }
   server::QueryAnswer answer{{}, request.exhaustive ? "exhaustive" : "multi-resolution"};
   for (const Gene& g : genes_) {
-    if (&g == target_gene) continue;
+    if (&g == target_gene || image(1 + (&g - genes_.data())).status == "flagged") continue;
     double error = 0;
     for (int q = 0; q < n; ++q) {
       if (!in_region[q]) continue;
       // Levels 0..3 as values; counts in the order high, medium, low, none.
       if (request.norm == "l1") error += std::abs(static_cast<int>(g.level5[q]) - target[q]);
-      else error += chi2(counts_at(3 - g.level5[q], kCellsPerQuad), counts_at(3 - target[q], kCellsPerQuad));
+      else error += chi2(counts_at(3 - g.level5[q], kTestCellsPerQuad), counts_at(3 - target[q], kTestCellsPerQuad));
     }
     answer.results.push_back({g.name, error});
   }

@@ -8,8 +8,9 @@
 //   Calb1    medium everywhere
 //   Zic1     none anywhere (no expression detected)
 // Every level-5 quad holds 4 cells, all at the quad's level. One image per gene at section
-// 6 (Epha4's is flagged); the fit is the atlas at 10 um per pixel. Queries are answered by
-// brute force at level 5 (L1 of average levels; chi-squared of counts).
+// 6 (Zic1's is flagged, so queries leave Zic1 out, as the store does); the fit is the
+// atlas at 10 um per pixel. Queries are answered by brute force at level 5 (L1 of average
+// levels; chi-squared of counts).
 #include <map>
 #include <mutex>
 
@@ -17,6 +18,19 @@
 #include "geneatlas/viz/raster.h"
 
 namespace geneatlas::test {
+
+// The genes above, by name: the expression level (0 none .. 3 high) of every level-5 quad
+// of section 6, in quad-tree order.
+struct TestGene {
+  std::string name;
+  std::vector<std::uint8_t> level5;
+};
+std::vector<TestGene> test_genes();
+inline constexpr int kTestCellsPerQuad = 4;
+// The test image of every gene: a grey disc; the fit maps atlas µm to it at 10 µm/pixel.
+inline constexpr int kTestImageSize = 420;
+cv::Mat test_image_pixels();
+viz::PixelMap test_atlas_to_pixels();
 
 class FakeBackend final : public server::ExpressionBackend {
  public:
@@ -31,14 +45,10 @@ class FakeBackend final : public server::ExpressionBackend {
   server::ImageSummary save_fit(std::int64_t id, const Positions& control_points) override;
   server::QueryAnswer query(const server::QueryRequest& request) const override;
 
-  static constexpr int kImageSize = 420;  // pixels, square
-  static viz::PixelMap atlas_to_pixels();
+  static constexpr int kImageSize = kTestImageSize;
 
  private:
-  struct Gene {
-    std::string name;
-    std::vector<std::uint8_t> level5;  // expression level 0..3 of each level-5 quad
-  };
+  using Gene = TestGene;
   const Gene& gene(const std::string& name) const;
   std::int64_t cells_inside(const Positions& control_points) const;
 

@@ -306,13 +306,13 @@ TEST_F(ServerFixture, ExpressionMapAveragesTheFinestLevel) {
 }
 
 TEST_F(ServerFixture, ImagesAndTheirOverlay) {
-  const json images = get_json("/api/images?gene=Epha4");
+  const json images = get_json("/api/images?gene=Zic1");
   ASSERT_FALSE(images.is_null());
   ASSERT_EQ(images.size(), 1u);
   EXPECT_EQ(images[0]["status"], "flagged");
   EXPECT_EQ(images[0]["flags"].size(), 1u);
   const int id = images[0]["id"];
-  EXPECT_EQ(get_json(fmt::format("/api/images/{}", id))["gene"], "Epha4");
+  EXPECT_EQ(get_json(fmt::format("/api/images/{}", id))["gene"], "Zic1");
 
   const auto r = client().Get(fmt::format("/api/images/{}/overlay.png", id));
   ASSERT_TRUE(r);
@@ -379,12 +379,13 @@ TEST_F(ServerFixture, PaintedHotSpotFindsNpy) {
   ASSERT_EQ(results.size(), 3u);
   EXPECT_EQ(results[0]["gene"], "Npy");
   EXPECT_EQ(results[0]["error"], 0.0);
-  // Then the two genes with no expression in the thalamus, tied and ordered by name: each
-  // misses the hot spot's 2304 level-5 quads by 3 levels.
+  // Then Neurod6, not expressed in the thalamus: it misses the hot spot's 2304 level-5
+  // quads by 3 levels (Zic1, the same, is left out: its only image is flagged); then Epha4,
+  // low (1) there: 2 levels off on the hot spot and 1 on the other 14080 thalamus quads.
   EXPECT_EQ(results[1]["gene"], "Neurod6");
   EXPECT_EQ(results[1]["error"], 3.0 * 2304);
-  EXPECT_EQ(results[2]["gene"], "Zic1");
-  EXPECT_EQ(results[2]["error"], 3.0 * 2304);
+  EXPECT_EQ(results[2]["gene"], "Epha4");
+  EXPECT_EQ(results[2]["error"], 2.0 * 2304 + 14080);
 }
 
 // The paper's figure 13: genes similar to Neurod6 over the cortex; Neurod6 left out.
@@ -393,7 +394,7 @@ TEST_F(ServerFixture, SimilarToNeurod6FindsEpha4) {
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200) << r->body;
   const json results = body_of(r)["results"];
-  ASSERT_EQ(results.size(), 5u);  // six genes less Neurod6
+  ASSERT_EQ(results.size(), 4u);  // six genes less Neurod6 and the flagged Zic1
   EXPECT_EQ(results[0]["gene"], "Epha4");
   EXPECT_EQ(results[0]["error"], 2.0 * 2048);  // they differ where 6.75 < y < 7 cells: 2 x 8 cells^2
   EXPECT_EQ(results[1]["gene"], "Calb1");

@@ -1,0 +1,238 @@
+#include "geneatlas/server/database_backend.h"
+
+#include <algorithm>
+#include <set>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "geneatlas/query/query.h"
+#include "geneatlas/server/http_error.h"
+
+namespace geneatlas::server {
+
+// A pooled connection, handed back when it goes out of scope.
+class DatabaseBackend::Connection {
+ public:
+  Connection(const DatabaseBackend& owner, store::Database db) : owner_(owner), db_(std::move(db)) {}
+  ~Connection() {
+    if (!db_) return;
+    std::lock_guard lock(owner_.mutex_);
+    owner_.idle_.push_back(std::move(*db_));
+  }
+  Connection(Connection&& other) noexcept : owner_(other.owner_), db_(std::move(other.db_)) { other.db_.reset(); }
+  Connection(const Connection&) = delete;
+  Connection& operator=(const Connection&) = delete;
+  Connection& operator=(Connection&&) = delete;
+  store::Database& operator*() { return *db_; }
+  store::Database* operator->() { return &*db_; }
+
+ private:
+  const DatabaseBackend& owner_;
+  std::optional<store::Database> db_;
+};
+
+namespace {
+
+query::QuadCounts to_query_counts(const store::CellCounts& c) {
+  const auto clamp = [](std::uint32_t v) { return static_cast<std::uint16_t>(std::min<std::uint32_t>(v, 65535)); };
+  using L = store::ExpressionLevel;
+  return {clamp(c[static_cast<int>(L::high)]), clamp(c[static_cast<int>(L::medium)]), clamp(c[static_cast<int>(L::low)]),
+          clamp(c[static_cast<int>(L::none)])};
+}
+
+query::Level to_query_level(int value) { return static_cast<query::Level>(value); }
+
+}  // namespace
+
+DatabaseBackend::DatabaseBackend(std::filesystem::path file) : file_(std::move(file)) {
+  idle_.push_back(store::Database::open(file_, store::OpenMode::read_only));
+}
+
+DatabaseBackend::Connection DatabaseBackend::connect() const {
+  {
+    std::lock_guard lock(mutex_);
+    if (!idle_.empty()) {
+      store::Database db = std::move(idle_.back());
+      idle_.pop_back();
+      return Connection(*this, std::move(db));
+    }
+  }
+  return Connection(*this, store::Database::open(file_, store::OpenMode::read_only));
+}
+
+std::vector<atlas::Atlas> DatabaseBackend::sections() const {
+  auto db = connect();
+  std::vector<atlas::Atlas> out;
+  for (const store::SectionInfo& s : db->sections()) out.push_back(db->section_atlas(s.number));
+  return out;
+}
+
+store::GeneInfo DatabaseBackend::gene(store::Database& db, const std::string& name) const {
+  auto found = db.find_gene(name);
+  if (!found) throw not_found(fmt::format("no gene \"{}\" in the database", name.substr(0, 80)));
+  return *found;
+}
+
+store::ImageRecord DatabaseBackend::record(store::Database& db, std::int64_t id) const {
+  try {
+    return db.image(id);
+  } catch (const Error&) {
+    throw not_found(fmt::format("no image {}", id));
+  }
+}
+
+ImageSummary DatabaseBackend::summary(store::Database& db, const store::ImageRecord& r) const {
+  ImageSummary s;
+  s.id = r.id;
+  s.gene = r.gene;
+  s.section = r.section.value_or(0);
+  s.file = r.path;
+  s.status = store::status_name(r.status);
+  s.flags = r.flags;
+  s.fit_error = r.fit_error;
+  s.width = r.width;
+  s.height = r.height;
+  if (r.section && r.status != store::ImageStatus::failed) {
+    if (const auto g = db.find_gene(r.gene)) {
+      const auto chosen = db.chosen_image(g->id, *r.section);  // the queries' choice
+      s.used = chosen && chosen->image_id == r.id;
+    }
+    for (const store::CellCounts& c : db.image_counts(r.id, 0).quads) s.cells += static_cast<std::int64_t>(store::total(c));
+  }
+  return s;
+}
+
+std::vector<GeneSummary> DatabaseBackend::genes_with_prefix(std::string_view prefix, int limit) const {
+  auto db = connect();
+  std::vector<GeneSummary> out;
+  for (const store::GeneInfo& g : db->genes_with_prefix(prefix, limit)) {
+    std::set<int> sections;
+    for (const store::ImageRecord& r : db->images(g.id))
+      if (r.section) sections.insert(*r.section);
+    out.push_back({g.name, g.aliases, {sections.begin(), sections.end()}});
+  }
+  return out;
+}
+
+ExpressionMap DatabaseBackend::expression(const std::string& name, int section, int level) const {
+  auto db = connect();
+  const store::GeneInfo g = gene(*db, name);
+  const auto chosen = db->chosen_image(g.id, section, store::ImagePolicy::allow_flagged);
+  if (!chosen) throw not_found(fmt::format("{} has no image at section {}", g.name, section));
+  ExpressionMap map;
+  map.image = chosen->image_id;
+  for (const store::CellCounts& c : db->image_counts(chosen->image_id, level).quads) {
+    const std::uint64_t n = store::total(c);
+    map.average.push_back(n ? std::optional<double>(store::average_level(c)) : std::nullopt);
+    map.cells.push_back(static_cast<std::uint32_t>(n));
+  }
+  return map;
+}
+
+std::vector<ImageSummary> DatabaseBackend::images(const std::optional<std::string>& name, std::optional<int> section) const {
+  auto db = connect();
+  std::optional<GeneId> id;
+  if (name) id = gene(*db, *name).id;
+  std::vector<ImageSummary> out;
+  for (const store::ImageRecord& r : db->images(id, section)) out.push_back(summary(*db, r));
+  return out;
+}
+
+ImageSummary DatabaseBackend::image(std::int64_t id) const {
+  auto db = connect();
+  return summary(*db, record(*db, id));
+}
+
+cv::Mat DatabaseBackend::image_pixels(std::int64_t id) const {
+  auto db = connect();
+  const store::ImageRecord r = record(*db, id);
+  cv::Mat pixels = cv::imread(r.path, cv::IMREAD_COLOR);
+  if (pixels.empty()) throw not_found(fmt::format("image {}: its file {} cannot be read", id, r.path));
+  return pixels;
+}
+
+Positions DatabaseBackend::fitted_control_points(std::int64_t id) const {
+  auto db = connect();
+  const store::ImageRecord r = record(*db, id);
+  const auto vertices = r.fit.find("vertices");
+  if (r.fit.is_null() || vertices == r.fit.end() || !vertices->is_array())
+    throw not_found(fmt::format("image {} has no fit", id));
+  Positions points(static_cast<Eigen::Index>(vertices->size()), 2);
+  for (std::size_t i = 0; i < vertices->size(); ++i) {
+    points(static_cast<Eigen::Index>(i), 0) = (*vertices)[i].at(0).get<double>();
+    points(static_cast<Eigen::Index>(i), 1) = (*vertices)[i].at(1).get<double>();
+  }
+  return points;
+}
+
+OpenedDatabase open_database(const std::filesystem::path& file) {
+  auto backend = std::make_shared<DatabaseBackend>(file);
+  return {backend->sections(), backend};
+}
+
+ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions&) {
+  throw HttpError(501, fmt::format("image {}: re-counting a corrected fit needs the store's image processing, "
+                                   "which this build of the server does not call yet", id));
+}
+
+std::shared_ptr<const query::InMemorySource> DatabaseBackend::query_source(int section) const {
+  {
+    std::lock_guard lock(mutex_);
+    if (auto it = sources_.find(section); it != sources_.end()) return it->second;
+  }
+  auto db = connect();
+  if (!db->has_section(section)) throw not_found(fmt::format("the database has no section {}", section));
+  std::vector<query::GeneCounts> genes;
+  for (const store::ExpressionRef& ref : db->expressions(section)) {
+    query::GeneCounts g{ref.gene_name, {}};
+    for (const store::CellCounts& c : db->image_counts(ref.image_id, store::kFineLevel).quads) g.finest.push_back(to_query_counts(c));
+    genes.push_back(std::move(g));
+  }
+  auto source = std::make_shared<const query::InMemorySource>(db->section_atlas(section), std::move(genes));
+  std::lock_guard lock(mutex_);
+  return sources_.emplace(section, source).first->second;
+}
+
+QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
+  const auto source = query_source(request.section);
+  query::Query q;
+  q.section = request.section;
+  for (int id : request.region_ids) q.regions.push_back(source->atlas().regions[source->atlas().region_index(id)].name);
+  if (request.region_paint)
+    q.painted.push_back({request.region_paint->level, {request.region_paint->quads.begin(), request.region_paint->quads.end()}});
+  switch (request.target) {
+    case QueryRequest::Target::uniform:
+      q.target = query::UniformTarget{to_query_level(request.uniform_value)};
+      break;
+    case QueryRequest::Target::paint: {
+      query::PaintedTarget paint;
+      paint.background = to_query_level(request.paint.background);
+      for (int value = 0; value <= 3; ++value) {
+        query::PaintStroke stroke{{request.paint.level, {}}, to_query_level(value)};
+        for (std::size_t i = 0; i < request.paint.quads.size(); ++i)
+          if (request.paint.values[i] == value) stroke.quads.quads.push_back(request.paint.quads[i]);
+        if (!stroke.quads.quads.empty()) paint.strokes.push_back(std::move(stroke));
+      }
+      q.target = std::move(paint);
+      break;
+    }
+    case QueryRequest::Target::gene: {
+      auto db = connect();
+      const store::GeneInfo g = gene(*db, request.gene);
+      if (source->find_gene(g.name) < 0)
+        throw not_found(fmt::format("{} has no usable image at section {}", g.name, request.section));
+      q.target = query::GeneTarget{g.name};
+      break;
+    }
+  }
+  q.norm = request.norm == "chi2" ? query::Norm::chi2 : query::Norm::l1;
+  q.top_k = request.top;
+  q.exhaustive = request.exhaustive;
+  QueryAnswer answer;
+  answer.engine = request.exhaustive ? "exhaustive" : "multi-resolution";
+  for (const query::Match& m : query::run_query(*source, q).matches) answer.results.push_back({m.gene, m.error});
+  return answer;
+}
+
+}  // namespace geneatlas::server

@@ -1,0 +1,162 @@
+// The server over a real expression database: the store's read API and the query engine
+// behind the same HTTP answers the in-memory test backend gives (fake_backend.h).
+#include "geneatlas/server/database_backend.h"
+
+#include "geneatlas/core/error.h"
+
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <httplib.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "geneatlas/server/http_server.h"
+#include "server/fake_backend.h"
+#include "server/test_atlas.h"
+
+namespace geneatlas::server {
+namespace {
+
+using nlohmann::json;
+
+// A database with the test genes at section 6, one image each (Zic1's flagged).
+std::filesystem::path make_database(const std::filesystem::path& folder) {
+  std::filesystem::create_directories(folder);
+  const auto file = folder / "test.db";
+  std::filesystem::remove(file);
+  auto db = store::Database::open(file, store::OpenMode::read_write);
+  const atlas::Atlas section = test::server_test_atlases()[0];
+  db.add_section(section);
+  const Positions fit = viz::to_pixels(section.mesh.vertices, test::test_atlas_to_pixels());
+  json vertices = json::array();
+  for (Eigen::Index i = 0; i < fit.rows(); ++i) vertices.push_back({fit(i, 0), fit(i, 1)});
+  int index = 0;
+  for (const test::TestGene& gene : test::test_genes()) {
+    store::ImageEntry e;
+    e.path = (folder / fmt::format("{}_s06.png", gene.name)).string();
+    cv::imwrite(e.path, test::test_image_pixels());
+    e.sha256 = fmt::format("{:064x}", ++index);
+    e.gene = gene.name;
+    e.section = 6;
+    e.status = gene.name == "Zic1" ? store::ImageStatus::flagged : store::ImageStatus::ok;
+    if (gene.name == "Zic1") e.flags = {"fit error 0.11 above 0.08"};
+    e.fit = {{"vertices", vertices}};
+    e.fit_error = 0.03;
+    e.width = e.height = test::kTestImageSize;
+    store::CountGrid counts{5, {}};
+    for (std::uint8_t level : gene.level5) {
+      store::CellCounts c{};
+      c[3 - level] = test::kTestCellsPerQuad;  // store order: high, medium, low, none
+      counts.quads.push_back(c);
+    }
+    e.counts = std::move(counts);
+    db.add_image(e);
+  }
+  return file;
+}
+
+class DatabaseServer : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    file_ = make_database(std::filesystem::temp_directory_path() / fmt::format("geneatlas_server_db_{}", ::getpid()));
+  }
+  void SetUp() override {
+    OpenedDatabase data = open_database(file_);
+    ServerOptions options;
+    options.port = 0;
+    server_ = std::make_unique<Server>(std::move(data.sections), options, data.backend);
+    port_ = server_->bind();
+    thread_ = std::thread([this] { server_->run(); });
+  }
+  void TearDown() override {
+    server_->stop();
+    thread_.join();
+  }
+  json get(const std::string& path) {
+    httplib::Client c("127.0.0.1", port_);
+    const auto r = c.Get(path);
+    EXPECT_TRUE(r && r->status == 200) << path << ": " << (r ? r->body : "no response");
+    return r && r->status == 200 ? json::parse(r->body) : json();
+  }
+  json query(const json& body) {
+    httplib::Client c("127.0.0.1", port_);
+    const auto r = c.Post("/api/query", body.dump(), "application/json");
+    EXPECT_TRUE(r && r->status == 200) << (r ? r->body : "no response");
+    return r && r->status == 200 ? json::parse(r->body) : json();
+  }
+
+  static inline std::filesystem::path file_;
+  std::unique_ptr<Server> server_;
+  std::thread thread_;
+  int port_ = 0;
+};
+
+TEST_F(DatabaseServer, SectionsGenesAndExpressionComeFromTheDatabase) {
+  const json sections = get("/api/sections");
+  ASSERT_EQ(sections.size(), 1u);
+  EXPECT_EQ(sections[0]["section"], 6);
+  const json genes = get("/api/genes?prefix=n");
+  ASSERT_EQ(genes.size(), 2u);
+  EXPECT_EQ(genes[0]["name"], "Neurod6");
+  EXPECT_EQ(genes[0]["sections"], json({6}));
+  const json map = get("/api/genes/npy/expression?section=6&level=0");
+  ASSERT_EQ(map["average"].size(), 64u);
+  EXPECT_DOUBLE_EQ(map["average"][4].get<double>(), 3.0);
+  EXPECT_DOUBLE_EQ(map["average"][5].get<double>(), 1.5);
+  EXPECT_DOUBLE_EQ(map["average"][13].get<double>(), 0.75);
+  EXPECT_EQ(map["cells"][0], 4 * 1024);
+}
+
+TEST_F(DatabaseServer, ImagesFitsAndOverlay) {
+  const json images = get("/api/images?gene=Zic1");
+  ASSERT_EQ(images.size(), 1u);
+  EXPECT_EQ(images[0]["status"], "flagged");
+  EXPECT_EQ(images[0]["used"], false);  // queries use unflagged images only
+  EXPECT_EQ(images[0]["cells"], 4 * 65536);
+  const int id = images[0]["id"];
+  EXPECT_EQ(get(fmt::format("/api/images/{}/fit", id))["control_points"].size(), 162u);
+  httplib::Client c("127.0.0.1", port_);
+  const auto png = c.Get(fmt::format("/api/images/{}/overlay.png", id));
+  ASSERT_TRUE(png);
+  EXPECT_EQ(png->status, 200);
+  EXPECT_EQ(png->get_header_value("Content-Type"), "image/png");
+  EXPECT_EQ(c.Get("/api/images/999")->status, 404);
+}
+
+// Figures 12 and 13 through the real query engine, multi-resolution and exhaustive.
+TEST_F(DatabaseServer, PaperQueries) {
+  for (const bool exhaustive : {false, true}) {
+    const json hot_spot = query({{"section", 6}, {"regions", {"Thalamus"}}, {"target", "high"},
+                                 {"region_paint", {{"level", 1}, {"quads", {16}}}}, {"exhaustive", exhaustive}});
+    // Level-1 quad 16 is the lower-left quarter of level-0 quad 4 (x 4..4.5, y 0..0.5): Npy
+    // and Gad1 are high there, tied at 0, ordered by name.
+    ASSERT_GE(hot_spot["results"].size(), 2u);
+    EXPECT_EQ(hot_spot["results"][0]["gene"], "Gad1");
+    EXPECT_EQ(hot_spot["results"][1]["gene"], "Npy");
+    EXPECT_EQ(hot_spot["results"][1]["error"], 0.0);
+    const json similar = query({{"section", 6}, {"regions", {"Isocortex"}}, {"target", {{"gene", "NEUROD6"}}}, {"exhaustive", exhaustive}});
+    ASSERT_FALSE(similar["results"].empty());
+    // The same ranking and errors as the brute-force test backend (http_server_test.cpp).
+    EXPECT_EQ(similar["results"][0]["gene"], "Epha4") << "exhaustive " << exhaustive;
+    EXPECT_EQ(similar["results"][0]["error"], 2.0 * 2048);
+    EXPECT_EQ(similar["results"][1]["gene"], "Calb1");
+    EXPECT_EQ(similar["results"][1]["error"], 8192.0 + 24576.0);
+    for (const json& m : similar["results"]) {
+      EXPECT_NE(m["gene"], "Neurod6");
+      EXPECT_NE(m["gene"], "Zic1");  // flagged: not used for queries
+    }
+  }
+}
+
+TEST(OpenDatabase, RefusesAFileThatIsNotOne) {
+  const auto file = std::filesystem::temp_directory_path() / fmt::format("geneatlas_not_a_db_{}.db", ::getpid());
+  std::ofstream(file) << "hello";
+  EXPECT_THROW(open_database(file), Error);
+  std::filesystem::remove(file);
+}
+
+}  // namespace
+}  // namespace geneatlas::server

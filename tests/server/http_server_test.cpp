@@ -10,6 +10,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "geneatlas/server/overlay.h"
 #include "server/fake_backend.h"
 #include "server/test_atlas.h"
 

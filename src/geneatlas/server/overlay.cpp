@@ -19,10 +19,13 @@ cv::Point fixed_point(double x, double y) {
 
 }  // namespace
 
-std::string overlay_png(const SectionView& section, const cv::Mat& pixels, const Positions& control_points) {
+std::string overlay_png(const SectionView& section, const cv::Mat& pixels, const Positions& fitted, int max_width) {
   cv::Mat picture;
   if (pixels.channels() == 1) cv::cvtColor(pixels, picture, cv::COLOR_GRAY2BGR);
   else picture = pixels.clone();
+  const double scale = picture.cols > max_width ? static_cast<double>(max_width) / picture.cols : 1.0;
+  if (scale < 1) cv::resize(picture, picture, cv::Size(), scale, scale, cv::INTER_AREA);
+  const Positions control_points = fitted * scale;
   const int thickness = std::max(1, picture.cols / 600);
   for (const auto& corners : section.quads_of(control_points, std::min(3, section.max_mesh_level()))) {
     std::vector<cv::Point> line;

@@ -119,13 +119,22 @@ async function walkThrough(browser, url, out, section) {
   check(await page.evaluate(() => window.geneatlas.state.mesh.quad_regions.length > 0), 'atlas mesh drawn');
   await shot('01_loaded.png');
 
-  // 2. Select the thalamus by typing its name; hovering names the region under the pointer.
+  // 2. Clicking a region selects it; then select the thalamus by typing its name; hovering
+  // names the region under the pointer.
+  const box = await page.locator('#atlas').boundingBox();
+  const [clickQuad, clickRegion, cx, cy] = await page.evaluate(() => {
+    const { state, view } = window.geneatlas;
+    const q = Math.floor(state.mesh.quad_regions.length / 3);
+    return [q, state.mesh.quad_regions[q], ...view.quadCentre(q)];
+  });
+  await page.mouse.click(box.x + cx, box.y + cy);
+  check(await page.evaluate((r) => window.geneatlas.state.selected.has(r) && window.geneatlas.state.selected.size === 1, clickRegion),
+        `clicking quad ${clickQuad} selects its region`);
   await page.fill('#region-name', 'Thalamus');
   await page.press('#region-name', 'Enter');
-  await page.waitForFunction(() => window.geneatlas.state.selected.size === 1);
   const thalamus = (await api(`/api/sections/${section}/regions/Thalamus`)).body;
+  await page.waitForFunction((id) => window.geneatlas.state.selected.has(id), thalamus.id);
   check(await page.evaluate((id) => window.geneatlas.state.selected.has(id), thalamus.id), 'thalamus selected by name');
-  const box = await page.locator('#atlas').boundingBox();
   const quads = await page.evaluate((id) => {
     const { state, view } = window.geneatlas;
     const mine = [];

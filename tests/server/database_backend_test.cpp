@@ -2,8 +2,8 @@
 // behind the same HTTP answers the in-memory test backend gives (fake_backend.h).
 #include "geneatlas/server/database_backend.h"
 
-#include "geneatlas/core/error.h"
-
+#include <algorithm>
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -13,6 +13,7 @@
 #include <httplib.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "geneatlas/core/error.h"
 #include "geneatlas/server/http_server.h"
 #include "server/fake_backend.h"
 #include "server/test_atlas.h"
@@ -22,39 +23,41 @@ namespace {
 
 using nlohmann::json;
 
+// Stores one image of `gene` at section 6 with the test fit and 4 cells a level-5 quad.
+void add_test_image(store::Database& db, const std::filesystem::path& folder, const test::TestGene& gene, int index) {
+  const Positions fit = viz::to_pixels(test::server_test_atlases()[0].mesh.vertices, test::test_atlas_to_pixels());
+  json vertices = json::array();
+  for (Eigen::Index i = 0; i < fit.rows(); ++i) vertices.push_back({fit(i, 0), fit(i, 1)});
+  store::ImageEntry e;
+  e.path = (folder / fmt::format("{}_s06.png", gene.name)).string();
+  cv::imwrite(e.path, test::test_image_pixels());
+  e.sha256 = fmt::format("{:064x}", index);
+  e.gene = gene.name;
+  e.section = 6;
+  e.status = gene.name == "Zic1" ? store::ImageStatus::flagged : store::ImageStatus::ok;
+  if (gene.name == "Zic1") e.flags = {"fit error 0.11 above 0.08"};
+  e.fit = {{"vertices", vertices}};
+  e.fit_error = 0.03;
+  e.width = e.height = test::kTestImageSize;
+  store::CountGrid counts{5, {}};
+  for (std::uint8_t level : gene.level5) {
+    store::CellCounts c{};
+    c[3 - level] = test::kTestCellsPerQuad;  // store order: high, medium, low, none
+    counts.quads.push_back(c);
+  }
+  e.counts = std::move(counts);
+  db.add_image(e);
+}
+
 // A database with the test genes at section 6, one image each (Zic1's flagged).
 std::filesystem::path make_database(const std::filesystem::path& folder) {
   std::filesystem::create_directories(folder);
   const auto file = folder / "test.db";
   std::filesystem::remove(file);
   auto db = store::Database::open(file, store::OpenMode::read_write);
-  const atlas::Atlas section = test::server_test_atlases()[0];
-  db.add_section(section);
-  const Positions fit = viz::to_pixels(section.mesh.vertices, test::test_atlas_to_pixels());
-  json vertices = json::array();
-  for (Eigen::Index i = 0; i < fit.rows(); ++i) vertices.push_back({fit(i, 0), fit(i, 1)});
+  db.add_section(test::server_test_atlases()[0]);
   int index = 0;
-  for (const test::TestGene& gene : test::test_genes()) {
-    store::ImageEntry e;
-    e.path = (folder / fmt::format("{}_s06.png", gene.name)).string();
-    cv::imwrite(e.path, test::test_image_pixels());
-    e.sha256 = fmt::format("{:064x}", ++index);
-    e.gene = gene.name;
-    e.section = 6;
-    e.status = gene.name == "Zic1" ? store::ImageStatus::flagged : store::ImageStatus::ok;
-    if (gene.name == "Zic1") e.flags = {"fit error 0.11 above 0.08"};
-    e.fit = {{"vertices", vertices}};
-    e.fit_error = 0.03;
-    e.width = e.height = test::kTestImageSize;
-    store::CountGrid counts{5, {}};
-    for (std::uint8_t level : gene.level5) {
-      store::CellCounts c{};
-      c[3 - level] = test::kTestCellsPerQuad;  // store order: high, medium, low, none
-      counts.quads.push_back(c);
-    }
-    e.counts = std::move(counts);
-    db.add_image(e);
-  }
+  for (const test::TestGene& gene : test::test_genes()) add_test_image(db, folder, gene, ++index);
   return file;
 }
 
@@ -149,6 +152,36 @@ TEST_F(DatabaseServer, PaperQueries) {
       EXPECT_NE(m["gene"], "Zic1");  // flagged: not used for queries
     }
   }
+}
+
+// Readers are answered while an ingest writes; the next query sees the new gene.
+TEST_F(DatabaseServer, ReadersWhileAnIngestWrites) {
+  std::atomic<int> ok{0};
+  std::vector<std::thread> readers;
+  std::thread writer([&] {
+    auto db = store::Database::open(file_, store::OpenMode::read_write);
+    const auto genes = test::test_genes();
+    test::TestGene copy = *std::find_if(genes.begin(), genes.end(), [](const auto& g) { return g.name == "Npy"; });
+    copy.name = "Zz1";  // Npy's pattern under a name that sorts last
+    add_test_image(db, file_.parent_path(), copy, 1000);
+  });
+  for (int t = 0; t < 4; ++t)
+    readers.emplace_back([&] {
+      httplib::Client c("127.0.0.1", port_);
+      for (int i = 0; i < 10; ++i) {
+        const auto map = c.Get("/api/genes/Gad1/expression?section=6&level=2");
+        const auto answer = c.Post("/api/query", R"({"section": 6, "regions": ["TH"], "target": "high", "top": 3})", "application/json");
+        if (map && map->status == 200 && answer && answer->status == 200) ++ok;
+      }
+    });
+  writer.join();
+  for (auto& r : readers) r.join();
+  EXPECT_EQ(ok, 40);
+  const json hot_spot = query({{"section", 6}, {"regions", {"Thalamus"}}, {"target", "high"},
+                               {"region_paint", {{"level", 1}, {"quads", {16}}}}, {"top", 3}});
+  ASSERT_EQ(hot_spot["results"].size(), 3u);
+  EXPECT_EQ(hot_spot["results"][2]["gene"], "Zz1");
+  EXPECT_EQ(hot_spot["results"][2]["error"], 0.0);
 }
 
 TEST(OpenDatabase, RefusesAFileThatIsNotOne) {

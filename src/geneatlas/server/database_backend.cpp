@@ -176,26 +176,30 @@ ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions&) {
                                    "which this build of the server does not call yet", id));
 }
 
-std::shared_ptr<const query::InMemorySource> DatabaseBackend::query_source(int section) const {
+std::shared_ptr<const query::InMemorySource> DatabaseBackend::query_source(store::Database& db, int section) const {
+  if (!db.has_section(section)) throw not_found(fmt::format("the database has no section {}", section));
+  const std::vector<store::ExpressionRef> refs = db.expressions(section);
+  std::vector<std::int64_t> image_ids;
+  for (const store::ExpressionRef& ref : refs) image_ids.push_back(ref.image_id);
   {
     std::lock_guard lock(mutex_);
-    if (auto it = sources_.find(section); it != sources_.end()) return it->second;
+    if (auto it = sources_.find(section); it != sources_.end() && it->second.image_ids == image_ids) return it->second.source;
   }
-  auto db = connect();
-  if (!db->has_section(section)) throw not_found(fmt::format("the database has no section {}", section));
   std::vector<query::GeneCounts> genes;
-  for (const store::ExpressionRef& ref : db->expressions(section)) {
+  for (const store::ExpressionRef& ref : refs) {
     query::GeneCounts g{ref.gene_name, {}};
-    for (const store::CellCounts& c : db->image_counts(ref.image_id, store::kFineLevel).quads) g.finest.push_back(to_query_counts(c));
+    for (const store::CellCounts& c : db.image_counts(ref.image_id, store::kFineLevel).quads) g.finest.push_back(to_query_counts(c));
     genes.push_back(std::move(g));
   }
-  auto source = std::make_shared<const query::InMemorySource>(db->section_atlas(section), std::move(genes));
+  auto source = std::make_shared<const query::InMemorySource>(db.section_atlas(section), std::move(genes));
   std::lock_guard lock(mutex_);
-  return sources_.emplace(section, source).first->second;
+  sources_[section] = {std::move(image_ids), source};
+  return source;
 }
 
 QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
-  const auto source = query_source(request.section);
+  auto db = connect();
+  const auto source = query_source(*db, request.section);
   query::Query q;
   q.section = request.section;
   for (int id : request.region_ids) q.regions.push_back(source->atlas().regions[source->atlas().region_index(id)].name);
@@ -218,7 +222,6 @@ QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
       break;
     }
     case QueryRequest::Target::gene: {
-      auto db = connect();
       const store::GeneInfo g = gene(*db, request.gene);
       if (source->find_gene(g.name) < 0)
         throw not_found(fmt::format("{} has no usable image at section {}", g.name, request.section));

@@ -4,7 +4,8 @@
 //
 // Each request thread borrows its own read-only SQLite connection from a pool (WAL mode
 // lets them read while an ingest writes). Queries run on an in-memory query source per
-// section, built from the database on first use and rebuilt after a fit is saved.
+// section, built from the database on first use and rebuilt when the images chosen for
+// the section change (an ingest added one).
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -42,12 +43,16 @@ class DatabaseBackend final : public ExpressionBackend {
   store::GeneInfo gene(store::Database& db, const std::string& name) const;
   store::ImageRecord record(store::Database& db, std::int64_t id) const;
   ImageSummary summary(store::Database& db, const store::ImageRecord& record) const;
-  std::shared_ptr<const query::InMemorySource> query_source(int section) const;
+  std::shared_ptr<const query::InMemorySource> query_source(store::Database& db, int section) const;
 
   std::filesystem::path file_;
   mutable std::mutex mutex_;
   mutable std::vector<store::Database> idle_;  // read-only connections not in use
-  mutable std::map<int, std::shared_ptr<const query::InMemorySource>> sources_;
+  struct CachedSource {
+    std::vector<std::int64_t> image_ids;  // the images it was built from, by gene name
+    std::shared_ptr<const query::InMemorySource> source;
+  };
+  mutable std::map<int, CachedSource> sources_;
 };
 
 }  // namespace geneatlas::server

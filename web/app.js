@@ -19,6 +19,7 @@ const state = {
   painted: new Map(),        // level-`level` quad -> 'high' | 'medium' | 'low' | 'none'
   results: [],
   image: null,
+  loading: 0,                // section and level loads in flight
   meshCache: new Map(),
 };
 const view = new AtlasView($('atlas'));
@@ -49,16 +50,28 @@ function redraw() {
   $('selection').textContent = names.length ? `selected: ${names.join(', ')}` : 'no region selected';
 }
 
-async function loadSection(section) {
+// Runs a section or level load, counted in state.loading.
+async function loading(work) {
+  ++state.loading;
+  try {
+    return await work();
+  } finally {
+    --state.loading;
+  }
+}
+
+const loadSection = (section) => loading(async () => {
   status('loading section…');
+  const mine = ++latestView;
+  const [summary, regions] = await Promise.all([
+    getJson(`/api/sections/${section}`), getJson(`/api/sections/${section}/regions`)]);
+  if (mine !== latestView) return;
   state.section = section;
-  const summary = await getJson(`/api/sections/${section}`);
   state.maxMeshLevel = summary.max_mesh_level;
   $('level').replaceChildren(...Array.from({ length: summary.max_mesh_level + 1 }, (_, k) =>
     Object.assign(document.createElement('option'), { value: k, textContent: String(k) })));
   state.level = Math.min(state.level, summary.max_mesh_level);
-  $('level').value = String(state.level);
-  state.regions = await getJson(`/api/sections/${section}/regions`);
+  state.regions = regions;
   state.regionsById = new Map(state.regions.map((r) => [r.id, r]));
   state.selected.clear();
   state.painted.clear();
@@ -66,7 +79,7 @@ async function loadSection(section) {
   names.replaceChildren(...state.regions.map((r) => Object.assign(document.createElement('option'), { value: r.name })));
   await setLevel(state.level);
   status('');
-}
+});
 
 // Painting survives a level change: finer quads inherit their parent's paint; a coarser
 // quad takes the highest level painted on any of its children.
@@ -86,14 +99,20 @@ function repaint(painted, from, to) {
   return out;
 }
 
-async function setLevel(level) {
+// Only the latest section or level change is applied when several are in flight.
+let latestView = 0;
+
+const setLevel = (level) => loading(async () => {
+  const mine = ++latestView;
   const m = await mesh(state.section, level);
+  if (mine !== latestView) return;
   state.painted = repaint(state.painted, state.level, level);
   state.level = level;
   state.mesh = m;
+  $('level').value = String(level);
   view.setMesh(m, state.regionsById);
   redraw();
-}
+});
 
 function regionAt(q) { return q < 0 ? null : state.regionsById.get(state.mesh.quad_regions[q]); }
 

@@ -114,7 +114,7 @@ async function walkThrough(browser, url, out, section) {
   await page.goto(url);
   await page.waitForFunction(() => window.geneatlas.ready, null, { timeout: 15000 });
   await page.selectOption('#section', String(section));
-  await page.waitForFunction((s) => window.geneatlas.state.section === s && window.geneatlas.state.mesh, section);
+  await page.waitForFunction((s) => window.geneatlas.state.section === s && window.geneatlas.state.loading === 0, section);
   const health = (await api('/api/health')).body;
   check(await page.evaluate(() => window.geneatlas.state.mesh.quad_regions.length > 0), 'atlas mesh drawn');
   await shot('01_loaded.png');

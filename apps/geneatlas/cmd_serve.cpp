@@ -1,7 +1,10 @@
 // `serve`: the HTTP API and the web page over an atlas set (and, with --db, a database).
+#include <pthread.h>
+
 #include <csignal>
 #include <iostream>
 #include <string>
+#include <thread>
 
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
@@ -12,12 +15,6 @@
 namespace geneatlas::cli {
 
 namespace {
-
-server::Server* running_server = nullptr;
-
-void stop_on_signal(int) {
-  if (running_server) running_server->stop();
-}
 
 void add_serve_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("serve", "Serve the web page and the JSON API (docs/http_api.md)");
@@ -36,14 +33,23 @@ void add_serve_command(CLI::App& app) {
     else data = server::open_database(db);
     server::Server server(std::move(data.sections), options, data.backend);
     const int port = server.bind();
-    running_server = &server;
-    std::signal(SIGINT, stop_on_signal);
-    std::signal(SIGTERM, stop_on_signal);
+    // SIGINT and SIGTERM are taken by one thread (every other thread, the request pool
+    // included, starts with them blocked), which stops the server outside signal context.
+    sigset_t stop_signals;
+    sigemptyset(&stop_signals);
+    sigaddset(&stop_signals, SIGINT);
+    sigaddset(&stop_signals, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+    std::thread stopper([&] {
+      int signal = 0;
+      sigwait(&stop_signals, &signal);
+      server.stop();
+    });
     std::cerr << "geneatlas: serving on http://" << options.host << ':' << port << "/ ("
               << (db.empty() ? "atlas only" : db) << ", "
               << (options.token.empty() ? "read-only" : "saving allowed with the token") << "); Ctrl-C stops\n";
     server.run();
-    running_server = nullptr;
+    stopper.join();
   });
 }
 

@@ -10,6 +10,9 @@ endif()
 geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas)
 
+add_test(NAME server_serve_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/serve_cli_test.sh $<TARGET_FILE:geneatlas>)
+set_tests_properties(server_serve_cli_test PROPERTIES TIMEOUT 60)
+
 # The page in a real browser (Debian's chromium driven by playwright-core from npm);
 # playwright-core is installed by the test itself (npm ci from the committed lock file);
 # skipped (exit 77) when chromium is missing or that install fails.

@@ -11,6 +11,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libcpp-httplib-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev libosd-dev
   elastix  # only for bench/fit/fit_vs_elastix (run time)
+  chromium nodejs $(command -v npm > /dev/null || echo npm)  # the browser test (tests/server/browser)
 )
 missing=()
 for p in "${packages[@]}"; do

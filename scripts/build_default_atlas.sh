@@ -4,15 +4,25 @@
 # binary in ${BUILD_DIR:-build}. Deterministic: the same inputs give the same bytes.
 # Section N (1 most lateral .. 11 nearest the midline) is the sagittal plane x = X_INDEX[N]
 # of the 25 um volume; the midline is near x = 228 (docs/atlas.md explains the choice).
+# Sections 6-11 (within 1.3 mm of the midline, where CTXsp is absent) keep the fiber
+# tracts as a region where they are at least 18 px (450 um) wide, unless that network does
+# not fit the quad budget; sections 1-5 merge them. SECTIONS="6 7" rebuilds only those.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${1:-../shared/data/allen_ccf2017}
 geneatlas=${BUILD_DIR:-build}/geneatlas
 x_index=(132 141 150 159 168 176 185 194 203 212 220)
 mkdir -p data/atlas
-for n in $(seq 1 11); do
+for n in ${SECTIONS:-$(seq 1 11)}; do
   x=${x_index[$((n - 1))]}
   out=$(printf "data/atlas/section_%02d.json" "$n")
-  "$geneatlas" atlas build --volume "$data/annotation_25.nrrd" --ontology "$data/structures.json" \
-    --x "$x" --section "$n" --out "$out" ${GENEATLAS_ATLAS_FLAGS:-}
+  build() {
+    "$geneatlas" atlas build --volume "$data/annotation_25.nrrd" --ontology "$data/structures.json" \
+      --x "$x" --section "$n" --out "$out" ${GENEATLAS_ATLAS_FLAGS:-} "$@"
+  }
+  if [ "$n" -le 5 ]; then
+    build --wide-only ""
+  else
+    build --wide-only "fiber tracts" --min-width-px 18 || build --wide-only ""
+  fi
 done

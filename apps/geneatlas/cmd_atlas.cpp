@@ -19,6 +19,8 @@ namespace {
 struct BuildArgs {
   std::string volume, ontology, label_image, out, name;
   std::vector<std::string> groups;
+  std::vector<std::string> wide_only{"fiber tracts"};
+  int min_width_px = 13;
   int x = -1, section = 0, max_quads = 400;
 };
 
@@ -42,6 +44,8 @@ void add_build_command(CLI::App& atlas_cmd) {
   cmd->add_option("--section", args.section, "Section number stored in the atlas (1 lateral .. 11 medial)");
   cmd->add_option("--out", args.out, "Atlas JSON file to write")->required();
   cmd->add_option("--groups", args.groups, "Atlas regions as ontology acronyms (default: the 12 major divisions)")->delimiter(',');
+  cmd->add_option("--wide-only", args.wide_only, "Thin groups kept as regions only where wide (default: fiber tracts; \"\" for none)")->delimiter(',');
+  cmd->add_option("--min-width-px", args.min_width_px, "Width a wide-only group needs to stay a region (pixels)");
   cmd->add_option("--max-quads", args.max_quads, "Quad budget of M0")->check(CLI::Range(20, 100000));
   cmd->add_option("--name", args.name, "Atlas name");
   static builder::BuildOptions options;
@@ -53,6 +57,7 @@ void add_build_command(CLI::App& atlas_cmd) {
   cmd->add_option("--tolerance-um", options.mesh.tolerance_um, "Initial control-polygon tolerance (grows until the quad budget holds)");
   cmd->callback([] {
     options.max_quads = args.max_quads;
+    std::erase(args.wide_only, std::string());
     builder::BuildResult result;
     nlohmann::json provenance;
     if (!args.volume.empty()) {
@@ -61,7 +66,8 @@ void add_build_command(CLI::App& atlas_cmd) {
       const builder::LabelVolume volume = builder::read_nrrd(args.volume);
       options.pixel_um = volume.spacing_um[1];
       const builder::Ontology ontology = builder::Ontology::load(args.ontology);
-      result = builder::build_atlas_from_ontology(builder::sagittal_slice(volume, args.x), ontology, args.groups, options);
+      result = builder::build_atlas_from_ontology(builder::sagittal_slice(volume, args.x),
+                                                  builder::make_grouping(ontology, args.groups, args.wide_only, args.min_width_px), options);
       provenance = {{"volume", std::filesystem::path(args.volume).filename().string()},
                     {"x_index", args.x},
                     {"x_um", args.x * volume.spacing_um[0]},
@@ -70,7 +76,8 @@ void add_build_command(CLI::App& atlas_cmd) {
     } else if (!args.label_image.empty()) {
       const cv::Mat labels = read_label_png(args.label_image);
       if (!args.ontology.empty()) {
-        result = builder::build_atlas_from_ontology(labels, builder::Ontology::load(args.ontology), args.groups, options);
+        const builder::Ontology ontology = builder::Ontology::load(args.ontology);
+        result = builder::build_atlas_from_ontology(labels, builder::make_grouping(ontology, args.groups, args.wide_only, args.min_width_px), options);
       } else {
         std::vector<atlas::Region> regions;
         double max_label = 0;
@@ -115,8 +122,10 @@ nlohmann::json section_figures(const atlas::Atlas& a, const builder::LabelVolume
     if (!source.contains("x_index"))
       throw Error(fmt::format("atlas section {} records no source plane (metadata.source.x_index)", a.section));
     std::vector<std::string> groups;
+    std::vector<std::string> wide;
     for (const auto& g : a.metadata.value("groups", nlohmann::json::array())) groups.push_back(g.get<std::string>());
-    const builder::Grouping grouping = builder::make_grouping(*ontology, groups);
+    for (const auto& g : a.metadata.value("wide_only_groups", nlohmann::json::array())) wide.push_back(g.get<std::string>());
+    const builder::Grouping grouping = builder::make_grouping(*ontology, groups, wide, a.metadata.value("wide_only_min_width_px", 5));
     const cv::Mat target = builder::region_labels(builder::sagittal_slice(*volume, source["x_index"].get<int>()), grouping);
     builder::Quality q = builder::measure_quality(a, target, volume->spacing_um[1]);
     q.inverted_quads = quality.value("inverted_quads_up_to_level_6", 0);

@@ -29,10 +29,9 @@ class EdgeGrid {
   int label(int r, int c) const {
     return (r < 0 || c < 0 || r >= rows_ || c >= cols_) ? 0 : labels_.at<int>(r, c);
   }
-  // Directions from lattice point (i, j): 0 = +i, 1 = +j (down), 2 = -i, 3 = -j (up).
-  // Labels to the left and right of travel, in image coordinates (y down): travelling +i,
-  // the pixel row j-1 is on the left when y is drawn up... we record (above/below) and
-  // convert later; here: pixel on the "first" side and the "second" side.
+  // Directions from lattice point (i, j): 0 = +i, 1 = +j (image down), 2 = -i, 3 = -j.
+  // Returns the labels (left, right) of travel in the atlas frame, whose y is up: going
+  // +i, the image row above (j - 1) is on the left.
   std::pair<int, int> sides(int i, int j, int dir) const {
     switch (dir) {
       case 0: return {label(j - 1, i), label(j, i)};          // above, below
@@ -100,10 +99,6 @@ BoundaryNetwork trace_boundaries(const cv::Mat& labels, double pixel_um) {
   auto walk = [&](int i, int j, int dir) {
     BoundaryChain chain;
     chain.first_node = node_at[lattice(i, j)];
-    // Image y is down, atlas y up: the pixel "above" in the image is the one on the left
-    // of travel +i in the atlas frame. sides() returns (image-first, image-second); for
-    // direction 0 that is (above, below) = (left, right) in the atlas frame, and likewise
-    // for the others by rotation.
     auto [left, right] = grid.sides(i, j, dir);
     chain.left_label = left;
     chain.right_label = right;

@@ -5,6 +5,7 @@
 #include <set>
 
 #include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
 
 #include "geneatlas/builder/labels.h"
 #include "geneatlas/core/error.h"
@@ -38,17 +39,27 @@ BuildResult build_variant(const cv::Mat& cleaned, const cv::Mat& labels, const s
   // Where a fitted curve makes a quad invert at a finer level, fall back to the traced
   // positions around it.
   const subdiv::Hierarchy check(m0, options.check_level);
-  int inverted = 0;
-  for (int round = 0; round < 5; ++round) {
-    const std::vector<int> bad = quads_inverted_below(check, m0.vertices, options.check_level);
-    inverted = static_cast<int>(bad.size());
-    if (bad.empty()) break;
-    if (round == 4) break;
+  std::vector<int> bad = quads_inverted_below(check, m0.vertices, options.check_level);
+  // Repairs, each kept only when it leaves fewer inverted quads: the traced (unfitted)
+  // positions around the bad quads, then evened-out fans at their crease vertices.
+  for (int round = 0; round < 4 && !bad.empty(); ++round) {
+    mesh::QuadMesh candidate = m0;
+    std::vector<int> corners;
     for (int q : bad)
-      for (int v : m0.quads[q]) m0.vertices.row(v) = unfitted.vertices.row(v);
-    smooth_interior(m0, options.fit.interior_smoothing_rounds);
-    for (double& v : m0.vertices.reshaped()) v = round_to(v, 0.01);
+      for (int v : candidate.quads[q]) {
+        if (round == 0) candidate.vertices.row(v) = unfitted.vertices.row(v);
+        if (std::binary_search(candidate.crease_vertices.begin(), candidate.crease_vertices.end(), v)) corners.push_back(v);
+      }
+    if (round == 0) smooth_interior(candidate, options.fit.interior_smoothing_rounds);
+    else even_out_corner_fans(candidate, corners);
+    for (double& v : candidate.vertices.reshaped()) v = round_to(v, 0.01);
+    std::vector<int> still_bad = quads_inverted_below(check, candidate.vertices, options.check_level);
+    if (still_bad.size() < bad.size()) {
+      m0 = std::move(candidate);
+      bad = std::move(still_bad);
+    }
   }
+  const int inverted = static_cast<int>(bad.size());
 
   BuildResult result;
   atlas::Atlas& a = result.atlas;
@@ -116,8 +127,10 @@ BuildResult build_atlas(const cv::Mat& labels, const std::vector<atlas::Region>&
 }
 
 
-Grouping make_grouping(const Ontology& ontology, const std::vector<std::string>& acronyms) {
-  const std::vector<std::string>& names = acronyms.empty() ? default_groups() : acronyms;
+Grouping make_grouping(const Ontology& ontology, const std::vector<std::string>& acronyms,
+                       const std::vector<std::string>& wide_only, int min_width_px) {
+  std::vector<std::string> names = acronyms.empty() ? default_groups() : acronyms;
+  names.insert(names.end(), wide_only.begin(), wide_only.end());
   std::vector<atlas::Region> regions;
   std::vector<std::int64_t> ids;
   for (std::size_t i = 0; i < names.size(); ++i) {
@@ -132,22 +145,36 @@ Grouping make_grouping(const Ontology& ontology, const std::vector<std::string>&
     regions.push_back(std::move(region));
     ids.push_back(s.id);
   }
-  return {std::move(regions), GroupMap(ontology, ids)};
+  std::vector<int> wide_ids;
+  for (std::size_t i = names.size() - wide_only.size(); i < names.size(); ++i) wide_ids.push_back(static_cast<int>(i) + 1);
+  return {std::move(regions), GroupMap(ontology, ids), std::move(wide_ids), min_width_px};
 }
 
 cv::Mat region_labels(const cv::Mat& ontology_ids, const Grouping& grouping) {
-  return merge_unassigned(roll_up(ontology_ids, grouping.map));
+  cv::Mat rolled = roll_up(ontology_ids, grouping.map);
+  for (int id : grouping.wide_only) {
+    // Keep only the parts a disc of min_width_px fits in (morphological opening).
+    const cv::Mat mask = rolled == id;
+    cv::Mat wide;
+    const int d = std::max(1, grouping.min_width_px);
+    cv::morphologyEx(mask, wide, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {d, d}));
+    rolled.setTo(-1, mask & ~wide);
+  }
+  return merge_unassigned(rolled);
 }
 
-BuildResult build_atlas_from_ontology(const cv::Mat& ontology_ids, const Ontology& ontology,
-                                      const std::vector<std::string>& acronyms, const BuildOptions& options) {
-  const Grouping grouping = make_grouping(ontology, acronyms);
+BuildResult build_atlas_from_ontology(const cv::Mat& ontology_ids, const Grouping& grouping, const BuildOptions& options) {
   BuildResult result = build_atlas(region_labels(ontology_ids, grouping), grouping.regions, options);
   nlohmann::json groups = nlohmann::json::array();
-  for (const auto& r : grouping.regions) groups.push_back(r.acronym);
+  nlohmann::json wide = nlohmann::json::array();
+  for (const auto& r : grouping.regions)
+    (std::count(grouping.wide_only.begin(), grouping.wide_only.end(), r.id) ? wide : groups).push_back(r.acronym);
   result.atlas.metadata["groups"] = groups;
-  result.atlas.metadata["thin_structures"] =
-      "merged into the nearest grey-matter region (Euclidean nearest-label propagation)";
+  result.atlas.metadata["wide_only_groups"] = wide;
+  result.atlas.metadata["wide_only_min_width_px"] = grouping.min_width_px;
+  result.atlas.metadata["thin_structures"] = fmt::format(
+      "structures in no group (and the thin parts, < {} px wide, of the wide-only groups) merged into the nearest "
+      "region (Euclidean nearest-label propagation)", grouping.min_width_px);
   return result;
 }
 

@@ -42,19 +42,23 @@ BuildResult build_atlas(const cv::Mat& labels, const std::vector<atlas::Region>&
 // The grouping of an ontology label image: `acronyms` (default_groups() when empty) ->
 // regions with ids 1..G in that order, their colours, names, and the structures they
 // cover. Throws geneatlas::Error for an unknown acronym.
+// `wide_only` names thin groups (e.g. "fiber tracts") that become regions only where they
+// are at least `min_width_px` pixels wide; elsewhere they count as unassigned.
 struct Grouping {
   std::vector<atlas::Region> regions;
   GroupMap map;
+  std::vector<int> wide_only;  // region ids
+  int min_width_px = 5;
 };
-Grouping make_grouping(const Ontology& ontology, const std::vector<std::string>& acronyms);
+Grouping make_grouping(const Ontology& ontology, const std::vector<std::string>& acronyms,
+                       const std::vector<std::string>& wide_only = {}, int min_width_px = 5);
 
 // Ontology-id image -> region label image: roll-up to the groups, then the thin-structure
 // default (merge_unassigned).
 cv::Mat region_labels(const cv::Mat& ontology_ids, const Grouping& grouping);
 
-// The whole pipeline for a plane of an ontology-labelled image; only regions present in
+// The whole pipeline for a plane of an ontology-labelled image (grouping: make_grouping); only regions present in
 // the image enter the region table. Attribution and provenance go into the metadata.
-BuildResult build_atlas_from_ontology(const cv::Mat& ontology_ids, const Ontology& ontology,
-                                      const std::vector<std::string>& acronyms, const BuildOptions& options);
+BuildResult build_atlas_from_ontology(const cv::Mat& ontology_ids, const Grouping& grouping, const BuildOptions& options);
 
 }  // namespace geneatlas::builder

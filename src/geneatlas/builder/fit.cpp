@@ -154,6 +154,46 @@ void smooth_interior(mesh::QuadMesh& m0, int rounds) {
     }
 }
 
+void even_out_corner_fans(mesh::QuadMesh& m0, const std::vector<int>& corners) {
+  std::set<std::pair<int, int>> creases;
+  for (const auto& e : m0.crease_edges) creases.insert(std::minmax(e[0], e[1]));
+  std::vector<std::uint8_t> on_crease(m0.num_vertices(), 0);
+  for (const auto& e : m0.crease_edges) on_crease[e[0]] = on_crease[e[1]] = 1;
+  for (int c : corners) {
+    // Quads around c as (next, opposite, previous) corners, counter-clockwise.
+    struct Corner { int next, opposite, previous; };
+    std::vector<Corner> fan;
+    for (const auto& quad : m0.quads)
+      for (int i = 0; i < 4; ++i)
+        if (quad[i] == c) fan.push_back({quad[(i + 1) % 4], quad[(i + 2) % 4], quad[(i + 3) % 4]});
+    for (std::size_t start = 0; start < fan.size(); ++start) {
+      if (!creases.count(std::minmax(c, fan[start].next))) continue;
+      std::vector<Corner> sector{fan[start]};
+      while (!creases.count(std::minmax(c, sector.back().previous)) && sector.size() <= fan.size()) {
+        auto it = std::find_if(fan.begin(), fan.end(), [&](const Corner& f) { return f.next == sector.back().previous; });
+        if (it == fan.end()) break;
+        sector.push_back(*it);
+      }
+      if (!creases.count(std::minmax(c, sector.back().previous)) || sector.size() > fan.size()) continue;
+      const Vec2 centre = m0.vertex(c);
+      auto angle_of = [&](int v) { const Vec2 d = m0.vertex(v) - centre; return std::atan2(d.y(), d.x()); };
+      const double from = angle_of(sector.front().next);
+      double span = angle_of(sector.back().previous) - from;
+      while (span <= 0) span += 2 * M_PI;
+      const int k = static_cast<int>(sector.size());
+      auto place = [&](int v, double angle) {
+        if (on_crease[v]) return;
+        const double radius = (m0.vertex(v) - centre).norm();
+        m0.vertices.row(v) = (centre + radius * Vec2(std::cos(angle), std::sin(angle))).transpose();
+      };
+      for (int i = 0; i < k; ++i) {
+        place(sector[i].opposite, from + (i + 0.5) * span / k);
+        if (i + 1 < k) place(sector[i].previous, from + (i + 1) * span / k);
+      }
+    }
+  }
+}
+
 std::vector<int> quads_inverted_below(const subdiv::Hierarchy& hierarchy, const Positions& level0, int max_level) {
   GENEATLAS_ASSERT(hierarchy.max_level() >= max_level, "hierarchy too shallow for the check");
   std::set<int> bad;

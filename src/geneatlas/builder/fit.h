@@ -29,6 +29,11 @@ void smooth_interior(mesh::QuadMesh& m0, int rounds);
 // Level-0 quads that are, or have a descendant that is, inverted or degenerate at some
 // level 0..max_level
 // (empty when the mesh stays valid).
+// Spreads the smooth neighbours of each given crease vertex evenly over the angle of their
+// sector (between the crease edges around it), which is what the subdivision rules of a
+// crease vertex expect; used to repair quads that invert below level 0.
+void even_out_corner_fans(mesh::QuadMesh& m0, const std::vector<int>& corners);
+
 // `hierarchy` is built from m0's topology to at least max_level; `level0` are positions.
 std::vector<int> quads_inverted_below(const subdiv::Hierarchy& hierarchy, const Positions& level0, int max_level);
 

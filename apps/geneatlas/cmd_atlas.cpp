@@ -53,6 +53,7 @@ void add_build_command(CLI::App& atlas_cmd) {
   cmd->add_option("--min-chain-um", options.min_chain_um, "Boundary pieces shorter than this between junctions collapse");
   cmd->add_option("--corner-angle", options.corner_angle_deg, "Boundary turns sharper than this (degrees) become crease vertices");
   cmd->add_option("--min-angle", options.mesh.min_angle_deg, "Minimum triangle angle of the Delaunay refinement (0: none)");
+  cmd->add_option("--pair-deviation", options.mesh.max_pair_deviation_deg, "Triangles pair into a quad whose corners stay within 90 +- this (degrees)");
   cmd->add_flag("!--single-variant", options.try_variants, "Build only the given network settings (faster)");
   cmd->add_option("--tolerance-um", options.mesh.tolerance_um, "Initial control-polygon tolerance (grows until the quad budget holds)");
   cmd->callback([] {

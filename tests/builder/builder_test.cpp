@@ -254,6 +254,7 @@ TEST(BuilderCcf, PlaneOfTheSharedVolume) {
   EXPECT_GE(result.quality.mean_dice, 0.92);
   EXPECT_GE(result.quality.min_dice_large, 0.8);
   EXPECT_LE(result.quality.mean_curve_um, 25.0);
+  EXPECT_EQ(result.quality.inverted_quads, 0);
   EXPECT_NE(result.atlas.find_region("CA1"), nullptr) << "regions answer to the structures they cover";
 }
 
@@ -265,7 +266,8 @@ TEST(BuilderDefaultSet, ElevenSectionsFromLateralToMedial) {
     const atlas::Atlas& a = set[i];
     EXPECT_EQ(a.section, static_cast<int>(i) + 1);
     EXPECT_LE(a.mesh.num_quads(), 400) << a.name;
-    EXPECT_GE(a.regions.size(), 11u) << a.name;
+    EXPECT_GE(a.regions.size(), 12u) << a.name;
+    EXPECT_EQ(a.metadata.at("quality").at("inverted_quads_up_to_level_6").get<int>(), 0) << a.name;
     EXPECT_LE(a.regions.size(), 15u) << a.name;
     EXPECT_NE(a.attribution.find("Allen Institute"), std::string::npos) << a.name;
     // Numbered from lateral (small x index) toward the midline (x = 228), never on it.

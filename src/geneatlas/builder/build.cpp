@@ -38,10 +38,13 @@ BuildResult build_variant(const cv::Mat& cleaned, const cv::Mat& labels, const s
   for (double& v : m0.vertices.reshaped()) v = round_to(v, 0.01);
   // Where a fitted curve makes a quad invert at a finer level, fall back to the traced
   // positions around it.
-  const subdiv::Hierarchy check(m0, options.check_level);
-  std::vector<int> bad = quads_inverted_below(check, m0.vertices, options.check_level);
-  // Repairs, each kept only when it leaves fewer inverted quads: the traced (unfitted)
-  // positions around the bad quads, then evened-out fans at their crease vertices.
+  std::optional<subdiv::Hierarchy> check(std::in_place, m0, options.check_level);
+  std::vector<int> bad = quads_inverted_below(*check, m0.vertices, options.check_level);
+  // Repairs, each kept only when it leaves fewer inverted quads: (0) the traced (unfitted)
+  // positions around the bad quads; (1) their crease vertices that are only sharp corners
+  // (two crease edges) become smooth crease points, since a sharp corner whose fan holds
+  // the wrong number of quads for its angle folds under the corner rule; (2, 3) evened-out
+  // fans at their crease vertices.
   for (int round = 0; round < 4 && !bad.empty(); ++round) {
     mesh::QuadMesh candidate = m0;
     std::vector<int> corners;
@@ -50,13 +53,25 @@ BuildResult build_variant(const cv::Mat& cleaned, const cv::Mat& labels, const s
         if (round == 0) candidate.vertices.row(v) = unfitted.vertices.row(v);
         if (std::binary_search(candidate.crease_vertices.begin(), candidate.crease_vertices.end(), v)) corners.push_back(v);
       }
-    if (round == 0) smooth_interior(candidate, options.fit.interior_smoothing_rounds);
-    else even_out_corner_fans(candidate, corners);
+    std::optional<subdiv::Hierarchy> candidate_check;
+    if (round == 0) {
+      smooth_interior(candidate, options.fit.interior_smoothing_rounds);
+    } else if (round == 1) {
+      std::vector<int> crease_count(candidate.num_vertices(), 0);
+      for (const auto& e : candidate.crease_edges) ++crease_count[e[0]], ++crease_count[e[1]];
+      std::erase_if(candidate.crease_vertices, [&](int v) {
+        return crease_count[v] == 2 && std::find(corners.begin(), corners.end(), v) != corners.end();
+      });
+      candidate_check.emplace(candidate, options.check_level);
+    } else {
+      even_out_corner_fans(candidate, corners);
+    }
     for (double& v : candidate.vertices.reshaped()) v = round_to(v, 0.01);
-    std::vector<int> still_bad = quads_inverted_below(check, candidate.vertices, options.check_level);
+    std::vector<int> still_bad = quads_inverted_below(candidate_check ? *candidate_check : *check, candidate.vertices, options.check_level);
     if (still_bad.size() < bad.size()) {
       m0 = std::move(candidate);
       bad = std::move(still_bad);
+      if (candidate_check) check.emplace(std::move(*candidate_check));
     }
   }
   const int inverted = static_cast<int>(bad.size());

@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libosd-dev
   elastix  # only for bench/fit/fit_vs_elastix (run time)
   chromium nodejs $(command -v npm > /dev/null || echo npm)  # the browser test (tests/server/browser)
+  libgtest-dev libgmock-dev libbenchmark-dev libosd-dev libcgal-dev
 )
 missing=()
 for p in "${packages[@]}"; do

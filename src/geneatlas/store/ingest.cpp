@@ -1,0 +1,331 @@
+#include "geneatlas/store/ingest.h"
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <fstream>
+#include <mutex>
+#include <set>
+#include <thread>
+#include <unordered_map>
+#include <unordered_set>
+
+#include <fmt/format.h>
+
+#include "geneatlas/core/error.h"
+#include "geneatlas/store/hash.h"
+#include "geneatlas/store/progress.h"
+
+namespace geneatlas::store {
+
+namespace {
+
+// Splits one CSV line (RFC 4180 quoting; no newlines inside fields).
+std::vector<std::string> split_csv_line(const std::string& line, const std::string& where) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        fields.back() += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        fields.back() += c;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      fields.emplace_back();
+    } else if (c != '\r') {
+      fields.back() += c;
+    }
+  }
+  if (quoted) throw Error(fmt::format("{}: unterminated quote", where));
+  for (auto& f : fields) {
+    const auto b = f.find_first_not_of(" \t");
+    const auto e = f.find_last_not_of(" \t");
+    f = b == std::string::npos ? std::string() : f.substr(b, e - b + 1);
+  }
+  return fields;
+}
+
+std::optional<int> parse_section(const std::string& text, const std::string& where) {
+  if (text.empty()) return std::nullopt;
+  try {
+    std::size_t used = 0;
+    const int value = std::stoi(text, &used);
+    if (used == text.size()) return value;
+  } catch (const std::exception&) {
+  }
+  throw Error(fmt::format("{}: section '{}' is not a number", where, text));
+}
+
+// One worker's result, handed to the writer.
+struct Outcome {
+  std::size_t job = 0;
+  bool skipped = false;
+  ImageEntry entry;
+};
+
+// A bounded hand-off from the workers to the single writer, so finished images wait in
+// memory only a little while the database is busy.
+class OutcomeQueue {
+ public:
+  explicit OutcomeQueue(std::size_t capacity) : capacity_(capacity) {}
+
+  // False when the writer has stopped (the outcome is dropped).
+  bool push(Outcome outcome) {
+    std::unique_lock lock(mutex_);
+    not_full_.wait(lock, [&] { return queue_.size() < capacity_ || stopped_; });
+    if (stopped_) return false;
+    queue_.push_back(std::move(outcome));
+    not_empty_.notify_one();
+    return true;
+  }
+  std::optional<Outcome> pop() {
+    std::unique_lock lock(mutex_);
+    not_empty_.wait(lock, [&] { return !queue_.empty() || producers_ == 0; });
+    if (queue_.empty()) return std::nullopt;
+    Outcome out = std::move(queue_.front());
+    queue_.pop_front();
+    not_full_.notify_one();
+    return out;
+  }
+  void set_producers(int n) { producers_ = n; }
+  void producer_done() {
+    std::lock_guard lock(mutex_);
+    --producers_;
+    not_empty_.notify_all();
+  }
+  void stop() {
+    std::lock_guard lock(mutex_);
+    stopped_ = true;
+    not_full_.notify_all();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable not_full_, not_empty_;
+  std::deque<Outcome> queue_;
+  std::size_t capacity_;
+  int producers_ = 0;
+  bool stopped_ = false;
+};
+
+// Hashes already stored plus those claimed by a worker in this run, so two copies of one
+// image are processed once.
+class HashClaims {
+ public:
+  explicit HashClaims(std::unordered_set<std::string> stored) : claimed_(std::move(stored)) {}
+  bool claim(const std::string& hash) {
+    std::lock_guard lock(mutex_);
+    return claimed_.insert(hash).second;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::unordered_set<std::string> claimed_;
+};
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+Outcome process_job(std::size_t index, const IngestJob& job, const ImageProcessor& processor, HashClaims& claims) {
+  Outcome out{index, false, {}};
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<std::uint8_t> bytes;
+  try {
+    bytes = read_file_bytes(job.file);
+  } catch (const Error& e) {
+    // Nothing to hash: keyed by its path, so a re-run does not retry it until it is readable.
+    out.entry.sha256 = "unreadable:" + job.file.string();
+    out.entry.error = e.what();
+  }
+  if (out.entry.sha256.empty()) out.entry.sha256 = sha256_hex(bytes);
+  if (!claims.claim(out.entry.sha256)) {
+    out.skipped = true;
+    return out;
+  }
+  if (out.entry.error.empty()) {
+    try {
+      out.entry = processor(job, bytes);
+      out.entry.sha256 = sha256_hex(bytes);
+    } catch (const std::exception& e) {
+      out.entry = ImageEntry{};
+      out.entry.sha256 = sha256_hex(bytes);
+      out.entry.status = ImageStatus::failed;
+      out.entry.error = e.what();
+    }
+  }
+  out.entry.path = job.file.string();
+  if (out.entry.gene.empty()) out.entry.gene = job.gene;
+  if (out.entry.status == ImageStatus::failed) out.entry.counts.reset();
+  if (!out.entry.section) out.entry.section = job.section;
+  if (out.entry.status == ImageStatus::failed && out.entry.error.empty()) out.entry.error = "failed without a reason";
+  out.entry.timings["total"] = seconds_since(start);
+  return out;
+}
+
+std::string describe(const ImageEntry& e) {
+  switch (e.status) {
+    case ImageStatus::ok: return "ok";
+    case ImageStatus::flagged: {
+      std::string reasons;
+      for (const auto& f : e.flags) reasons += (reasons.empty() ? "" : "; ") + f;
+      return "flagged: " + reasons;
+    }
+    case ImageStatus::failed: return "failed: " + e.error;
+  }
+  return "?";
+}
+
+}  // namespace
+
+std::string gene_from_file_name(const std::filesystem::path& file) {
+  const std::string name = file.filename().string();
+  const std::string gene = name.substr(0, name.find_first_of("_."));
+  if (gene.empty()) throw Error(fmt::format("{}: cannot tell the gene from the file name (expected GENE_... or GENE.ext)", file.string()));
+  return gene;
+}
+
+std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section) {
+  std::vector<IngestJob> jobs;
+  for (const auto& f : files) jobs.push_back({f, gene_from_file_name(f), section});
+  return jobs;
+}
+
+std::vector<IngestJob> read_manifest(const std::filesystem::path& csv) {
+  std::ifstream in(csv);
+  if (!in) throw Error(fmt::format("{}: cannot open the manifest", csv.string()));
+  std::string line;
+  int line_number = 0;
+  std::vector<std::string> header;
+  while (header.empty() && std::getline(in, line)) {
+    ++line_number;
+    if (line.find_first_not_of(" \t\r") != std::string::npos)
+      header = split_csv_line(line, fmt::format("{}:{}", csv.string(), line_number));
+  }
+  std::unordered_map<std::string, std::size_t> column;
+  for (std::size_t i = 0; i < header.size(); ++i) column[header[i]] = i;
+  for (const char* needed : {"file", "gene", "section"})
+    if (!column.contains(needed))
+      throw Error(fmt::format("{}: the header must name the columns file, gene, section (missing '{}')", csv.string(), needed));
+  const auto base = csv.parent_path();
+  std::vector<IngestJob> jobs;
+  while (std::getline(in, line)) {
+    ++line_number;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const std::string where = fmt::format("{}:{}", csv.string(), line_number);
+    const auto fields = split_csv_line(line, where);
+    if (fields.size() != header.size())
+      throw Error(fmt::format("{}: {} fields, the header has {}", where, fields.size(), header.size()));
+    const std::filesystem::path file = fields[column["file"]];
+    if (file.empty()) throw Error(fmt::format("{}: empty file name", where));
+    IngestJob job{file.is_absolute() ? file : base / file, fields[column["gene"]],
+                  parse_section(fields[column["section"]], where)};
+    if (job.gene.empty()) job.gene = gene_from_file_name(job.file);
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+void check_jobs(const std::vector<IngestJob>& jobs, const std::vector<SectionInfo>& sections) {
+  std::set<int> known;
+  for (const auto& s : sections) known.insert(s.number);
+  std::unordered_map<std::string, std::size_t> seen;
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    const IngestJob& job = jobs[i];
+    if (job.section && !known.contains(*job.section)) {
+      std::string names;
+      for (int n : known) names += (names.empty() ? "" : ", ") + std::to_string(n);
+      throw Error(fmt::format("image {} ({}): unknown section {} (the database has: {}); nothing ingested", i + 1,
+                              job.file.string(), *job.section, names.empty() ? "none" : names));
+    }
+    const std::string key = std::filesystem::weakly_canonical(job.file).string();
+    const auto [it, fresh] = seen.emplace(key, i);
+    if (!fresh)
+      throw Error(fmt::format("{} is listed twice (images {} and {}); nothing ingested", job.file.string(),
+                              it->second + 1, i + 1));
+  }
+}
+
+double IngestSummary::images_per_minute() const { return seconds > 0 ? 60.0 * processed() / seconds : 0.0; }
+
+int IngestSummary::processed() const {
+  int n = 0;
+  for (const auto& [status, count] : stored) n += count;
+  return n;
+}
+
+IngestSummary ingest(Database& db, const std::vector<IngestJob>& jobs, const ImageProcessor& processor,
+                     const IngestOptions& options) {
+  check_jobs(jobs, db.sections());
+  const auto start = std::chrono::steady_clock::now();
+  IngestSummary summary;
+  summary.jobs = static_cast<int>(jobs.size());
+
+  HashClaims claims(db.image_hashes());
+  const int workers = std::max(1, std::min<int>(options.workers, static_cast<int>(jobs.size())));
+  OutcomeQueue queue(2 * static_cast<std::size_t>(workers));
+  queue.set_producers(workers);
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> threads;
+  for (int w = 0; w < workers; ++w) {
+    threads.emplace_back([&] {
+      for (std::size_t i = next++; i < jobs.size() && !stop; i = next++)
+        if (!queue.push(process_job(i, jobs[i], processor, claims))) break;
+      queue.producer_done();
+    });
+  }
+
+  Progress progress(options.progress, summary.jobs, "images");
+  std::exception_ptr write_error;
+  while (auto outcome = queue.pop()) {
+    const std::string name = jobs[outcome->job].file.filename().string();
+    if (outcome->skipped) {
+      ++summary.skipped;
+      progress.advance(name + ": already stored", false);
+      continue;
+    }
+    try {
+      db.add_image(outcome->entry);
+    } catch (...) {
+      write_error = std::current_exception();
+      stop = true;
+      queue.stop();
+      break;
+    }
+    ++summary.stored[outcome->entry.status];
+    if (outcome->entry.status != ImageStatus::ok) summary.problems.push_back(outcome->entry.path + ": " + describe(outcome->entry));
+    progress.advance(name + ": " + describe(outcome->entry));
+  }
+  for (auto& t : threads) t.join();
+  progress.finish();
+  summary.seconds = seconds_since(start);
+  if (write_error) std::rethrow_exception(write_error);
+  return summary;
+}
+
+std::string format_summary(const IngestSummary& summary, const std::map<ImageStatus, int>& database_totals) {
+  auto count = [](const std::map<ImageStatus, int>& m, ImageStatus s) {
+    const auto it = m.find(s);
+    return it == m.end() ? 0 : it->second;
+  };
+  std::string out = fmt::format(
+      "ingest: {} images: {} ok, {} flagged, {} failed, {} already stored; {} in {} ({:.1f} images/min)\n",
+      summary.jobs, count(summary.stored, ImageStatus::ok), count(summary.stored, ImageStatus::flagged),
+      count(summary.stored, ImageStatus::failed), summary.skipped, summary.processed(),
+      Progress::format_duration(summary.seconds), summary.images_per_minute());
+  for (const auto& p : summary.problems) out += "  " + p + "\n";
+  out += fmt::format("database: {} ok, {} flagged, {} failed\n", count(database_totals, ImageStatus::ok),
+                     count(database_totals, ImageStatus::flagged), count(database_totals, ImageStatus::failed));
+  return out;
+}
+
+}  // namespace geneatlas::store

@@ -1,0 +1,77 @@
+#pragma once
+// The ingest engine: images in, one committed transaction per image out.
+//
+// Worker threads read each file, hash it (SHA-256 of its bytes), skip it when the database
+// already holds that hash, and run the pluggable ImageProcessor (decode, analyse, fit,
+// count); one writer (the calling thread, which owns the Database) stores each result in
+// its own transaction. So a crash or kill loses at most the images in flight, never
+// corrupts the database, and running the same ingest again resumes where it stopped.
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "geneatlas/store/database.h"
+
+namespace geneatlas::store {
+
+struct IngestJob {
+  std::filesystem::path file;
+  std::string gene;
+  std::optional<int> section;  // absent: the processor finds it
+};
+
+// Processes one image file given its bytes. It fills the entry's status, section, flags,
+// fit, fit_error, error, timings, width, height and (unless failed) counts; the engine
+// fills path, sha256 and gene. A damaged or non-brain image is reported either as a failed
+// entry or by throwing geneatlas::Error, whose message becomes the stored reason.
+// Called from several threads at once.
+using ImageProcessor = std::function<ImageEntry(const IngestJob& job, std::span<const std::uint8_t> bytes)>;
+
+// The gene a file name names: its name up to the first '_' or '.', e.g. "Npy_s06_2.png"
+// and "Npy.png" both name Npy. Throws geneatlas::Error when that is empty.
+std::string gene_from_file_name(const std::filesystem::path& file);
+
+// One job per file, gene from its name; `section` for all (absent: found by the processor).
+std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section);
+
+// A CSV manifest with a header naming the columns file, gene, section (any order; quoted
+// fields allowed; an empty section means "find it", an empty gene "from the file name").
+// Relative file paths are relative to the manifest's folder. Throws geneatlas::Error
+// naming the line for a missing column, a bad section number or a wrong field count.
+std::vector<IngestJob> read_manifest(const std::filesystem::path& csv);
+
+// Throws geneatlas::Error, before anything is processed, when a job names a section that
+// `sections` lacks or the same file appears twice (both with their positions).
+void check_jobs(const std::vector<IngestJob>& jobs, const std::vector<SectionInfo>& sections);
+
+struct IngestOptions {
+  int workers = 2;
+  // Where progress goes (nullptr: silent); a bar with rate and ETA when it is a
+  // terminal, one plain line per image otherwise.
+  std::FILE* progress = stderr;
+};
+
+struct IngestSummary {
+  int jobs = 0;
+  int skipped = 0;  // already in the database (same content hash)
+  std::map<ImageStatus, int> stored;  // by status, this run
+  std::vector<std::string> problems;  // "file: reason" for every failed or flagged image
+  double seconds = 0;
+  double images_per_minute() const;
+  int processed() const;
+};
+
+// Runs the jobs (check_jobs first) and returns what this run did. Throws geneatlas::Error
+// only when the database itself cannot be written; what was committed stays.
+IngestSummary ingest(Database& db, const std::vector<IngestJob>& jobs, const ImageProcessor& processor,
+                     const IngestOptions& options = {});
+
+// Human-readable closing summary: this run, and the whole database by status.
+std::string format_summary(const IngestSummary& summary, const std::map<ImageStatus, int>& database_totals);
+
+}  // namespace geneatlas::store

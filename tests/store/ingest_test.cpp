@@ -1,0 +1,145 @@
+#include "geneatlas/store/ingest.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "fake_processor.h"
+#include "geneatlas/core/error.h"
+
+namespace geneatlas::store {
+namespace {
+
+namespace fs = std::filesystem;
+
+class IngestTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = test::fresh_temp_dir("ingest"); }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  Database fresh() {
+    Database db = Database::open(dir_ / "atlas.db", OpenMode::read_write);
+    db.add_section(test::test_section(1));
+    db.add_section(test::test_section(2));
+    return db;
+  }
+  fs::path image(const std::string& name, const std::string& content) {
+    test::write_text_file(dir_ / name, content);
+    return dir_ / name;
+  }
+  static ImageProcessor processor() { return test::fake_processor({{1, 4}, {2, 6}}); }
+
+  fs::path dir_;
+};
+
+TEST_F(IngestTest, GeneFromFileName) {
+  EXPECT_EQ(gene_from_file_name("/a/b/Npy_s06_2.png"), "Npy");
+  EXPECT_EQ(gene_from_file_name("Gad1.tif"), "Gad1");
+  EXPECT_EQ(gene_from_file_name("H2-K1_x.png"), "H2-K1");
+  EXPECT_THROW(gene_from_file_name("_s06.png"), Error);
+}
+
+TEST_F(IngestTest, ReadsManifestsAndReportsTheirMistakes) {
+  const auto manifest = image("m.csv",
+                              "gene,file,section\n"
+                              "Npy,a.png,1\n"
+                              "\"Gad, 1\",\"sub dir/b.png\",\n"
+                              ",Epha4_3.png,2\n");
+  const auto jobs = read_manifest(manifest);
+  ASSERT_EQ(jobs.size(), 3u);
+  EXPECT_EQ(jobs[0].file, dir_ / "a.png");
+  EXPECT_EQ(jobs[0].section, 1);
+  EXPECT_EQ(jobs[1].gene, "Gad, 1");
+  EXPECT_EQ(jobs[1].file, dir_ / "sub dir/b.png");
+  EXPECT_FALSE(jobs[1].section);
+  EXPECT_EQ(jobs[2].gene, "Epha4");
+
+  auto message = [&](const std::string& text) {
+    try {
+      read_manifest(image("bad.csv", text));
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("file,gene\na.png,Npy\n").find("missing 'section'"), std::string::npos);
+  EXPECT_NE(message("file,gene,section\na.png,Npy,six\n").find("bad.csv:2"), std::string::npos);
+  EXPECT_NE(message("file,gene,section\na.png,Npy\n").find("2 fields"), std::string::npos);
+  EXPECT_THROW(read_manifest(dir_ / "absent.csv"), Error);
+}
+
+TEST_F(IngestTest, RefusesUnknownSectionsAndDuplicatesBeforeProcessing) {
+  Database db = fresh();
+  const auto a = image("Npy_1.png", "FAKE 1 1");
+  EXPECT_THROW(ingest(db, {{a, "Npy", 1}, {a, "Npy", 2}}, processor(), {1, nullptr}), Error);
+  try {
+    ingest(db, {{a, "Npy", 1}, {image("Gad1.png", "FAKE 1 2"), "Gad1", 9}}, processor(), {1, nullptr});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("unknown section 9"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(db.images().empty());
+}
+
+TEST_F(IngestTest, StoresEveryOutcomeAndResumesByContentHash) {
+  Database db = fresh();
+  std::vector<fs::path> files = {
+      image("Npy_a.png", "FAKE 1 1"),         image("Npy_b.png", "FLAG 1 2 faint staining"),
+      image("Gad1_a.png", "FAKE 2 3"),        image("Broken_a.png", "\x89PNG garbage"),
+      image("Blank_a.png", "NOTBRAIN"),       image("Copy_a.png", "FAKE 1 1"),  // same bytes as Npy_a
+  };
+  files.push_back(dir_ / "Missing_a.png");
+  const auto jobs = jobs_from_files(files, std::nullopt);
+  const IngestSummary first = ingest(db, jobs, processor(), {2, nullptr});
+  EXPECT_EQ(first.jobs, 7);
+  EXPECT_EQ(first.skipped, 1);  // the copy
+  EXPECT_EQ(first.stored.at(ImageStatus::ok), 2);
+  EXPECT_EQ(first.stored.at(ImageStatus::flagged), 1);
+  EXPECT_EQ(first.stored.at(ImageStatus::failed), 3);
+  EXPECT_EQ(first.problems.size(), 4u);
+
+  const auto stored = db.images();
+  ASSERT_EQ(stored.size(), 6u);
+  for (const ImageRecord& r : stored) {
+    if (r.gene == "Broken") {
+      EXPECT_NE(r.error.find("damaged"), std::string::npos);
+    } else if (r.gene == "Blank") {
+      EXPECT_EQ(r.error, "no brain tissue found");
+    } else if (r.gene == "Missing") {
+      EXPECT_NE(r.error.find("cannot open"), std::string::npos);
+    } else if (r.status == ImageStatus::flagged) {
+      EXPECT_EQ(r.flags, std::vector<std::string>({"faint staining"}));
+    }
+    EXPECT_TRUE(r.timings.contains("total"));
+  }
+  const GeneId gad1 = db.find_gene("Gad1")->id;
+  EXPECT_EQ(db.image_counts(db.chosen_image(gad1, 2)->image_id, 5), test::fake_counts(6, 3));
+
+  const IngestSummary again = ingest(db, jobs, processor(), {2, nullptr});
+  EXPECT_EQ(again.skipped, 7);
+  EXPECT_EQ(again.processed(), 0);
+  EXPECT_EQ(db.images().size(), 6u);
+
+  const std::string text = format_summary(first, db.status_counts());
+  EXPECT_NE(text.find("2 ok, 1 flagged, 3 failed, 1 already stored"), std::string::npos) << text;
+  EXPECT_NE(text.find("faint staining"), std::string::npos) << text;
+}
+
+TEST_F(IngestTest, ManyImagesOnTwoWorkersAllArriveOnce) {
+  Database db = fresh();
+  std::vector<fs::path> files;
+  for (int i = 0; i < 40; ++i) files.push_back(image("G" + std::to_string(i) + "_x.png", "FAKE 1 " + std::to_string(100 + i)));
+  const IngestSummary s = ingest(db, jobs_from_files(files, 1), processor(), {2, nullptr});
+  EXPECT_EQ(s.stored.at(ImageStatus::ok), 40);
+  EXPECT_EQ(db.expressions(1).size(), 40u);
+  for (const auto& r : db.expressions(1)) {
+    const int i = std::stoi(r.gene_name.substr(1));
+    ASSERT_EQ(db.image_counts(r.image_id, 5), test::fake_counts(4, 100 + i)) << r.gene_name;
+  }
+  db.check_integrity();
+}
+
+}  // namespace
+}  // namespace geneatlas::store

@@ -12,3 +12,7 @@ target_link_libraries(store_ingest_helper PRIVATE geneatlas_store_fakes)
 geneatlas_add_test(store_kill_test SOURCES kill_test.cpp DEPS geneatlas_store_fakes)
 target_compile_definitions(store_kill_test PRIVATE GENEATLAS_INGEST_HELPER="$<TARGET_FILE:store_ingest_helper>")
 add_dependencies(store_kill_test store_ingest_helper)
+
+if(TARGET geneatlas_fit AND TARGET geneatlas_image)
+  geneatlas_add_test(store_processor_test SOURCES processor_test.cpp DEPS geneatlas::store geneatlas_test_shapes)
+endif()

@@ -1,0 +1,57 @@
+// `ingest`: images into the expression database (docs/store.md).
+// Built once the image and fit modules are in the tree (the processor needs them).
+#if __has_include("geneatlas/fit/fitter.h") && __has_include("geneatlas/image/analysis.h")
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/store/ingest.h"
+#include "geneatlas/store/processor.h"
+
+namespace geneatlas::cli {
+
+namespace {
+
+void add_ingest_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("ingest", "Add gene expression images to a database (resumable)");
+  static std::string db_file, manifest, atlas_path;
+  static std::vector<std::string> images;
+  static int section = 0;
+  static int jobs = 2;
+  cmd->add_option("--db", db_file, "Database file (created when absent)")->required();
+  cmd->add_option("--manifest", manifest, "CSV with columns file,gene,section")->check(CLI::ExistingFile);
+  cmd->add_option("--section", section, "Atlas section of every image (default: found by fitting)");
+  cmd->add_option("--atlas", atlas_path, "Atlas sections for a new database (default: the built-in set)");
+  cmd->add_option("--jobs", jobs, "Images processed at once")->check(CLI::Range(1, 64));
+  cmd->add_option("images", images, "Image files; the gene is the file name up to its first '_' or '.'");
+  cmd->callback([cmd] {
+    if (manifest.empty() == images.empty()) throw Error("ingest: give either image files or --manifest, not both");
+    if (!manifest.empty() && cmd->count("--section") > 0)
+      throw Error("ingest: --section applies to image files; a manifest has its own section column");
+    store::Database db = store::Database::open(db_file, store::OpenMode::read_write);
+    // A new database takes the atlas set; an existing one keeps the sections it has,
+    // unless --atlas adds some (the same atlas twice is a no-op, a different one an error).
+    if (db.sections().empty() || !atlas_path.empty())
+      for (const atlas::Atlas& a : atlas::atlas_set_or_default(atlas_path)) db.add_section(a);
+    std::vector<atlas::Atlas> sections;
+    for (const auto& info : db.sections()) sections.push_back(db.section_atlas(info.number));
+
+    const std::vector<store::IngestJob> work =
+        manifest.empty() ? store::jobs_from_files({images.begin(), images.end()},
+                                                  cmd->count("--section") > 0 ? std::optional<int>(section) : std::nullopt)
+                         : store::read_manifest(manifest);
+    const auto processor = store::make_image_processor(std::move(sections));
+    const store::IngestSummary summary = store::ingest(db, work, processor, {jobs, stderr});
+    std::cout << store::format_summary(summary, db.status_counts());
+  });
+}
+
+const CommandRegistrar ingest_registrar{50, add_ingest_command};
+
+}  // namespace
+}  // namespace geneatlas::cli
+#endif

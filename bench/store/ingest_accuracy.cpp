@@ -1,0 +1,199 @@
+// Counting accuracy against phantom truth and ingest throughput (issue 7, "Measured").
+//
+//   store_ingest_accuracy [--atlas FILE] [--section N] [--images N] [--db FILE]
+//
+// Generates N phantom images (2000 x 3500 pixels at 3.3 µm, default artefacts) of one
+// section, ingests them with the real processor on 2 workers, and compares each stored
+// level-5 grid with the phantom's true per-quad counts:
+// - per mesh level 0..5, the median over quads with >= 5 true cells of the relative
+//   count error sum_l |est_l - true_l| / true_total (l = high, medium, low, none), and the
+//   same per expression level over quads with >= 5 true cells of that level;
+// - per region, the relative error of the total cell count and of the expressing cells.
+// Prints images per minute and database bytes per gene image.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/phantom/phantom.h"
+#include "geneatlas/store/ingest.h"
+#include "geneatlas/store/processor.h"
+
+namespace geneatlas::store {
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+struct Errors {
+  std::array<std::vector<double>, kFineLevel + 1> total;                      // per mesh level
+  std::array<std::array<std::vector<double>, kNumLevels>, kFineLevel + 1> by_level;
+  std::map<int, std::pair<double, double>> region_cells;       // region -> (est, true), all cells
+  std::map<int, std::pair<double, double>> region_expressing;  // same, high + medium + low
+  std::array<std::pair<double, double>, kNumLevels> level_totals{};  // whole images: (est, true)
+};
+
+void compare(const CountGrid& estimate, const std::vector<std::array<int, 4>>& truth, const atlas::Atlas& section,
+             Errors& errors) {
+  CountGrid true_grid{kFineLevel, std::vector<CellCounts>(truth.size())};
+  for (std::size_t q = 0; q < truth.size(); ++q)
+    for (int l = 0; l < kNumLevels; ++l) true_grid.quads[q][l] = static_cast<std::uint32_t>(truth[q][l]);
+  for (int level = 0; level <= kFineLevel; ++level) {
+    const CountGrid e = coarsen(estimate, level), t = coarsen(true_grid, level);
+    for (int q = 0; q < t.num_quads(); ++q) {
+      const double n = static_cast<double>(total(t.quads[q]));
+      if (n >= 5) {
+        double diff = 0;
+        for (int l = 0; l < kNumLevels; ++l) diff += std::abs(double(e.quads[q][l]) - t.quads[q][l]);
+        errors.total[level].push_back(diff / n);
+      }
+      for (int l = 0; l < kNumLevels; ++l)
+        if (t.quads[q][l] >= 5)
+          errors.by_level[level][l].push_back(std::abs(double(e.quads[q][l]) - t.quads[q][l]) / t.quads[q][l]);
+    }
+  }
+  for (std::size_t q = 0; q < truth.size(); ++q)
+    for (int l = 0; l < kNumLevels; ++l) {
+      errors.level_totals[l].first += estimate.quads[q][l];
+      errors.level_totals[l].second += true_grid.quads[q][l];
+    }
+  const int per_level0 = 1 << (2 * kFineLevel);
+  for (std::size_t q = 0; q < truth.size(); ++q) {
+    const int region = section.mesh.quad_regions[q / per_level0];
+    auto& all = errors.region_cells[region];
+    auto& expressing = errors.region_expressing[region];
+    all.first += static_cast<double>(total(estimate.quads[q]));
+    all.second += static_cast<double>(total(true_grid.quads[q]));
+    expressing.first += estimate.quads[q][0] + estimate.quads[q][1] + estimate.quads[q][2];
+    expressing.second += true_grid.quads[q][0] + true_grid.quads[q][1] + true_grid.quads[q][2];
+  }
+}
+
+int run(int argc, char** argv) {
+  std::string atlas_file, db_file = (std::filesystem::temp_directory_path() / "geneatlas_accuracy.db").string();
+  int section_number = 0, images = 8;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string key = argv[i], value = argv[i + 1];
+    if (key == "--atlas") atlas_file = value;
+    else if (key == "--section") section_number = std::stoi(value);
+    else if (key == "--images") images = std::stoi(value);
+    else if (key == "--db") db_file = value;
+    else throw Error("unknown option " + key);
+  }
+  const std::vector<atlas::Atlas> set = atlas::atlas_set_or_default(atlas_file);
+  atlas::Atlas section = set.front();
+  for (const auto& a : set)
+    if (a.section == section_number) section = a;
+  std::fprintf(stderr, "section %d (%s): %d level-0 quads\n", section.section, section.name.c_str(), section.mesh.num_quads());
+
+  const phantom::PhantomGenerator generator(section, kFineLevel);
+  const auto dir = std::filesystem::path(db_file).parent_path() / "geneatlas_accuracy_images";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::filesystem::remove(db_file);
+  std::vector<IngestJob> jobs;
+  std::map<std::string, phantom::PhantomTruth> truths;
+  const auto generate_start = std::chrono::steady_clock::now();
+  for (int i = 0; i < images; ++i) {
+    phantom::PhantomOptions options;
+    options.seed = 1000 + i;
+    options.gene_seed = 1 + i;
+    options.artefacts = phantom::Artefacts::random(options.seed);
+    options.artefacts.bad = false;
+    phantom::Phantom p = generator.generate(options);
+    const std::string gene = fmt::format("gene{:04d}", i + 1);
+    const auto file = dir / (gene + ".png");
+    cv::imwrite(file.string(), p.image);
+    if (i == 0) std::fprintf(stderr, "images %d x %d pixels\n", p.image.cols, p.image.rows);
+    truths[gene] = std::move(p.truth);
+    jobs.push_back({file, gene, section.section});
+  }
+  std::fprintf(stderr, "generated %d phantoms in %.1f s\n", images,
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - generate_start).count());
+
+  auto opened = std::make_unique<Database>(Database::open(db_file, OpenMode::read_write));
+  Database& db = *opened;
+  db.add_section(section);
+  const IngestSummary summary = ingest(db, jobs, make_image_processor({section}), {2, stderr});
+  std::printf("%s", format_summary(summary, db.status_counts()).c_str());
+
+  // `errors`: the stored counts. `fit_only`: the true cells (positions and levels) counted
+  // into the fitted mesh, so detection errors drop out and what remains is the fit's and
+  // the point location's.
+  Errors errors, fit_only;
+  const subdiv::Hierarchy hierarchy(section.mesh, kFineLevel);
+  for (const ImageRecord& r : db.images()) {
+    if (r.status == ImageStatus::failed) continue;
+    const phantom::PhantomTruth& truth = truths.at(r.gene);
+    compare(db.image_counts(r.id, kFineLevel), truth.quad_counts, section, errors);
+    Positions fitted(section.mesh.num_vertices(), 2);
+    for (int v = 0; v < fitted.rows(); ++v)
+      fitted.row(v) << r.fit.at("vertices")[v][0].get<double>(), r.fit.at("vertices")[v][1].get<double>();
+    std::vector<LocatedCell> cells;
+    for (const phantom::Cell& c : truth.cells)
+      cells.push_back({c.pixel, static_cast<ExpressionLevel>(3 - static_cast<int>(c.level))});
+    QuadCounting located = count_cells(hierarchy.level(kFineLevel), hierarchy.positions(fitted, kFineLevel), cells,
+                                       [](const std::array<Vec2, 4>&) { return 0.0; }, 0);
+    located.counts.level = kFineLevel;
+    compare(located.counts, truth.quad_counts, section, fit_only);
+  }
+  for (const auto& [title, e] : {std::pair<const char*, const Errors&>{"stored counts", errors},
+                                  std::pair<const char*, const Errors&>{"true cells in the fitted mesh", fit_only}}) {
+    std::printf("\nper-quad count error, %s (median over quads with >= 5 true cells)\n", title);
+    std::printf("level  quads     all    high  medium     low    none\n");
+    for (int level = 0; level <= kFineLevel; ++level) {
+      std::printf("%5d %6zu  %5.1f%%", level, e.total[level].size(), 100 * median(e.total[level]));
+      for (int l = 0; l < kNumLevels; ++l) std::printf("  %5.1f%%", 100 * median(e.by_level[level][l]));
+      std::printf("\n");
+    }
+  }
+  std::printf("\nwhole-image cells per level, est / true:");
+  for (int l = 0; l < kNumLevels; ++l)
+    std::printf("  %s %.0f / %.0f", level_name(static_cast<ExpressionLevel>(l)), errors.level_totals[l].first,
+                errors.level_totals[l].second);
+  std::printf("\n");
+  std::printf("\nper-region totals (all images): cells est/true, expressing est/true\n");
+  double worst_all = 0, worst_expressing = 0;
+  for (const auto& [region, cells] : errors.region_cells) {
+    const auto& expressing = errors.region_expressing.at(region);
+    const double e_all = cells.second > 0 ? cells.first / cells.second - 1 : 0;
+    const double e_expr = expressing.second > 0 ? expressing.first / expressing.second - 1 : 0;
+    std::string acronym;
+    for (const auto& r : section.regions)
+      if (r.id == region) acronym = r.acronym;
+    std::printf("  %-10s %9.0f / %9.0f (%+5.1f%%)   %8.0f / %8.0f (%+5.1f%%)\n", acronym.c_str(), cells.first, cells.second,
+                100 * e_all, expressing.first, expressing.second, 100 * e_expr);
+    if (cells.second >= 1000) worst_all = std::max(worst_all, std::abs(e_all));
+    if (expressing.second >= 1000) worst_expressing = std::max(worst_expressing, std::abs(e_expr));
+  }
+  std::printf("worst region error (regions with >= 1000 true cells): all %.1f%%, expressing %.1f%%\n", 100 * worst_all,
+              100 * worst_expressing);
+  opened.reset();  // closing checkpoints the WAL into the file
+  const auto db_bytes = std::filesystem::file_size(db_file);
+  std::printf("throughput %.1f images/min on 2 workers; database %.0f bytes per image\n", summary.images_per_minute(),
+              double(db_bytes) / std::max(1, summary.processed()));
+  return 0;
+}
+
+}  // namespace
+}  // namespace geneatlas::store
+
+int main(int argc, char** argv) {
+  try {
+    return geneatlas::store::run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "store_ingest_accuracy: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,144 @@
+#include "geneatlas/store/processor.h"
+
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "geneatlas/core/error.h"
+#include "geneatlas/fit/output.h"
+#include "geneatlas/image/decode.h"
+#include "geneatlas/subdiv/locate.h"
+
+namespace geneatlas::store {
+
+namespace {
+
+// Image analysis puts pixel centres at integers, the fit at half-integers.
+const Vec2 kImageToFitFrame(0.5, 0.5);
+
+ExpressionLevel to_expression_level(image::CellLevel level) {
+  switch (level) {
+    case image::CellLevel::high: return ExpressionLevel::high;
+    case image::CellLevel::medium: return ExpressionLevel::medium;
+    case image::CellLevel::low: return ExpressionLevel::low;
+    case image::CellLevel::none: return ExpressionLevel::none;
+  }
+  return ExpressionLevel::none;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+struct SectionModel {
+  explicit SectionModel(const atlas::Atlas& a, const fit::FitOptions& options)
+      : fitter(a, options), fine(a.mesh, kFineLevel) {}
+  fit::Fitter fitter;
+  subdiv::Hierarchy fine;  // levels 0..5, for the level-5 quads
+};
+
+}  // namespace
+
+QuadCounting count_cells(const subdiv::Level& fine, const Positions& fine_positions, std::span<const LocatedCell> cells,
+                         const std::function<double(const std::array<Vec2, 4>&)>& tissue_area_um2,
+                         double density_per_mm2) {
+  QuadCounting out;
+  out.counts.quads.assign(fine.num_quads(), CellCounts{});
+  const subdiv::QuadLocator locator(fine, fine_positions);
+  for (const LocatedCell& cell : cells) {
+    const int q = locator.locate(cell.position);
+    if (q < 0) {
+      ++out.cells_outside;
+      continue;
+    }
+    ++out.counts.quads[q][static_cast<int>(cell.level)];
+  }
+  for (int q = 0; q < fine.num_quads(); ++q) {
+    CellCounts& c = out.counts.quads[q];
+    const double expected = density_per_mm2 * 1e-6 * tissue_area_um2(locator.corners(q));
+    const double none = std::max(0.0, expected - double(c[0]) - c[1] - c[2]);
+    c[3] += static_cast<std::uint32_t>(std::lround(none));
+  }
+  return out;
+}
+
+ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, ProcessorOptions options) {
+  if (sections.empty()) throw Error("ingest: no atlas sections to fit images to");
+  auto models = std::make_shared<std::vector<std::unique_ptr<SectionModel>>>();
+  auto fitters = std::make_shared<std::vector<fit::Fitter>>();
+  for (const atlas::Atlas& a : sections) {
+    models->push_back(std::make_unique<SectionModel>(a, options.fit));
+    fitters->push_back(models->back()->fitter);
+  }
+  return [models, fitters, options](const IngestJob& job, std::span<const std::uint8_t> bytes) {
+    ImageEntry e;
+    const auto start = std::chrono::steady_clock::now();
+    const cv::Mat pixels = image::decode_image(bytes, job.file.string());
+    e.width = pixels.cols;
+    e.height = pixels.rows;
+    e.timings["decode"] = seconds_since(start);
+
+    const image::ImageAnalysis analysis = image::analyze_image(pixels, options.analysis);
+    e.timings["analysis"] = analysis.times.total();
+    for (const auto& issue : analysis.segmentation.quality.issues) {
+      if (issue.flag == image::QualityFlag::no_tissue) {
+        e.status = ImageStatus::failed;
+        e.error = "not a brain section image: " + issue.reason;
+        return e;
+      }
+      e.flags.push_back(issue.reason);
+    }
+
+    fit::FitImage fit_input;
+    fit_input.tissue_mask = analysis.segmentation.mask;
+    fit_input.boundary_points = analysis.boundary.points.rowwise() + kImageToFitFrame.transpose();
+    fit_input.boundary_normals = analysis.boundary.normals;
+    fit_input.pixel_size_um = analysis.pixel_size_um;
+    const auto fit_start = std::chrono::steady_clock::now();
+    std::size_t index = 0;
+    fit::FitResult result;
+    if (job.section) {
+      for (index = 0; index < models->size() && (*models)[index]->fitter.atlas().section != *job.section; ++index) {
+      }
+      if (index == models->size()) throw Error(fmt::format("{}: no atlas for section {}", job.file.string(), *job.section));
+      result = (*models)[index]->fitter.fit(fit_input);
+    } else {
+      fit::SectionChoice choice = fit::fit_best_section(*fitters, fit_input);
+      index = choice.best_index;
+      result = std::move(choice.best);
+    }
+    e.timings["fit"] = seconds_since(fit_start);
+    const SectionModel& model = *(*models)[index];
+    e.section = model.fitter.atlas().section;
+    e.fit = fit::to_json(result);
+    e.fit_error = result.error;
+    for (const auto& reason : result.reasons) e.flags.push_back(reason);
+
+    const auto count_start = std::chrono::steady_clock::now();
+    std::vector<LocatedCell> cells;
+    cells.reserve(analysis.cells.cells.size());
+    for (const image::Cell& c : analysis.cells.cells)
+      cells.push_back({c.position + kImageToFitFrame, to_expression_level(c.level)});
+    const image::CellCounter tissue(analysis.segmentation.tissue, {}, analysis.pixel_size_um,
+                                    options.analysis.cells.density_per_mm2);
+    const auto tissue_area = [&](const std::array<Vec2, 4>& corners) {
+      Positions polygon(4, 2);
+      for (int i = 0; i < 4; ++i) polygon.row(i) = (corners[i] - kImageToFitFrame).transpose();
+      return tissue.tissue_area_um2(polygon);
+    };
+    const Positions fine_positions = model.fine.positions(result.vertices, kFineLevel);
+    QuadCounting counted = count_cells(model.fine.level(kFineLevel), fine_positions, cells, tissue_area,
+                                       options.analysis.cells.density_per_mm2);
+    counted.counts.level = kFineLevel;
+    e.counts = std::move(counted.counts);
+    e.timings["count"] = seconds_since(count_start);
+    e.fit["cells_outside"] = counted.cells_outside;
+    e.status = e.flags.empty() ? ImageStatus::ok : ImageStatus::flagged;
+    return e;
+  };
+}
+
+}  // namespace geneatlas::store

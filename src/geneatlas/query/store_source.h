@@ -1,0 +1,77 @@
+#pragma once
+// The query engine's ExpressionSource over the expression database (store::Database):
+// per gene the image the store chooses for the section (best-fitting unflagged,
+// store/database.h), coarse summaries held in memory, level-5 data read from the database
+// for the candidate genes the engine asks about only (one gene's grid decoded at a time).
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "geneatlas/query/source.h"
+#include "geneatlas/store/database.h"
+
+namespace geneatlas::query {
+
+class DatabaseSource final : public ExpressionSource {
+ public:
+  // Reads every chosen gene's level-5 counts once to compute its summaries at
+  // `summary_levels` (ascending, containing 0, each < 5). `db` is shared with the other
+  // sections of a DatabaseStore and used from one thread at a time.
+  DatabaseSource(std::shared_ptr<const store::Database> db, int section, std::vector<int> summary_levels = {0, 1, 2});
+
+  const atlas::Atlas& atlas() const override { return atlas_; }
+  int num_genes() const override { return static_cast<int>(genes_.size()); }
+  const std::string& gene_name(int gene) const override { return genes_[gene].name; }
+  std::span<const int> summary_levels() const override { return summary_levels_; }
+  std::span<const BandSums> band_sums(int gene, int level, QuadRange range) const override;
+  std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
+  std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
+  std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
+
+  // The database image each gene's data comes from.
+  std::int64_t image_of(int gene) const { return genes_[gene].image_id; }
+
+ private:
+  struct Gene {
+    std::string name;
+    std::int64_t image_id = 0;
+    std::vector<std::vector<BandSums>> bands;    // per summary level (index into summary_levels_)
+    std::vector<std::vector<CountSums>> counts;  // same
+  };
+  int level_index(int level) const;
+  // Decodes a gene's level-5 data unless it is the one decoded last: the engine asks for
+  // many ranges of one candidate in a row.
+  void read_finest(int gene) const;
+
+  std::shared_ptr<const store::Database> db_;
+  int section_;
+  atlas::Atlas atlas_;
+  std::vector<int> summary_levels_;
+  std::vector<Gene> genes_;
+  mutable std::vector<QuadCounts> counts_buffer_;
+  mutable std::vector<std::uint8_t> codes_buffer_;
+  mutable int cached_gene_ = -1;
+};
+
+// Every section of a database file, opened read-only; a section's summaries are built
+// the first time it is asked for.
+class DatabaseStore final : public ExpressionStore {
+ public:
+  explicit DatabaseStore(const std::filesystem::path& file, std::vector<int> summary_levels = {0, 1, 2});
+  std::vector<int> sections() const override;
+  const ExpressionSource& section(int section) const override;
+
+ private:
+  std::shared_ptr<const store::Database> db_;
+  std::vector<int> summary_levels_;
+  mutable std::mutex mutex_;
+  mutable std::map<int, std::unique_ptr<DatabaseSource>> sections_;
+};
+
+// Level-5 counts of the store as the query engine's QuadCounts; throws geneatlas::Error
+// naming `source` when a count does not fit 16 bits.
+std::vector<QuadCounts> to_quad_counts(std::span<const store::CellCounts> counts, const std::string& source);
+
+}  // namespace geneatlas::query

@@ -1,0 +1,85 @@
+#include "geneatlas/query/store_source.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "fixtures.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/query/query.h"
+#include "geneatlas/store/hash.h"
+
+namespace geneatlas::query {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The database-backed source answers every query exactly as the in-memory reference does
+// on the same counts, for both engines and both norms.
+TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
+  const fs::path dir = fs::temp_directory_path() / ("geneatlas_store_source_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::mt19937 rng(17);
+  atlas::Atlas a = test::strip_atlas({0, 0, 0, 0, 0, 0});  // one region: a valid atlas without inner creases
+  a.section = 3;
+  std::vector<GeneCounts> genes = test::adversarial_genes(a.mesh.num_quads(), 24, rng);
+  {
+    store::Database db = store::Database::open(dir / "q.db", store::OpenMode::read_write);
+    db.add_section(a);
+    for (const GeneCounts& g : genes) {
+      store::ImageEntry e;
+      e.path = g.name + ".png";
+      e.sha256 = store::sha256_hex(std::span(reinterpret_cast<const std::uint8_t*>(e.path.data()), e.path.size()));
+      e.gene = g.name;
+      e.section = a.section;
+      e.status = store::ImageStatus::ok;
+      e.counts = store::CountGrid{store::kFineLevel, {}};
+      for (const QuadCounts& c : g.finest) e.counts->quads.push_back({c.high, c.medium, c.low, c.none});
+      db.add_image(e);
+    }
+  }
+  const InMemorySource reference(a, genes, {0, 1, 2});
+  const DatabaseStore store(dir / "q.db");
+  const ExpressionSource& source = store.section(a.section);
+  ASSERT_EQ(source.num_genes(), reference.num_genes());
+  for (int g = 0; g < source.num_genes(); ++g) {
+    ASSERT_EQ(source.gene_name(g), reference.gene_name(g));
+    const QuadRange range{700, 3000};
+    const auto counts = source.finest_counts(g, range);
+    const auto expected = reference.finest_counts(g, range);
+    for (std::int64_t q = 0; q < range.count; ++q) ASSERT_EQ(counts[q].total(), expected[q].total());
+  }
+  for (int trial = 0; trial < 60; ++trial) {
+    Query q;
+    q.section = a.section;
+    // Painted regions at random levels, cutting coarse quads.
+    QuadSet painted{1 + trial % 4, {}};
+    const std::int64_t n = quads_at_level(a.mesh.num_quads(), painted.level);
+    for (std::int64_t quad = 0; quad < n; ++quad)
+      if (rng() % 3 == 0) painted.quads.push_back(quad);
+    if (painted.quads.empty()) painted.quads.push_back(0);
+    q.painted = {painted};
+    q.norm = trial % 2 ? Norm::chi2 : Norm::l1;
+    q.top_k = 1 + trial % 7;
+    if (trial % 3 == 0) q.target = GeneTarget{genes[trial % genes.size()].name};
+    else q.target = UniformTarget{static_cast<Level>(trial % 4)};
+    for (bool exhaustive : {false, true}) {
+      q.exhaustive = exhaustive;
+      const auto got = run_query(store, q).matches;
+      const auto want = run_query(reference, q).matches;
+      ASSERT_EQ(got.size(), want.size());
+      for (std::size_t i = 0; i < got.size(); ++i) {
+        EXPECT_EQ(got[i].gene, want[i].gene) << "trial " << trial;
+        EXPECT_DOUBLE_EQ(got[i].error, want[i].error) << "trial " << trial;
+      }
+    }
+  }
+  EXPECT_THROW(store.section(99), Error);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace geneatlas::query

@@ -25,6 +25,8 @@ if(TARGET geneatlas_fit AND TARGET geneatlas_image)
            COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/not_a_database.txt ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
   set_tests_properties(cli_ingest_refuses_a_file_that_is_not_a_database PROPERTIES
                        PASS_REGULAR_EXPRESSION "not a geneatlas database")
+endif()
+if(TARGET geneatlas_fit AND TARGET geneatlas_image AND EXISTS ${PROJECT_SOURCE_DIR}/data/atlas)
   add_test(NAME cli_ingest_refuses_an_unknown_section
            COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_unknown_section.db
                    --manifest ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)

@@ -67,18 +67,61 @@ std::vector<atlas::Atlas> pick_sections(const std::vector<atlas::Atlas>& set) {
 
 struct Planned {
   int section_index;
-  int gene;  // 1-based
+  std::uint64_t gene_seed;  // the gene is named gene<seed>
 };
 
+std::string gene_name(std::uint64_t seed) { return fmt::format("gene{:04d}", seed); }
+
+// The library's gene seeds: the paper's examples first, found by drawing genes: up to two
+// with a hot spot in the lower-left (antero-ventral) part of the thalamus (fig. 12) and up
+// to four laminar cortical genes (fig. 13, the first is the query's reference); then seeds
+// 1, 2, ... up to `genes`.
+struct LibraryGenes {
+  std::vector<std::uint64_t> seeds;
+  std::string cortex_reference;  // empty when no laminar gene was found
+};
+LibraryGenes library_genes(const phantom::PhantomGenerator& generator, int genes) {
+  const phantom::AnatomyFacts& facts = generator.facts();
+  const auto th = std::find(facts.region_acronyms.begin(), facts.region_acronyms.end(), "TH") - facts.region_acronyms.begin();
+  std::vector<std::uint64_t> hot, laminar;
+  for (std::uint64_t seed = 1; seed < 20000 && (hot.size() < 2 || laminar.size() < 4); ++seed) {
+    for (const phantom::Programme& p : phantom::make_gene(seed, facts).programmes) {
+      const bool in_th = std::find(p.region_indices.begin(), p.region_indices.end(), th) != p.region_indices.end();
+      if (p.kind == phantom::ProgrammeKind::kHotspot && in_th && hot.size() < 2) {
+        const Vec2 lo = facts.region_min[th], hi = facts.region_max[th];
+        if (p.centre.x() < lo.x() + 0.5 * (hi.x() - lo.x()) && p.centre.y() < lo.y() + 0.5 * (hi.y() - lo.y())) {
+          hot.push_back(seed);
+          break;
+        }
+      }
+      if (p.kind == phantom::ProgrammeKind::kLaminar && laminar.size() < 4) {
+        laminar.push_back(seed);
+        break;
+      }
+    }
+  }
+  LibraryGenes out;
+  for (auto seed : hot) out.seeds.push_back(seed);
+  for (auto seed : laminar) out.seeds.push_back(seed);
+  out.seeds.resize(std::min<std::size_t>(out.seeds.size(), genes));
+  for (std::uint64_t seed = 1; static_cast<int>(out.seeds.size()) < genes; ++seed)
+    if (std::find(out.seeds.begin(), out.seeds.end(), seed) == out.seeds.end()) out.seeds.push_back(seed);
+  if (!laminar.empty() && std::find(out.seeds.begin(), out.seeds.end(), laminar.front()) != out.seeds.end())
+    out.cortex_reference = gene_name(laminar.front());
+  return out;
+}
+
 // Writes the phantom images, truths and one manifest; two threads.
-fs::path generate_library(const std::vector<atlas::Atlas>& sections, const DemoArgs& args, const fs::path& dir) {
+fs::path generate_library(const std::vector<atlas::Atlas>& sections, const DemoArgs& args, const fs::path& dir,
+                          LibraryGenes& genes) {
   fs::create_directories(dir);
   std::vector<std::unique_ptr<phantom::PhantomGenerator>> generators;
   for (const auto& a : sections) generators.push_back(std::make_unique<phantom::PhantomGenerator>(a));
+  genes = library_genes(*generators.front(), args.genes);
   std::vector<Planned> plan;
-  for (int g = 1; g <= args.genes; ++g) plan.push_back({0, g});
+  for (auto seed : genes.seeds) plan.push_back({0, seed});
   for (std::size_t s = 1; s < sections.size(); ++s)
-    for (int g = 1; g <= std::min(args.genes, args.extra_genes); ++g) plan.push_back({static_cast<int>(s), g});
+    for (int g = 0; g < std::min(args.genes, args.extra_genes); ++g) plan.push_back({static_cast<int>(s), genes.seeds[g]});
 
   const fs::path manifest = dir / "manifest.csv";
   std::vector<std::string> rows(plan.size());
@@ -91,11 +134,11 @@ fs::path generate_library(const std::vector<atlas::Atlas>& sections, const DemoA
       for (std::size_t i = next++; i < plan.size(); i = next++) {
         const atlas::Atlas& a = sections[plan[i].section_index];
         phantom::PhantomOptions options;
-        options.gene_seed = static_cast<std::uint64_t>(plan[i].gene);
-        options.seed = 1000 * static_cast<std::uint64_t>(a.section) + plan[i].gene;
+        options.gene_seed = plan[i].gene_seed;
+        options.seed = 100000 * static_cast<std::uint64_t>(a.section) + plan[i].gene_seed;
         options.artefacts = phantom::Artefacts::random(options.seed);
         const phantom::Phantom p = generators[plan[i].section_index]->generate(options);
-        const std::string gene = fmt::format("gene{:04d}", plan[i].gene);
+        const std::string gene = gene_name(plan[i].gene_seed);
         const std::string image = fmt::format("s{:02d}_{}.png", a.section, gene);
         if (!cv::imwrite((dir / image).string(), p.image, {cv::IMWRITE_PNG_COMPRESSION, 1}))
           throw Error(fmt::format("demo: cannot write {}", (dir / image).string()));
@@ -201,7 +244,8 @@ query::QuadSet hot_spot_paint(const atlas::Atlas& a) {
   return paint;
 }
 
-// The gene with the highest mean expression level over the isocortex: the fig. 13 reference.
+// The gene with the highest mean expression level over the isocortex: the fig. 13
+// reference when the library has no laminar gene.
 std::string cortex_reference_gene(const store::Database& db, const atlas::Atlas& a) {
   const atlas::Region* cortex = a.find_region("Isocortex");
   std::string best;
@@ -282,7 +326,8 @@ void run_demo(const DemoArgs& args) {
                            sections.size() - 1, out.string());
 
   const auto generate_start = std::chrono::steady_clock::now();
-  const fs::path manifest = generate_library(sections, args, images);
+  LibraryGenes genes;
+  const fs::path manifest = generate_library(sections, args, images, genes);
   const double generate_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - generate_start).count();
 
   const fs::path db_file = out / "demo.db";
@@ -309,7 +354,8 @@ void run_demo(const DemoArgs& args) {
     answers.back().seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   }
   {
-    const std::string reference = cortex_reference_gene(db, main_section);
+    const std::string reference =
+        genes.cortex_reference.empty() ? cortex_reference_gene(db, main_section) : genes.cortex_reference;
     query::Query q;
     q.section = main_section.section;
     q.regions = {"Isocortex"};

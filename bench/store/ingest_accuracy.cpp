@@ -26,6 +26,7 @@
 #include "geneatlas/phantom/phantom.h"
 #include "geneatlas/store/ingest.h"
 #include "geneatlas/store/processor.h"
+#include "geneatlas/viz/raster.h"
 
 namespace geneatlas::store {
 namespace {
@@ -131,7 +132,10 @@ int run(int argc, char** argv) {
   // `errors`: the stored counts. `fit_only`: the true cells (positions and levels) counted
   // into the fitted mesh, so detection errors drop out and what remains is the fit's and
   // the point location's.
-  Errors errors, fit_only;
+  // `well_fitted`: the stored counts of the images whose fitted M0 lies within 20 µm
+  // (median over vertices) of the true one, separating fit failures from the rest.
+  Errors errors, fit_only, well_fitted;
+  std::vector<double> fit_offsets_um;
   const subdiv::Hierarchy hierarchy(section.mesh, kFineLevel);
   for (const ImageRecord& r : db.images()) {
     if (r.status == ImageStatus::failed) continue;
@@ -143,13 +147,19 @@ int run(int argc, char** argv) {
     std::vector<LocatedCell> cells;
     for (const phantom::Cell& c : truth.cells)
       cells.push_back({c.pixel, static_cast<ExpressionLevel>(3 - static_cast<int>(c.level))});
+    const Positions true_m0 = viz::to_pixels(truth.m0_deformed_um, truth.pixel_map);
+    std::vector<double> offsets;
+    for (int v = 0; v < fitted.rows(); ++v) offsets.push_back((fitted.row(v) - true_m0.row(v)).norm() * truth.pixel_size_um);
+    fit_offsets_um.push_back(median(offsets));
+    if (fit_offsets_um.back() <= 20) compare(db.image_counts(r.id, kFineLevel), truth.quad_counts, section, well_fitted);
     QuadCounting located = count_cells(hierarchy.level(kFineLevel), hierarchy.positions(fitted, kFineLevel), cells,
                                        [](const std::array<Vec2, 4>&) { return 0.0; }, 0);
     located.counts.level = kFineLevel;
     compare(located.counts, truth.quad_counts, section, fit_only);
   }
   for (const auto& [title, e] : {std::pair<const char*, const Errors&>{"stored counts", errors},
-                                  std::pair<const char*, const Errors&>{"true cells in the fitted mesh", fit_only}}) {
+                                  std::pair<const char*, const Errors&>{"true cells in the fitted mesh", fit_only},
+                                  std::pair<const char*, const Errors&>{"stored counts, well-fitted images", well_fitted}}) {
     std::printf("\nper-quad count error, %s (median over quads with >= 5 true cells)\n", title);
     std::printf("level  quads     all    high  medium     low    none\n");
     for (int level = 0; level <= kFineLevel; ++level) {
@@ -158,6 +168,13 @@ int run(int argc, char** argv) {
       std::printf("\n");
     }
   }
+  std::printf("\nfitted M0 vertex offset from the truth (median per image, µm):");
+  int good = 0;
+  for (double o : fit_offsets_um) {
+    std::printf(" %.0f", o);
+    good += o <= 20;
+  }
+  std::printf("\n%d of %zu images within 20 µm\n", good, fit_offsets_um.size());
   std::printf("\nwhole-image cells per level, est / true:");
   for (int l = 0; l < kNumLevels; ++l)
     std::printf("  %s %.0f / %.0f", level_name(static_cast<ExpressionLevel>(l)), errors.level_totals[l].first,

@@ -48,7 +48,7 @@ TEST(KillTest, SigkillMidIngestLosesOnlyImagesInFlightAndReRunCompletes) {
   fs::remove_all(dir);
   fs::create_directories(dir);
   constexpr int kImages = 30;
-  std::vector<std::string> args = {GENEATLAS_INGEST_HELPER, (dir / "atlas.db").string(), "40"};
+  std::vector<std::string> args = {GENEATLAS_INGEST_HELPER, (dir / "atlas.db").string(), "150"};
   for (int i = 0; i < kImages; ++i) {
     const fs::path f = dir / ("G" + std::to_string(i) + "_x.png");
     test::write_text_file(f, "FAKE 1 " + std::to_string(i));

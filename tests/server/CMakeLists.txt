@@ -1,0 +1,28 @@
+add_library(geneatlas_server_test_atlas STATIC test_atlas.cpp fake_backend.cpp)
+target_link_libraries(geneatlas_server_test_atlas PUBLIC geneatlas_test_shapes geneatlas::server)
+
+geneatlas_add_test(server_http_test SOURCES http_server_test.cpp
+                   DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
+if(TARGET geneatlas_store AND TARGET geneatlas_query)
+  geneatlas_add_test(server_database_test SOURCES database_backend_test.cpp
+                     DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
+endif()
+geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets_test.cpp
+                   DEPS geneatlas::server geneatlas_server_test_atlas)
+
+add_test(NAME server_serve_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/serve_cli_test.sh $<TARGET_FILE:geneatlas>)
+set_tests_properties(server_serve_cli_test PROPERTIES TIMEOUT 60)
+
+# The page in a real browser (Debian's chromium driven by playwright-core from npm);
+# playwright-core is installed by the test itself (npm ci from the committed lock file);
+# skipped (exit 77) when chromium is missing or that install fails.
+add_executable(serve_fake serve_fake.cpp)
+target_link_libraries(serve_fake PRIVATE geneatlas_server_test_atlas)
+find_program(NODE_EXECUTABLE node)
+if(NODE_EXECUTABLE)
+  add_test(NAME server_browser_test
+           COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/page_test.mjs
+                   --server $<TARGET_FILE:serve_fake>
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/browser_artifacts)
+  set_tests_properties(server_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
+endif()

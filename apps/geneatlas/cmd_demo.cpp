@@ -2,9 +2,6 @@
 // sections, ingests it, runs the paper's two example queries (a hot spot painted in the
 // thalamus, fig. 12; genes like one gene over the cortex, fig. 13) and writes an HTML
 // report with pictures.
-// Built once the modules it drives (phantom, image, fit, query) are in the tree.
-#if __has_include("geneatlas/phantom/phantom.h") && __has_include("geneatlas/query/store_source.h") && \
-    __has_include("geneatlas/fit/fitter.h")
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -449,4 +446,3 @@ const CommandRegistrar demo_registrar{5, add_demo_command};
 
 }  // namespace
 }  // namespace geneatlas::cli
-#endif

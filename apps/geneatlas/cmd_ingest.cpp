@@ -1,6 +1,4 @@
 // `ingest`: images into the expression database (docs/store.md).
-// Built once the image and fit modules are in the tree (the processor needs them).
-#if __has_include("geneatlas/fit/fitter.h") && __has_include("geneatlas/image/analysis.h")
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -54,4 +52,3 @@ const CommandRegistrar ingest_registrar{50, add_ingest_command};
 
 }  // namespace
 }  // namespace geneatlas::cli
-#endif

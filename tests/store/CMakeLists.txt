@@ -12,30 +12,21 @@ target_link_libraries(store_ingest_helper PRIVATE geneatlas_store_fakes)
 geneatlas_add_test(store_kill_test SOURCES kill_test.cpp DEPS geneatlas_store_fakes)
 target_compile_definitions(store_kill_test PRIVATE GENEATLAS_INGEST_HELPER="$<TARGET_FILE:store_ingest_helper>")
 add_dependencies(store_kill_test store_ingest_helper)
-
-if(TARGET geneatlas_fit AND TARGET geneatlas_image)
-  geneatlas_add_test(store_processor_test SOURCES processor_test.cpp DEPS geneatlas::store geneatlas_test_shapes)
-endif()
+geneatlas_add_test(store_processor_test SOURCES processor_test.cpp DEPS geneatlas::store geneatlas_test_shapes)
 
 # The CLI on bad input: clear errors, nothing touched.
-if(TARGET geneatlas_fit AND TARGET geneatlas_image)
-  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/not_a_database.txt "notes, not a database\n")
-  file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv "file,gene,section\nNpy.png,Npy,99\n")
-  add_test(NAME cli_ingest_refuses_a_file_that_is_not_a_database
-           COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/not_a_database.txt ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
-  set_tests_properties(cli_ingest_refuses_a_file_that_is_not_a_database PROPERTIES
-                       PASS_REGULAR_EXPRESSION "not a geneatlas database")
-endif()
-if(TARGET geneatlas_fit AND TARGET geneatlas_image AND EXISTS ${PROJECT_SOURCE_DIR}/data/atlas)
-  add_test(NAME cli_ingest_refuses_an_unknown_section
-           COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_unknown_section.db
-                   --manifest ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
-  set_tests_properties(cli_ingest_refuses_an_unknown_section PROPERTIES PASS_REGULAR_EXPRESSION "unknown section 99")
-endif()
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/not_a_database.txt "notes, not a database\n")
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv "file,gene,section\nNpy.png,Npy,99\n")
+add_test(NAME cli_ingest_refuses_a_file_that_is_not_a_database
+         COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/not_a_database.txt ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
+set_tests_properties(cli_ingest_refuses_a_file_that_is_not_a_database PROPERTIES
+                     PASS_REGULAR_EXPRESSION "not a geneatlas database")
+add_test(NAME cli_ingest_refuses_an_unknown_section
+         COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_unknown_section.db
+                 --manifest ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
+set_tests_properties(cli_ingest_refuses_an_unknown_section PROPERTIES PASS_REGULAR_EXPRESSION "unknown section 99")
 
 # The README's first command, small: phantoms, ingest, both queries, the report.
-if(TARGET geneatlas_phantom AND TARGET geneatlas_query AND EXISTS ${PROJECT_SOURCE_DIR}/data/atlas)
-  add_test(NAME cli_demo_small
-           COMMAND geneatlas demo --genes 3 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
-  set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300)
-endif()
+add_test(NAME cli_demo_small
+         COMMAND geneatlas demo --genes 3 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
+set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300)

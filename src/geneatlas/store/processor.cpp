@@ -8,6 +8,7 @@
 #include <fmt/format.h>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/fit/from_image.h"
 #include "geneatlas/fit/output.h"
 #include "geneatlas/image/decode.h"
 #include "geneatlas/subdiv/locate.h"
@@ -92,11 +93,7 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
       e.flags.push_back(issue.reason);
     }
 
-    fit::FitImage fit_input;
-    fit_input.tissue_mask = analysis.segmentation.mask;
-    fit_input.boundary_points = analysis.boundary.points.rowwise() + kImageToFitFrame.transpose();
-    fit_input.boundary_normals = analysis.boundary.normals;
-    fit_input.pixel_size_um = analysis.pixel_size_um;
+    const fit::FitImage fit_input = fit::fit_image(analysis);
     const auto fit_start = std::chrono::steady_clock::now();
     std::size_t index = 0;
     fit::FitResult result;

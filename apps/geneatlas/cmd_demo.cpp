@@ -351,8 +351,11 @@ void run_demo(const DemoArgs& args) {
     answers.back().seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   }
   {
-    const std::string reference =
-        genes.cortex_reference.empty() ? cortex_reference_gene(db, main_section) : genes.cortex_reference;
+    // The planted laminar gene, unless its image was flagged (flagged images are not used).
+    const auto planted = genes.cortex_reference.empty() ? std::nullopt : db.find_gene(genes.cortex_reference);
+    const std::string reference = planted && db.chosen_image(planted->id, main_section.section)
+                                      ? genes.cortex_reference
+                                      : cortex_reference_gene(db, main_section);
     query::Query q;
     q.section = main_section.section;
     q.regions = {"Isocortex"};

@@ -7,3 +7,12 @@ if(NOT TARGET geneatlas_image_synthetic)
 endif()
 add_executable(image_bench image_bench.cpp)
 target_link_libraries(image_bench PRIVATE geneatlas_image_synthetic benchmark::benchmark)
+
+# Phantom scoring, shared with tests/image; built here too when tests are off.
+if(NOT TARGET geneatlas_image_phantom_score)
+  add_library(geneatlas_image_phantom_score STATIC ${PROJECT_SOURCE_DIR}/tests/image/phantom_score.cpp)
+  target_link_libraries(geneatlas_image_phantom_score PUBLIC geneatlas_image_synthetic geneatlas::phantom)
+  target_include_directories(geneatlas_image_phantom_score PUBLIC ${PROJECT_SOURCE_DIR}/tests/image)
+endif()
+add_executable(image_phantom_report phantom_report.cpp)
+target_link_libraries(image_phantom_report PRIVATE geneatlas_image_phantom_score)

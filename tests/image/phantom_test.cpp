@@ -1,0 +1,64 @@
+// The analysis measured on small phantoms of the ellipse test atlas (tests/phantom), all
+// artefacts but bad, against the phantom's truth; bench/image/phantom_report measures it
+// on the default atlas at full size.
+#include <gtest/gtest.h>
+
+#include "ellipse_atlas.h"
+#include <opencv2/imgproc.hpp>
+
+#include "phantom_score.h"
+
+namespace geneatlas::image::test {
+namespace {
+
+const phantom::PhantomGenerator& generator() {
+  static const phantom::PhantomGenerator g(geneatlas::test::ellipse_atlas());
+  return g;
+}
+
+phantom::Phantom small_phantom(std::uint64_t seed, phantom::Artefacts artefacts) {
+  phantom::PhantomOptions options;
+  options.seed = seed;
+  options.gene_seed = seed;
+  options.min_width_px = 200;  // the canvas grows to the ellipse plus the margin
+  options.min_height_px = 200;
+  options.artefacts = artefacts;
+  return generator().generate(options);
+}
+
+PhantomScore analyse(const phantom::Phantom& p) {
+  const AnalysisOptions options;
+  return score_phantom(analyze_image(p.image, options), p,
+                       options.cells.cell_diameter_um / 2 / options.pixel_size_um);
+}
+
+TEST(ImageOnPhantoms, SegmentationBoundaryAndCellsMatchTheTruth) {
+  for (std::uint64_t seed : {3, 4}) {
+    const phantom::Phantom p = small_phantom(seed, phantom::Artefacts::random(seed));
+    SCOPED_TRACE(::testing::Message() << "seed " << seed << ", " << p.truth.artefacts.to_string());
+    const PhantomScore s = analyse(p);
+    EXPECT_GE(s.tissue_dice, 0.99);
+    EXPECT_LE(s.boundary.mean_distance_px, 1.0);
+    EXPECT_LE(s.boundary.median_normal_error_deg, 5.0);
+    EXPECT_GT(s.cells.truth, 100);
+    EXPECT_GE(s.cells.f1(), 0.9);
+    EXPECT_GE(s.cells.level_accuracy(), 0.9);
+  }
+}
+
+TEST(ImageOnPhantoms, ScoresFallWhenTheAnalysisIsWrong) {
+  const phantom::Phantom p = small_phantom(3, phantom::Artefacts::none());
+  ImageAnalysis analysis = analyze_image(p.image);
+  cv::Mat shifted;  // the tissue mask moved by 3 px: Dice must notice
+  cv::warpAffine(analysis.segmentation.tissue, shifted, cv::Mat_<double>({2, 3}, {1, 0, 3, 0, 1, 0}),
+                 analysis.segmentation.tissue.size(), cv::INTER_NEAREST);
+  EXPECT_LT(dice(shifted, p.mask), 0.99);
+  for (Cell& c : analysis.cells.cells) c.position.x() += 3;  // beyond one cell radius
+  analysis.boundary.points.col(0).array() += 3;
+  const PhantomScore s = score_phantom(analysis, p, 1.75);
+  EXPECT_LT(s.cells.f1(), 0.5);
+  EXPECT_GT(s.boundary.mean_distance_px, 1.5);
+}
+
+}  // namespace
+}  // namespace geneatlas::image::test

@@ -41,8 +41,10 @@ struct Totals {
     cells.detected += s.cells.detected;
     cells.matched += s.cells.matched;
     cells.level_correct += s.cells.level_correct;
-    f1_min = std::min(f1_min, s.cells.f1());
-    level_accuracy_min = std::min(level_accuracy_min, s.cells.level_accuracy());
+    if (s.cells.truth > 0) {  // a gene silent in this section has no F1
+      f1_min = std::min(f1_min, s.cells.f1());
+      level_accuracy_min = std::min(level_accuracy_min, s.cells.level_accuracy());
+    }
     seconds.push_back(analysis_s);
   }
 };
@@ -51,6 +53,30 @@ double median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
+}
+
+void print_summary(const char* what, const Totals& t, const Totals& bad_totals, double radius_px) {
+  std::printf("\n%s", fmt::format(
+      "Summary over {} {} and {} bad-mode phantoms\n"
+      "| measure | goal | mean | worst |\n|---|---|---|---|\n"
+      "| tissue Dice (Segmentation::tissue vs true mask) | >= 0.99 | {:.4f} | {:.4f} |\n"
+      "| outline Dice (Segmentation::mask vs true mask, holes filled) | - | {:.4f} | {:.4f} |\n"
+      "| boundary mean distance to true boundary (px) | <= 1 | {:.3f} | {:.3f} |\n"
+      "| boundary median normal angle error (deg) | <= 5 | {:.2f} | {:.2f} |\n"
+      "| cell detection F1 (within {:.2f} px) | >= 0.9 | {:.3f} (pooled) | {:.3f} |\n"
+      "| cell precision / recall (pooled) | - | {:.3f} / {:.3f} | - |\n"
+      "| level accuracy on matched cells | >= 0.9 | {:.3f} (pooled) | {:.3f} |\n"
+      "| normal phantoms flagged (false alarms) | - | {} of {} | - |\n"
+      "| bad-mode phantoms flagged | >= 95% | {} of {} ({:.0f}%) | - |\n"
+      "| analysis time per image (s, median / max) | - | {:.3f} | {:.3f} |\n",
+      t.images, what, bad_totals.images,
+      t.tissue_dice_sum / t.images, t.tissue_dice_min, t.outline_dice_sum / t.images,
+      t.outline_dice_min, t.distance_sum / t.images, t.distance_max,
+      t.normal_median_sum / t.images, t.normal_median_max, radius_px, t.cells.f1(), t.f1_min,
+      t.cells.precision(), t.cells.recall(), t.cells.level_accuracy(), t.level_accuracy_min,
+      t.flagged, t.images, bad_totals.flagged, bad_totals.images,
+      bad_totals.images ? 100.0 * bad_totals.flagged / bad_totals.images : 0.0, median(t.seconds),
+      t.seconds.empty() ? 0 : *std::max_element(t.seconds.begin(), t.seconds.end())).c_str());
 }
 
 }  // namespace
@@ -68,7 +94,7 @@ int main(int argc, char** argv) {
   const image::AnalysisOptions analysis_options;
   const double radius_px =
       analysis_options.cells.cell_diameter_um / 2 / analysis_options.pixel_size_um;
-  Totals normal_totals, bad_totals;
+  Totals normal_totals, unflagged_totals, bad_totals;  // unflagged: normal ones not flagged
   std::printf("%-6s %4s %5s %8s %-40s %7s %7s %6s %6s %6s %6s %4s %6s\n", "kind", "sect", "gene",
               "seed", "artefacts", "dice", "outline", "dist", "angle", "F1", "level", "flag",
               "time_s");
@@ -87,6 +113,7 @@ int main(int argc, char** argv) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const PhantomScore s = image::test::score_phantom(analysis, p, radius_px);
     (is_bad ? bad_totals : normal_totals).add(s, seconds);
+    if (!is_bad && !s.flagged) unflagged_totals.add(s, seconds);
     std::printf("%-6s %4d %5llu %8llu %-40s %7.4f %7.4f %6.3f %6.2f %6.3f %6.3f %4s %6.3f\n",
                 is_bad ? "bad" : "normal", generator.atlas().section,
                 static_cast<unsigned long long>(options.gene_seed),
@@ -97,27 +124,8 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
 
-  const Totals& t = normal_totals;
-  std::printf("\n%s", fmt::format(
-      "Summary over {} normal phantoms and {} bad-mode phantoms\n"
-      "| measure | goal | mean | worst |\n|---|---|---|---|\n"
-      "| tissue Dice (Segmentation::tissue vs true mask) | >= 0.99 | {:.4f} | {:.4f} |\n"
-      "| outline Dice (Segmentation::mask vs true mask, holes filled) | - | {:.4f} | {:.4f} |\n"
-      "| boundary mean distance to true boundary (px) | <= 1 | {:.3f} | {:.3f} |\n"
-      "| boundary median normal angle error (deg) | <= 5 | {:.2f} | {:.2f} |\n"
-      "| cell detection F1 (within {:.2f} px) | >= 0.9 | {:.3f} (pooled) | {:.3f} |\n"
-      "| cell precision / recall (pooled) | - | {:.3f} / {:.3f} | - |\n"
-      "| level accuracy on matched cells | >= 0.9 | {:.3f} (pooled) | {:.3f} |\n"
-      "| normal phantoms flagged (false alarms) | - | {} of {} | - |\n"
-      "| bad-mode phantoms flagged | >= 95% | {} of {} ({:.0f}%) | - |\n"
-      "| analysis time per image (s, median / max) | - | {:.3f} | {:.3f} |\n",
-      t.images, bad_totals.images,
-      t.tissue_dice_sum / t.images, t.tissue_dice_min, t.outline_dice_sum / t.images,
-      t.outline_dice_min, t.distance_sum / t.images, t.distance_max,
-      t.normal_median_sum / t.images, t.normal_median_max, radius_px, t.cells.f1(), t.f1_min,
-      t.cells.precision(), t.cells.recall(), t.cells.level_accuracy(), t.level_accuracy_min,
-      t.flagged, t.images, bad_totals.flagged, bad_totals.images,
-      bad_totals.images ? 100.0 * bad_totals.flagged / bad_totals.images : 0.0, median(t.seconds),
-      t.seconds.empty() ? 0 : *std::max_element(t.seconds.begin(), t.seconds.end())).c_str());
+  print_summary("normal phantoms", normal_totals, bad_totals, radius_px);
+  print_summary("normal phantoms the analysis did not flag", unflagged_totals, bad_totals,
+                radius_px);
   return 0;
 }

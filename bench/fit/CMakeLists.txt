@@ -8,3 +8,7 @@ if(TARGET geneatlas_fit_synthetic)
   add_executable(fit_vs_elastix fit_vs_elastix.cpp)
   target_link_libraries(fit_vs_elastix PRIVATE geneatlas_fit_synthetic)
 endif()
+
+# Phantom images of the default sections, analysed and fitted as `geneatlas fit` does.
+add_executable(fit_phantom_report fit_phantom_report.cpp)
+target_link_libraries(fit_phantom_report PRIVATE geneatlas::fit geneatlas::phantom)

@@ -1,0 +1,185 @@
+// Accuracy report over phantom images (docs/phantoms.md) of the default atlas sections,
+// each analysed and fitted exactly as `geneatlas fit --section N` does (cmd_fit.cpp):
+// overlap error after the full fit and after the affine alignment, per-region Dice of the
+// fitted label image against the phantom's true label image, fit time (after image
+// analysis, one core), flagged images with their reasons, and how many bad-mode phantoms
+// (`phantom --bad`) are flagged.
+// Usage: fit_phantom_report [count=100] [bad_count=20] [pixel_size_um=3.3]
+// (a larger pixel size gives smaller images; the canvas keeps its physical size).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <regex>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "geneatlas/atlas/embedded.h"
+#include "geneatlas/fit/fitter.h"
+#include "geneatlas/fit/from_image.h"
+#include "geneatlas/fit/output.h"
+#include "geneatlas/image/analysis.h"
+#include "geneatlas/phantom/phantom.h"
+
+namespace {
+
+using namespace geneatlas;
+
+double percentile(std::vector<double> values, double p) {
+  std::sort(values.begin(), values.end());
+  return values[static_cast<std::size_t>(p * (values.size() - 1) + 0.5)];
+}
+
+double mean(const std::vector<double>& values) {
+  double sum = 0;
+  for (double v : values) sum += v;
+  return sum / values.size();
+}
+
+// Mean over the regions present in either label image of the region's Dice; one pass
+// over the pixels instead of one per region (sections have hundreds of regions).
+double mean_region_dice(const cv::Mat& fitted, const cv::Mat& truth, std::size_t num_regions) {
+  std::vector<long> fitted_count(num_regions + 1, 0), truth_count(num_regions + 1, 0), both(num_regions + 1, 0);
+  for (int y = 0; y < truth.rows; ++y) {
+    const auto* f = fitted.ptr<std::uint16_t>(y);
+    const auto* t = truth.ptr<std::uint16_t>(y);
+    for (int x = 0; x < truth.cols; ++x) {
+      ++fitted_count[f[x]];
+      ++truth_count[t[x]];
+      if (f[x] == t[x]) ++both[t[x]];
+    }
+  }
+  double sum = 0;
+  int present = 0;
+  for (std::size_t r = 1; r <= num_regions; ++r) {
+    if (fitted_count[r] + truth_count[r] == 0) continue;
+    sum += 2.0 * both[r] / (fitted_count[r] + truth_count[r]);
+    ++present;
+  }
+  return present ? sum / present : 1;
+}
+
+// A reason without its measured numbers, so that reasons of one kind are counted together.
+std::string reason_kind(const std::string& reason) {
+  static const std::regex number("[0-9]+(\\.[0-9]+)?");
+  return std::regex_replace(reason, number, "#");
+}
+
+struct Section {
+  phantom::PhantomGenerator generator;
+  fit::Fitter fitter;
+};
+
+struct Outcome {
+  fit::FitResult result;
+  double dice = 0;
+};
+
+class Runner {
+ public:
+  explicit Runner(double pixel_size_um) : pixel_size_um_(pixel_size_um) {
+    for (const atlas::Atlas& a : atlas::default_atlas_set()) section_numbers_.push_back(a.section);
+  }
+
+  const std::vector<int>& section_numbers() const { return section_numbers_; }
+
+  Outcome run(int section, std::uint64_t seed, bool bad) {
+    Section& s = section_for(section);
+    phantom::PhantomOptions options;
+    options.seed = seed;
+    options.gene_seed = seed;
+    options.pixel_size_um = pixel_size_um_;
+    options.min_width_px = static_cast<int>(3500 * phantom::PhantomOptions{}.pixel_size_um / pixel_size_um_);
+    options.min_height_px = static_cast<int>(2000 * phantom::PhantomOptions{}.pixel_size_um / pixel_size_um_);
+    options.artefacts = phantom::Artefacts::random(seed);
+    options.artefacts.bad = bad;
+    const phantom::Phantom p = s.generator.generate(options);
+
+    // As cmd_fit.cpp: analysis, fit image, fit, then the image's quality issues flag it.
+    image::AnalysisOptions analysis_options;
+    analysis_options.pixel_size_um = pixel_size_um_;
+    analysis_options.find_internal_edges = false;
+    const image::ImageAnalysis analysis = image::analyze_image(p.image, analysis_options);
+    const fit::FitImage input = fit::fit_image(analysis);
+    Outcome outcome;
+    outcome.result = s.fitter.fit(input);
+    for (const image::QualityIssue& issue : analysis.segmentation.quality.issues) {
+      outcome.result.flagged = true;
+      outcome.result.reasons.push_back("image: " + issue.reason);
+    }
+    outcome.dice = mean_region_dice(fit::label_image(s.fitter, outcome.result), p.labels,
+                                    s.generator.atlas().regions.size());
+    return outcome;
+  }
+
+ private:
+  Section& section_for(int number) {
+    auto it = sections_.find(number);
+    if (it == sections_.end()) {
+      const atlas::Atlas& a = atlas::default_section(number);
+      it = sections_.emplace(number, std::make_unique<Section>(Section{phantom::PhantomGenerator(a), fit::Fitter(a)}))
+               .first;
+    }
+    return *it->second;
+  }
+
+  double pixel_size_um_;
+  std::vector<int> section_numbers_;
+  std::map<int, std::unique_ptr<Section>> sections_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int count = argc > 1 ? std::stoi(argv[1]) : 100;
+  const int bad_count = argc > 2 ? std::stoi(argv[2]) : 20;
+  const double pixel_size_um = argc > 3 ? std::stod(argv[3]) : geneatlas::image::kDefaultPixelSizeUm;
+  cv::setNumThreads(1);  // one core, as the speed goal says
+  Runner runner(pixel_size_um);
+  const std::vector<int>& sections = runner.section_numbers();
+
+  std::vector<double> errors, errors_affine, dice, fit_ms;
+  std::map<std::string, int> reasons;
+  int flagged = 0;
+  cv::Size size;
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < count; ++i) {
+    const int section = sections[i % sections.size()];
+    const Outcome o = runner.run(section, static_cast<std::uint64_t>(i + 1), false);
+    size = o.result.image_size;
+    errors.push_back(o.result.error);
+    errors_affine.push_back(o.result.error_affine);
+    dice.push_back(o.dice);
+    fit_ms.push_back(o.result.timings.total_ms);
+    flagged += o.result.flagged;
+    for (const std::string& r : o.result.reasons) ++reasons[reason_kind(r)];
+  }
+  int bad_flagged = 0;
+  for (int i = 0; i < bad_count; ++i) {
+    const int section = sections[i % sections.size()];
+    bad_flagged += runner.run(section, static_cast<std::uint64_t>(100001 + i), true).result.flagged;
+  }
+  const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 60;
+
+  std::printf("%d phantoms of the default sections (", count);
+  for (std::size_t s = 0; s < sections.size() && s < static_cast<std::size_t>(count); ++s)
+    std::printf("%s%d", s ? "," : "", sections[s]);
+  std::printf(" in turn), random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
+              pixel_size_um, size.width, size.height);
+  std::printf("error after the full fit: median %.2f%%  p95 %.2f%%  max %.2f%%   (goals <= 1.5%%, <= 3%%)\n",
+              100 * percentile(errors, 0.5), 100 * percentile(errors, 0.95), 100 * percentile(errors, 1.0));
+  std::printf("error affine only:        median %.2f%%  p95 %.2f%%  max %.2f%%\n", 100 * percentile(errors_affine, 0.5),
+              100 * percentile(errors_affine, 0.95), 100 * percentile(errors_affine, 1.0));
+  std::printf("mean region Dice (fitted vs true labels): mean %.4f  median %.4f  min %.4f   (goal mean >= 0.92)\n",
+              mean(dice), percentile(dice, 0.5), percentile(dice, 0.0));
+  std::printf("fit time after image analysis, one core: median %.0f ms  p95 %.0f ms\n", percentile(fit_ms, 0.5),
+              percentile(fit_ms, 0.95));
+  std::printf("flagged: %d of %d\n", flagged, count);
+  for (const auto& [reason, n] : reasons) std::printf("  %3d x %s\n", n, reason.c_str());
+  std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);
+  std::printf("(report ran %.1f min)\n", minutes);
+  return 0;
+}

@@ -141,8 +141,10 @@ int main(int argc, char** argv) {
   Runner runner(pixel_size_um);
   const std::vector<int>& sections = runner.section_numbers();
 
-  std::vector<double> errors, errors_affine, dice, fit_ms;
+  std::vector<double> errors, errors_affine, dice, fit_ms, unflagged_errors, unflagged_dice;
   std::map<std::string, int> reasons;
+  std::map<int, std::vector<double>> section_errors;
+  std::map<int, int> section_flagged;
   int flagged = 0;
   cv::Size size;
   const auto start = std::chrono::steady_clock::now();
@@ -155,6 +157,12 @@ int main(int argc, char** argv) {
     dice.push_back(o.dice);
     fit_ms.push_back(o.result.timings.total_ms);
     flagged += o.result.flagged;
+    if (!o.result.flagged) {
+      unflagged_errors.push_back(o.result.error);
+      unflagged_dice.push_back(o.dice);
+    }
+    section_errors[section].push_back(o.result.error);
+    section_flagged[section] += o.result.flagged;
     for (const std::string& r : o.result.reasons) ++reasons[reason_kind(r)];
   }
   int bad_flagged = 0;
@@ -177,6 +185,15 @@ int main(int argc, char** argv) {
               mean(dice), percentile(dice, 0.5), percentile(dice, 0.0));
   std::printf("fit time after image analysis, one core: median %.0f ms  p95 %.0f ms\n", percentile(fit_ms, 0.5),
               percentile(fit_ms, 0.95));
+  if (!unflagged_errors.empty())
+    std::printf("unflagged images only (%zu): error median %.2f%%  p95 %.2f%%  max %.2f%%; mean region Dice %.4f\n",
+                unflagged_errors.size(), 100 * percentile(unflagged_errors, 0.5),
+                100 * percentile(unflagged_errors, 0.95), 100 * percentile(unflagged_errors, 1.0),
+                mean(unflagged_dice));
+  std::printf("per section: median error after the full fit, flagged\n");
+  for (const auto& [section, e] : section_errors)
+    std::printf("  section %2d: %6.2f%%  %d of %zu flagged\n", section, 100 * percentile(e, 0.5),
+                section_flagged[section], e.size());
   std::printf("flagged: %d of %d\n", flagged, count);
   for (const auto& [reason, n] : reasons) std::printf("  %3d x %s\n", n, reason.c_str());
   std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);

@@ -2,3 +2,10 @@ add_test(NAME cli_every_command_has_help
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/every_command_has_help.sh $<TARGET_FILE:geneatlas>)
 add_test(NAME cli_missing_atlas_file_fails COMMAND geneatlas subdivide /nonexistent.json --levels 1)
 set_tests_properties(cli_missing_atlas_file_fails PROPERTIES WILL_FAIL TRUE)
+if(TARGET geneatlas_store)
+  add_test(NAME cli_query_on_demo_database
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/query_cli.sh $<TARGET_FILE:geneatlas>
+                   ${PROJECT_BINARY_DIR}/tests/store/demo_small/demo.db)
+  set_tests_properties(cli_query_on_demo_database PROPERTIES FIXTURES_REQUIRED demo_database
+                       PASS_REGULAR_EXPRESSION "query CLI ok")
+endif()

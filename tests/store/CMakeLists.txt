@@ -29,4 +29,5 @@ set_tests_properties(cli_ingest_refuses_an_unknown_section PROPERTIES PASS_REGUL
 # The README's first command, small: phantoms, ingest, both queries, the report.
 add_test(NAME cli_demo_small
          COMMAND geneatlas demo --genes 6 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
-set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300)
+set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300
+                     FIXTURES_SETUP demo_database)

@@ -1,0 +1,152 @@
+// `query`: which genes of a section show a pattern in a region (paper sec. 4.2-4.3).
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "commands.h"
+#include "geneatlas/core/error.h"
+#include "geneatlas/query/query.h"
+#include "geneatlas/query/store_source.h"
+
+namespace geneatlas::cli {
+namespace {
+
+nlohmann::json read_json_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(fmt::format("cannot open paint file {}", path));
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw Error(fmt::format("{}: not valid JSON ({})", path, e.what()));
+  }
+}
+
+int json_int(const nlohmann::json& object, const char* key, const std::string& where) {
+  const auto it = object.find(key);
+  if (it == object.end() || !it->is_number_integer())
+    throw Error(fmt::format("{}: \"{}\" must be an integer", where, key));
+  return it->get<int>();
+}
+
+const nlohmann::json& json_list(const nlohmann::json& object, const char* key, const std::string& where) {
+  const auto it = object.find(key);
+  if (it == object.end() || !it->is_array()) throw Error(fmt::format("{}: \"{}\" must be a list", where, key));
+  return *it;
+}
+
+// {"level": 3, "quads": [130, 131]} — the HTTP API's "region_paint" object.
+query::QuadSet read_region_paint(const std::string& path) {
+  const nlohmann::json json = read_json_file(path);
+  if (!json.is_object()) throw Error(fmt::format("{}: a paint file must be a JSON object", path));
+  query::QuadSet set{json_int(json, "level", path), {}};
+  for (const auto& q : json_list(json, "quads", path)) {
+    if (!q.is_number_integer()) throw Error(fmt::format("{}: \"quads\" must hold quad ids", path));
+    set.quads.push_back(q.get<std::int64_t>());
+  }
+  return set;
+}
+
+// {"level": 3, "quads": [[130, "high"], ...], "background": "none"} — the HTTP API's
+// "target": {"paint": ...} object.
+query::PaintedTarget read_target_paint(const std::string& path) {
+  const nlohmann::json json = read_json_file(path);
+  if (!json.is_object()) throw Error(fmt::format("{}: a paint file must be a JSON object", path));
+  const int level = json_int(json, "level", path);
+  query::PaintedTarget target;
+  if (auto it = json.find("background"); it != json.end()) {
+    if (!it->is_string()) throw Error(fmt::format("{}: \"background\" must be a level name", path));
+    target.background = query::parse_level(it->get<std::string>());
+  }
+  for (const auto& entry : json_list(json, "quads", path)) {
+    if (!entry.is_array() || entry.size() != 2 || !entry[0].is_number_integer() || !entry[1].is_string())
+      throw Error(fmt::format("{}: each \"quads\" entry must be [quad id, level name]", path));
+    target.strokes.push_back({{level, {entry[0].get<std::int64_t>()}}, query::parse_level(entry[1].get<std::string>())});
+  }
+  return target;
+}
+
+query::Target parse_target(const std::string& text) {
+  if (text.rfind("gene:", 0) == 0) return query::GeneTarget{text.substr(5)};
+  if (text.rfind("paint:", 0) == 0) return read_target_paint(text.substr(6));
+  return query::UniformTarget{query::parse_level(text)};
+}
+
+struct QueryArguments {
+  std::string db, paint, target = "high", norm = "l1";
+  std::vector<std::string> regions;
+  int section = 0, top = 10;
+  bool exhaustive = false, json = false;
+};
+
+void run(const QueryArguments& args) {
+  query::Query q;
+  q.section = args.section;
+  q.regions = args.regions;
+  if (!args.paint.empty()) q.painted.push_back(read_region_paint(args.paint));
+  if (q.regions.empty() && q.painted.empty()) throw Error("give a region: --region NAME or --paint FILE");
+  q.target = parse_target(args.target);
+  if (args.norm == "l1") q.norm = query::Norm::l1;
+  else if (args.norm == "chi2") q.norm = query::Norm::chi2;
+  else throw Error(fmt::format("unknown norm \"{}\": use l1 or chi2", args.norm));
+  q.top_k = args.top;
+  q.exhaustive = args.exhaustive;
+
+  const auto start = std::chrono::steady_clock::now();
+  const query::DatabaseStore store(args.db);
+  const auto opened = std::chrono::steady_clock::now();
+  const query::QueryResult result = query::run_query(store, q);
+  const auto done = std::chrono::steady_clock::now();
+  const double open_ms = std::chrono::duration<double, std::milli>(opened - start).count();
+  const double query_ms = std::chrono::duration<double, std::milli>(done - opened).count();
+
+  if (args.json) {
+    nlohmann::json out;
+    out["section"] = args.section;
+    out["norm"] = args.norm;
+    out["engine"] = args.exhaustive ? "exhaustive" : "multiresolution";
+    auto& results = out["results"] = nlohmann::json::array();
+    for (const auto& m : result.matches) results.push_back({{"gene", m.gene}, {"error", m.error}});
+    out["time_ms"] = query_ms;
+    out["open_ms"] = open_ms;
+    out["stats"] = {{"region_quads", result.stats.region_quads},
+                    {"genes_at_level", result.stats.genes_at_level},
+                    {"finest_bytes_read", result.stats.finest_bytes_read}};
+    std::cout << out.dump(1) << '\n';
+    return;
+  }
+  std::cout << fmt::format("{:>4}  {:<24} {:>12}\n", "rank", "gene", "error");
+  for (std::size_t i = 0; i < result.matches.size(); ++i)
+    std::cout << fmt::format("{:>4}  {:<24} {:>12.4f}\n", i + 1, result.matches[i].gene, result.matches[i].error);
+  std::cout << fmt::format("{} genes in {:.2f} ms ({} search over {} level-5 quads; database opened in {:.0f} ms)\n",
+                           result.matches.size(), query_ms, args.exhaustive ? "exhaustive" : "multi-resolution",
+                           result.stats.region_quads, open_ms);
+}
+
+void add_query_command(CLI::App& app) {
+  auto* cmd = app.add_subcommand("query", "Rank the genes of a section by how well they match a pattern in a region");
+  static QueryArguments args;
+  cmd->add_option("--db", args.db, "Expression database (geneatlas ingest)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--section", args.section, "Atlas section")->required();
+  cmd->add_option("--region", args.regions, "Region name, acronym or covered structure (repeatable)");
+  cmd->add_option("--paint", args.paint,
+                  "Painted region: JSON {\"level\": L, \"quads\": [...]} (intersected with --region)");
+  cmd->add_option("--target", args.target,
+                  "high|medium|low|none, gene:NAME, or paint:FILE with "
+                  "{\"level\": L, \"quads\": [[q, \"high\"], ...], \"background\": \"none\"}");
+  cmd->add_option("--norm", args.norm, "l1 (average level, eq. 3) or chi2 (per-quad counts)")
+      ->check(CLI::IsMember({"l1", "chi2"}));
+  cmd->add_option("--top", args.top, "Number of genes to return");
+  cmd->add_flag("--exhaustive", args.exhaustive, "Full scan at level 5 instead of the multi-resolution search");
+  cmd->add_flag("--json", args.json, "Print {\"results\": [{\"gene\", \"error\"}], ...} as JSON");
+  cmd->callback([] { run(args); });
+}
+
+const CommandRegistrar query_registrar{60, add_query_command};
+
+}  // namespace
+}  // namespace geneatlas::cli

@@ -211,15 +211,23 @@ Atlas atlas_from_json(const nlohmann::json& json, const std::string& source) {
   return atlas;
 }
 
-Atlas load_atlas(const std::filesystem::path& file) {
+namespace {
+
+// `what` names the kind of file in the error ("atlas file", "atlas set").
+nlohmann::json read_json_file(const std::filesystem::path& file, const char* what) {
   std::ifstream in(file);
-  if (!in) throw Error(fmt::format("cannot open atlas file {}", file.string()));
-  nlohmann::json json;
+  if (!in) throw Error(fmt::format("cannot open {} {}", what, file.string()));
   try {
-    json = nlohmann::json::parse(in);
+    return nlohmann::json::parse(in);
   } catch (const nlohmann::json::parse_error& e) {
     throw Error(fmt::format("{}: not valid JSON ({})", file.string(), e.what()));
   }
+}
+
+}  // namespace
+
+Atlas load_atlas(const std::filesystem::path& file) {
+  const nlohmann::json json = read_json_file(file, "atlas file");
   if (json.contains("sections"))
     throw Error(fmt::format("{} holds a set of sections; load it with load_atlas_set", file.string()));
   return atlas_from_json(json, file.string());
@@ -241,14 +249,7 @@ std::vector<Atlas> load_atlas_set(const std::filesystem::path& path) {
     std::sort(files.begin(), files.end());
     for (const auto& f : files) set.push_back(load_atlas(f));
   } else {
-    std::ifstream in(path);
-    if (!in) throw Error(fmt::format("cannot open atlas set {}", path.string()));
-    nlohmann::json json;
-    try {
-      json = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::parse_error& e) {
-      throw Error(fmt::format("{}: not valid JSON ({})", path.string(), e.what()));
-    }
+    const nlohmann::json json = read_json_file(path, "atlas set");
     if (json.contains("sections")) {
       const auto& sections = json["sections"];
       if (!sections.is_array()) throw Error(fmt::format("{}: \"sections\" must be a list", path.string()));

@@ -1,5 +1,6 @@
 // `atlas build` and `atlas report`: subdivision atlases from label volumes or images
 // (docs/atlas.md).
+#include <cmath>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -143,6 +144,33 @@ nlohmann::json section_figures(const atlas::Atlas& a, const builder::LabelVolume
   return row;
 }
 
+// The atlas quality goals (docs/atlas.md), each met or missed with the sections and margins.
+void print_goals(const nlohmann::json& rows) {
+  struct Goal {
+    const char* label;
+    const char* key;
+    double limit;
+    bool at_least;  // value must be >= limit (else <=)
+  };
+  const Goal goals[] = {{"mean Dice >= 0.95", "mean_dice", 0.95, true},
+                        {"min Dice of regions > 1% >= 0.85", "min_dice_large_regions", 0.85, true},
+                        {"mean curve distance <= 25 um", "mean_curve_distance_um", 25.0, false},
+                        {"quads <= 400", "quads", 400.0, false},
+                        {"inverted quads up to level 6 = 0", "inverted_quads_up_to_level_6", 0.0, false}};
+  std::cout << "goals:\n";
+  for (const Goal& goal : goals) {
+    std::string misses;
+    for (const auto& r : rows) {
+      const double value = r.value(goal.key, 0.0);
+      const bool met = goal.at_least ? value >= goal.limit : value <= goal.limit;
+      if (!met)
+        misses += fmt::format("{}section {} ({:.3g}, by {:.3g})", misses.empty() ? "" : "; ", r.value("section", 0),
+                              value, std::abs(value - goal.limit));
+    }
+    std::cout << fmt::format("  {:<36} {}\n", goal.label, misses.empty() ? "met in every section" : "MISSED in " + misses);
+  }
+}
+
 void add_report_command(CLI::App& atlas_cmd) {
   auto* cmd = atlas_cmd.add_subcommand("report", "Quality table of an atlas set (default: the embedded CCFv3 sections)");
   static ReportArgs args;
@@ -175,6 +203,7 @@ void add_report_command(CLI::App& atlas_cmd) {
                                r.value("min_dice_large_regions", 0.0), r.value("mean_curve_distance_um", 0.0),
                                fmt::format("{} ({:.1f})", r.value("worst_curve", ""), r.value("worst_curve_mean_distance_um", 0.0)),
                                r.value("inverted_quads_up_to_level_6", 0));
+    print_goals(rows);
   });
 }
 

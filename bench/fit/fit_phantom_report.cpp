@@ -24,20 +24,14 @@
 #include "geneatlas/image/analysis.h"
 #include "geneatlas/phantom/phantom.h"
 
+#include "statistics.h"
+
 namespace {
 
 using namespace geneatlas;
 
-double percentile(std::vector<double> values, double p) {
-  std::sort(values.begin(), values.end());
-  return values[static_cast<std::size_t>(p * (values.size() - 1) + 0.5)];
-}
-
-double mean(const std::vector<double>& values) {
-  double sum = 0;
-  for (double v : values) sum += v;
-  return sum / values.size();
-}
+using geneatlas::bench::mean;
+using geneatlas::bench::percentile;
 
 // Mean over the regions present in either label image of the region's Dice; one pass
 // over the pixels instead of one per region (sections have hundreds of regions).

@@ -10,18 +10,12 @@
 #include "geneatlas/fit/fitter.h"
 #include "geneatlas/fit/output.h"
 
+#include "statistics.h"
+
 namespace {
 
-double percentile(std::vector<double> values, double p) {
-  std::sort(values.begin(), values.end());
-  return values[static_cast<std::size_t>(p * (values.size() - 1) + 0.5)];
-}
-
-double mean(const std::vector<double>& values) {
-  double sum = 0;
-  for (double v : values) sum += v;
-  return sum / values.size();
-}
+using geneatlas::bench::mean;
+using geneatlas::bench::percentile;
 
 }  // namespace
 

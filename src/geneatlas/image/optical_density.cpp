@@ -44,11 +44,13 @@ Eigen::Matrix<double, 6, 1> monomials(double u, double v) {
 
 struct Block {
   double u, v;
-  float od;
+  float od;     // mean
+  float floor;  // FlattenOptions::floor_quantile of the block's pixels
 };
 
-// Least-squares quadratic through the blocks in `use`, then once more without the blocks
-// far above it (tissue that reached the initial set).
+// Least-squares quadratic through the means of the blocks in `use`, then once more
+// without the blocks far from it (tissue or dust that reached the set above it, the clear
+// inside of a bubble below it).
 BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> use, int width,
                           int height) {
   BackgroundField field;
@@ -77,7 +79,7 @@ BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> us
     for (float& r : sorted) r = std::abs(r - static_cast<float>(median));
     const double spread = 1.4826 * quantile(sorted, 0.5) + 1e-4;
     for (std::size_t i = 0, k = 0; i < blocks.size(); ++i)
-      if (use[i] && residuals[k++] > median + 3 * spread) use[i] = 0;
+      if (use[i] && std::abs(residuals[k++] - median) > 3 * spread) use[i] = 0;
   }
   return field;
 }
@@ -98,6 +100,29 @@ cv::Mat raw_optical_density(const cv::Mat& image) {
   else
     fill_od<std::uint16_t>(image, lut, od);
   return od;
+}
+
+cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q) {
+  GENEATLAS_ASSERT(field.type() == CV_32F && block_px > 0, "CV_32F field expected");
+  const int bw = std::max(1, field.cols / block_px), bh = std::max(1, field.rows / block_px);
+  const double sx = static_cast<double>(field.cols) / bw, sy = static_cast<double>(field.rows) / bh;
+  cv::Mat out(bh, bw, CV_32F);
+  std::vector<float> samples;
+  for (int by = 0; by < bh; ++by) {
+    const int y0 = static_cast<int>(std::lround(by * sy)),
+              y1 = static_cast<int>(std::lround((by + 1) * sy));
+    for (int bx = 0; bx < bw; ++bx) {
+      const int x0 = static_cast<int>(std::lround(bx * sx)),
+                x1 = static_cast<int>(std::lround((bx + 1) * sx));
+      samples.clear();
+      for (int y = y0; y < y1; y += 2) {
+        const float* row = field.ptr<float>(y);
+        for (int x = x0; x < x1; x += 2) samples.push_back(row[x]);
+      }
+      out.at<float>(by, bx) = static_cast<float>(quantile(samples, q));
+    }
+  }
+  return out;
 }
 
 double quantile(std::vector<float>& values, double q) {
@@ -144,6 +169,7 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
   const int bw = std::max(1, raw_od.cols / block_px), bh = std::max(1, raw_od.rows / block_px);
   cv::Mat low;
   cv::resize(raw_od, low, cv::Size(bw, bh), 0, 0, cv::INTER_AREA);
+  const cv::Mat floors = block_quantiles(raw_od, block_px, options.floor_quantile);
   const double sx = static_cast<double>(raw_od.cols) / bw,
                sy = static_cast<double>(raw_od.rows) / bh;
   std::vector<Block> blocks;
@@ -152,19 +178,23 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
   const int ring = std::max(1, static_cast<int>(0.08 * std::min(bw, bh)));
   for (int by = 0; by < bh; ++by)
     for (int bx = 0; bx < bw; ++bx) {
-      blocks.push_back(
-          {(bx + 0.5) * sx / raw_od.cols, (by + 0.5) * sy / raw_od.rows, low.at<float>(by, bx)});
+      blocks.push_back({(bx + 0.5) * sx / raw_od.cols, (by + 0.5) * sy / raw_od.rows,
+                        low.at<float>(by, bx), floors.at<float>(by, bx)});
       use.push_back(bx < ring || by < ring || bx >= bw - ring || by >= bh - ring);
     }
   BackgroundField field = fit_field(blocks, use, raw_od.cols, raw_od.rows);
-  // Re-select the background as the blocks below an Otsu split of the residual: after
-  // the first fit, tissue stands out above clean glass wherever it lies.
+  // Re-select the background as the blocks whose floor lies below an Otsu split of the
+  // floors' residual: after the first fit, tissue stands out above clean glass wherever
+  // it lies. The darkest 1% (stains) are clipped so that they do not claim a class.
   for (int iteration = 0; iteration < 4; ++iteration) {
     std::vector<float> residual(blocks.size());
     for (std::size_t i = 0; i < blocks.size(); ++i)
-      residual[i] = blocks[i].od -
+      residual[i] = blocks[i].floor -
                     static_cast<float>(field.coefficients.dot(monomials(blocks[i].u, blocks[i].v)));
-    const double split = otsu_threshold(residual);
+    std::vector<float> clipped = residual;
+    const auto clip = static_cast<float>(quantile(clipped, 0.99));
+    for (float& r : clipped) r = std::min(r, clip);
+    const double split = otsu_threshold(clipped);
     std::vector<float> below;
     for (float r : residual)
       if (r < split) below.push_back(r);

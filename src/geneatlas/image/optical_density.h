@@ -27,6 +27,10 @@ struct BackgroundField {
 
 struct FlattenOptions {
   double block_um = 50;  // size of the blocks the background is estimated from
+  // Glass is told from tissue by each block's floor, this quantile of its pixels: the
+  // unstained tissue between stained cells, so that densely expressing tissue does not
+  // form a third class above tissue that would pull the glass/tissue split up.
+  double floor_quantile = 0.2;
 };
 
 struct FlatImage {
@@ -43,6 +47,11 @@ struct FlatImage {
 // holds the same pixels), which spares a full-size buffer.
 FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
                              const FlattenOptions& options = {});
+
+// The q-quantile of each block_px x block_px block of a CV_32F field (every second pixel
+// of every second row), CV_32F of size (cols / block_px, rows / block_px); the last
+// partial blocks are merged into their neighbours.
+cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q);
 
 // Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
 // min and max). Returns the min for a constant sample.

@@ -102,34 +102,34 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   const double sigma = options.smoothing_um / pixel_size_um;
   cv::GaussianBlur(flat_od, seg.smoothed_od, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
 
-  // Levels. Blocks of about 50 µm average the cells into the tissue around them, so an
-  // Otsu split of the block means separates glass from tissue even when the tissue is
-  // faint and the cells are dark. The levels themselves come from full-resolution
-  // samples: background = median of the glass blocks' pixels, tissue = lower quartile of
-  // the tissue blocks' pixels (unstained tissue between the cells).
+  // Levels. Each block of about 50 µm is represented by its floor, a low quantile of its
+  // pixels: the unstained tissue between the cells, so that glass, pale tissue and densely
+  // expressing tissue form two classes (glass and tissue), not three. An Otsu split of the
+  // floors separates them even when the tissue is faint; the darkest 1% (stains) are
+  // clipped. Background = median of the glass blocks' pixels, tissue = median of the
+  // tissue blocks' floors (unstained tissue).
   const int block_px =
       std::max(2, static_cast<int>(std::lround(options.level_block_um / pixel_size_um)));
-  cv::Mat blocks;
-  cv::resize(seg.smoothed_od, blocks,
-             cv::Size(std::max(1, flat_od.cols / block_px), std::max(1, flat_od.rows / block_px)),
-             0, 0, cv::INTER_AREA);
+  const cv::Mat blocks = block_quantiles(seg.smoothed_od, block_px, options.floor_quantile);
   std::vector<float> block_values(blocks.begin<float>(), blocks.end<float>());
   std::vector<float> sorted = block_values;
   const auto clip = static_cast<float>(quantile(sorted, 0.99));
   for (float& v : block_values) v = std::min(v, clip);
   const double split = otsu_threshold(block_values);
-  std::vector<float> below, above;
+  std::vector<float> below, tissue_floors;
+  for (float v : block_values)
+    if (v >= split) tissue_floors.push_back(v);
   const double to_block_x = static_cast<double>(blocks.cols) / flat_od.cols,
                to_block_y = static_cast<double>(blocks.rows) / flat_od.rows;
   for_each_sample(seg.smoothed_od, [&](int x, int y, float value) {
     const int bx = std::min(blocks.cols - 1, static_cast<int>(x * to_block_x));
     const int by = std::min(blocks.rows - 1, static_cast<int>(y * to_block_y));
-    (blocks.at<float>(by, bx) < split ? below : above).push_back(value);
+    if (blocks.at<float>(by, bx) < split) below.push_back(value);
   });
   seg.background_od = quantile(below, 0.5);
   for (float& v : below) v = std::abs(v - static_cast<float>(seg.background_od));
   seg.background_noise_od = 1.4826 * quantile(below, 0.5);
-  seg.tissue_od = above.empty() ? seg.background_od : quantile(above, 0.25);
+  seg.tissue_od = tissue_floors.empty() ? seg.background_od : quantile(tissue_floors, 0.5);
   const double contrast = seg.tissue_od - seg.background_od;
   if (contrast < options.min_contrast_od) {
     seg.threshold_od = seg.background_od + options.min_contrast_od;

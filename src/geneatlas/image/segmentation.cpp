@@ -88,6 +88,20 @@ int border_pixels(const cv::Mat& mask) {
   return count;
 }
 
+// Removes foreground structures narrower than `width_px` (the dark rim of an air bubble, a
+// fibre): an opening, then the pixels within the same distance of what survived it are
+// given back, so that the tissue's corners keep their shape. A bubble's rim touching the
+// section would otherwise close a ring of glass that becomes part of the mask.
+void remove_thin_lines(cv::Mat& foreground, double width_px) {
+  const int size = 2 * static_cast<int>(std::ceil(width_px / 2)) + 1;
+  if (size < 3) return;
+  const cv::Mat square = cv::getStructuringElement(cv::MORPH_RECT, {size, size});
+  cv::Mat kept;
+  cv::morphologyEx(foreground, kept, cv::MORPH_OPEN, square);
+  cv::dilate(kept, kept, square);
+  foreground &= kept;
+}
+
 }  // namespace
 
 Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
@@ -144,6 +158,7 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
 
   cv::Mat foreground;
   cv::compare(seg.smoothed_od, seg.threshold_od, foreground, cv::CMP_GT);
+  remove_thin_lines(foreground, options.max_line_width_um / pixel_size_um);
   std::vector<std::vector<cv::Point>> contours;
   cv::findContours(foreground, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
 

@@ -17,6 +17,7 @@ struct SegmentationOptions {
   double smoothing_um = 3.3;          // Gaussian sigma applied before thresholding
   double level_block_um = 50;         // blocks whose floors are split into glass and tissue
   double floor_quantile = 0.2;        // a block's floor: this quantile of its pixels
+  double max_line_width_um = 15;      // thinner foreground (a bubble's rim, a fibre) is removed
   double min_piece_area_mm2 = 0.01;   // smaller foreground pieces are dust
   double min_piece_fraction = 0.005;  // a kept extra piece has at least this share of the largest
   double max_piece_gap_um = 1000;     // ... lies at most this far from it (bounding boxes)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "geneatlas/core/error.h"
 #include "geneatlas/image/optical_density.h"
@@ -115,7 +116,7 @@ CellLevel level_of(double signal, const CellOptions& options) {
 }  // namespace
 
 CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double pixel_size_um,
-                           const CellOptions& options) {
+                           const CellOptions& options, const cv::Mat& image) {
   GENEATLAS_ASSERT(
       flat_od.type() == CV_32F && tissue.type() == CV_8U && flat_od.size() == tissue.size(),
       "flattened OD and a tissue mask of the same size expected");
@@ -132,19 +133,51 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
   const ReferenceField reference(smoothed, tissue, block_px, options);
   detection.reference_od = reference.global();
 
+  // Peaks are sought on the smoothed OD minus part of its surround (a difference of
+  // Gaussians): the flank of a darker neighbour is a slope there, not a plateau, so a
+  // fainter cell pressed against it keeps a peak of its own.
+  cv::Mat peaks = smoothed;  // shares smoothed's pixels unless replaced below
+  if (options.surround_weight > 0) {
+    peaks = cv::Mat(smoothed.size(), CV_32F);
+    const double surround_sigma = options.surround_sigma_diameters * diameter_px;
+    cv::Mat surround;
+    cv::GaussianBlur(smoothed, surround, cv::Size(0, 0), surround_sigma, surround_sigma,
+                     cv::BORDER_REPLICATE);
+    cv::addWeighted(smoothed, 1.0 + options.surround_weight, surround, -options.surround_weight,
+                    0, peaks);
+  }
   const int r = std::max(1, static_cast<int>(std::lround(0.3 * diameter_px)));
+  // Colour of the unstained tissue: blue minus red OD, median over tissue pixels well
+  // below the cell threshold.
+  std::optional<ChannelOd> colour;
+  double tissue_blue_minus_red = 0;
+  if (!image.empty() && image.channels() == 3) {
+    GENEATLAS_ASSERT(image.size() == flat_od.size(), "image and OD sizes differ");
+    colour.emplace(image);
+    std::vector<float> samples;
+    const int stride = std::max(1, static_cast<int>(std::sqrt(flat_od.total() / 100000.0)));
+    for (int y = 0; y < smoothed.rows; y += stride)
+      for (int x = 0; x < smoothed.cols; x += stride)
+        if (tissue.at<std::uint8_t>(y, x) &&
+            smoothed.at<float>(y, x) - reference.nearest(x, y) < 0.5 * options.low_od)
+          samples.push_back(static_cast<float>(colour->blue_minus_red(x, y)));
+    tissue_blue_minus_red = quantile(samples, 0.5);
+  }
   // A loose pre-test against the nearest block keeps the exact (interpolated) test rare.
   const auto loose = static_cast<float>(0.8 * options.low_od);
   for (int y = r; y < smoothed.rows - r; ++y) {
     const float* s = smoothed.ptr<float>(y);
     const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
     for (int x = r; x < smoothed.cols - r; ++x) {
-      if (!t[x] || s[x] - reference.nearest(x, y) < loose || !is_peak(smoothed, x, y, r)) continue;
+      if (!t[x] || s[x] - reference.nearest(x, y) < loose || !is_peak(peaks, x, y, r)) continue;
       const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
       const double py =
           y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
       const double signal = s[x] - reference.at(px, py);
       if (signal < options.low_od) continue;
+      if (colour && colour->blue_minus_red(x, y, r) - tissue_blue_minus_red >
+                        -options.min_red_excess * signal)
+        continue;
       detection.cells.push_back(
           {Vec2(px, py), level_of(signal, options), static_cast<float>(signal)});
     }

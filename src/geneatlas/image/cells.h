@@ -33,6 +33,13 @@ struct CellOptions {
   double low_od = 0.05;            // signal at least this: a detected (low) cell
   double medium_od = 0.21;
   double high_od = 0.35;
+  double surround_weight = 6;              // peaks on smoothed + w (smoothed - surround)
+  double surround_sigma_diameters = 0.35; // the surround's Gaussian sigma, in cell diameters
+  // Colour test (colour images only): the OD a cell adds must be larger in red than in
+  // blue by at least this fraction of its mean. The NBT/BCIP precipitate of ISH is
+  // blue-purple (it absorbs red far more than blue); brown dust and grey debris on the
+  // tissue are not. Set to a large negative value to switch the test off (another stain).
+  double min_red_excess = 0.2;
   double reference_block_um = 100;           // blocks for the unstained tissue level
   double reference_quantile = 0.2;           // of the tissue OD in a block
   double reference_max_deviation_od = 0.03;  // local reference within this of the image-wide one
@@ -47,8 +54,9 @@ struct CellDetection {
 };
 
 // Detects cells inside `tissue` (CV_8U, non-zero = tissue) on the flattened OD image.
+// `image`: the decoded image the OD came from, for the colour test (empty or grey: none).
 CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double pixel_size_um,
-                           const CellOptions& options = {});
+                           const CellOptions& options = {}, const cv::Mat& image = {});
 
 // (density x tissue area) - expressing cells, floored at 0.
 double estimate_none_cells(double tissue_area_um2, int expressing_cells, double density_per_mm2);

@@ -90,6 +90,27 @@ double BackgroundField::at(double x, double y) const {
   return coefficients.dot(monomials(x / width, y / height));
 }
 
+ChannelOd::ChannelOd(const cv::Mat& bgr) : bgr_(bgr), lut_(od_lookup(bgr.depth())) {
+  GENEATLAS_ASSERT(bgr.channels() == 3 && (bgr.depth() == CV_8U || bgr.depth() == CV_16U),
+                   "8 or 16 bit BGR image expected");
+}
+
+double ChannelOd::blue_minus_red(int x, int y, int r) const {
+  double sum = 0;
+  int count = 0;
+  for (int yy = std::max(0, y - r); yy <= std::min(bgr_.rows - 1, y + r); ++yy)
+    for (int xx = std::max(0, x - r); xx <= std::min(bgr_.cols - 1, x + r); ++xx, ++count) {
+      if (bgr_.depth() == CV_8U) {
+        const auto& p = bgr_.at<cv::Vec3b>(yy, xx);
+        sum += lut_[p[0]] - lut_[p[2]];
+      } else {
+        const auto& p = bgr_.at<cv::Vec3w>(yy, xx);
+        sum += lut_[p[0]] - lut_[p[2]];
+      }
+    }
+  return count ? sum / count : 0;
+}
+
 cv::Mat raw_optical_density(const cv::Mat& image) {
   GENEATLAS_ASSERT(image.depth() == CV_8U || image.depth() == CV_16U, "8 or 16 bit image expected");
   GENEATLAS_ASSERT(image.channels() == 1 || image.channels() == 3, "grey or BGR image expected");

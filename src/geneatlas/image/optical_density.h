@@ -16,6 +16,20 @@ namespace geneatlas::image {
 // (CV_8U or CV_16U, 1 or 3 channels). A black sample counts as half a level.
 cv::Mat raw_optical_density(const cv::Mat& image);
 
+// OD of single channels of a BGR image (8 or 16 bit) at chosen pixels, for colour tests
+// at a few points without a full-size buffer.
+class ChannelOd {
+ public:
+  explicit ChannelOd(const cv::Mat& bgr);
+  // OD of blue minus OD of red, averaged over the (2r+1)^2 window around (x, y) (clamped
+  // to the image).
+  double blue_minus_red(int x, int y, int r = 0) const;
+
+ private:
+  const cv::Mat& bgr_;
+  std::vector<float> lut_;
+};
+
 // The background's OD as a quadratic polynomial of the pixel position, in coordinates
 // normalised by the image size (u = x / width, v = y / height; pixels, y down).
 struct BackgroundField {

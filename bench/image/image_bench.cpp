@@ -62,7 +62,8 @@ void BM_Boundary(benchmark::State& state) {
 void BM_Cells(benchmark::State& state) {
   const Fixture& f = fixture();
   for (auto _ : state)
-    benchmark::DoNotOptimize(detect_cells(f.flat.od, f.segmentation.mask, kDefaultPixelSizeUm));
+    benchmark::DoNotOptimize(detect_cells(f.flat.od, f.segmentation.mask, kDefaultPixelSizeUm, {},
+                                          f.section.image));
 }
 
 void BM_InternalEdges(benchmark::State& state) {

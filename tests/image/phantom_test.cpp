@@ -1,6 +1,7 @@
 // The analysis measured on small phantoms of the ellipse test atlas (tests/phantom) with
-// uneven illumination and dust, against the phantom's truth, at the goals of issue 5;
-// bench/image/phantom_report measures every artefact on the default atlas at full size.
+// every artefact (uneven illumination, dust, contamination stains, air bubbles, a tear, a
+// missing piece), against the phantom's truth, at the goals of issue 5; bad-mode phantoms
+// must be flagged. bench/image/phantom_report measures the default atlas at full size.
 #include <gtest/gtest.h>
 
 #include "ellipse_atlas.h"
@@ -32,17 +33,37 @@ PhantomScore analyse(const phantom::Phantom& p) {
                        options.cells.cell_diameter_um / 2 / options.pixel_size_um);
 }
 
+void expect_goals_met(std::uint64_t seed, const char* artefacts) {
+  const phantom::Phantom p = small_phantom(seed, phantom::Artefacts::parse(artefacts, seed));
+  SCOPED_TRACE(::testing::Message() << "seed " << seed << ", " << p.truth.artefacts.to_string());
+  const PhantomScore s = analyse(p);
+  std::printf("seed %llu %s: Dice %.4f, boundary %.3f px, normals %.2f deg, F1 %.3f, levels %.3f\n",
+              static_cast<unsigned long long>(seed), p.truth.artefacts.to_string().c_str(),
+              s.tissue_dice, s.boundary.mean_distance_px, s.boundary.median_normal_error_deg,
+              s.cells.f1(), s.cells.level_accuracy());
+  EXPECT_FALSE(s.flagged);
+  EXPECT_GE(s.tissue_dice, 0.99);
+  EXPECT_LE(s.boundary.mean_distance_px, 1.0);
+  EXPECT_LE(s.boundary.median_normal_error_deg, 5.0);
+  EXPECT_GT(s.cells.truth, 100);
+  EXPECT_GE(s.cells.f1(), 0.9);
+  EXPECT_GE(s.cells.level_accuracy(), 0.9);
+}
+
 TEST(ImageOnPhantoms, SegmentationBoundaryAndCellsMatchTheTruth) {
-  for (std::uint64_t seed : {3, 4}) {
-    const phantom::Phantom p = small_phantom(seed, phantom::Artefacts::parse("illumination,dust", seed));
-    SCOPED_TRACE(::testing::Message() << "seed " << seed << ", " << p.truth.artefacts.to_string());
-    const PhantomScore s = analyse(p);
-    EXPECT_GE(s.tissue_dice, 0.99);
-    EXPECT_LE(s.boundary.mean_distance_px, 1.0);
-    EXPECT_LE(s.boundary.median_normal_error_deg, 5.0);
-    EXPECT_GT(s.cells.truth, 100);
-    EXPECT_GE(s.cells.f1(), 0.9);
-    EXPECT_GE(s.cells.level_accuracy(), 0.9);
+  for (std::uint64_t seed : {3, 4}) expect_goals_met(seed, "illumination,dust");
+}
+
+TEST(ImageOnPhantoms, GoalsHoldWithEveryArtefact) {
+  for (std::uint64_t seed : {3, 4, 5, 6}) expect_goals_met(seed, "all");
+}
+
+TEST(ImageOnPhantoms, BadModeIsFlagged) {
+  for (std::uint64_t seed : {3, 4, 5, 6}) {
+    phantom::Artefacts artefacts = phantom::Artefacts::parse("all", seed);
+    artefacts.bad = true;
+    const phantom::Phantom p = small_phantom(seed, artefacts);
+    EXPECT_TRUE(analyse(p).flagged) << "seed " << seed;
   }
 }
 

@@ -221,9 +221,10 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   if (contamination > options.contamination_fraction)
     issues.push_back(
         {QualityFlag::heavy_contamination,
-         fmt::format(
-             "dark material outside the tissue covers {:.1f}% of the tissue area (limit {:.1f}%)",
-             100 * contamination, 100 * options.contamination_fraction)});
+         fmt::format("dark material outside the tissue: {:.2f} mm², {:.1f}% of the tissue's "
+                     "{:.2f} mm² (limit {:.1f}%)",
+                     seg.contamination_um2 * 1e-6, 100 * contamination, seg.area_um2 * 1e-6,
+                     100 * options.contamination_fraction)});
   std::vector<cv::Point> hull;
   cv::convexHull(seg.outlines[0], hull);
   seg.solidity = cv::contourArea(seg.outlines[0]) / std::max(1.0, cv::contourArea(hull));

@@ -31,3 +31,10 @@ add_test(NAME cli_demo_small
          COMMAND geneatlas demo --genes 6 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
 set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300
                      FIXTURES_SETUP demo_database)
+
+# Re-counting after a corrected fit, on a copy of the small demo database.
+add_executable(store_recount_test recount_test.cpp)
+target_link_libraries(store_recount_test PRIVATE geneatlas::store geneatlas_test_config GTest::gtest_main)
+target_compile_options(store_recount_test PRIVATE -Wall -Wextra)
+target_compile_definitions(store_recount_test PRIVATE GENEATLAS_DEMO_DB="${CMAKE_CURRENT_BINARY_DIR}/demo_small/demo.db")
+gtest_discover_tests(store_recount_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED demo_database)

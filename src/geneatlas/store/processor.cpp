@@ -66,6 +66,25 @@ QuadCounting count_cells(const subdiv::Level& fine, const Positions& fine_positi
   return out;
 }
 
+QuadCounting count_analysis(const image::ImageAnalysis& analysis, const subdiv::Hierarchy& fine,
+                            const Positions& vertices, const image::AnalysisOptions& options) {
+  std::vector<LocatedCell> cells;
+  cells.reserve(analysis.cells.cells.size());
+  for (const image::Cell& c : analysis.cells.cells)
+    cells.push_back({c.position + kImageToFitFrame, to_expression_level(c.level)});
+  const image::CellCounter tissue(analysis.segmentation.tissue, {}, analysis.pixel_size_um,
+                                  options.cells.density_per_mm2);
+  const auto tissue_area = [&](const std::array<Vec2, 4>& corners) {
+    Positions polygon(4, 2);
+    for (int i = 0; i < 4; ++i) polygon.row(i) = (corners[i] - kImageToFitFrame).transpose();
+    return tissue.tissue_area_um2(polygon);
+  };
+  QuadCounting counted = count_cells(fine.level(kFineLevel), fine.positions(vertices, kFineLevel), cells, tissue_area,
+                                     options.cells.density_per_mm2);
+  counted.counts.level = kFineLevel;
+  return counted;
+}
+
 ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, ProcessorOptions options) {
   if (sections.empty()) throw Error("ingest: no atlas sections to fit images to");
   auto models = std::make_shared<std::vector<std::unique_ptr<SectionModel>>>();
@@ -115,21 +134,7 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
     for (const auto& reason : result.reasons) e.flags.push_back(reason);
 
     const auto count_start = std::chrono::steady_clock::now();
-    std::vector<LocatedCell> cells;
-    cells.reserve(analysis.cells.cells.size());
-    for (const image::Cell& c : analysis.cells.cells)
-      cells.push_back({c.position + kImageToFitFrame, to_expression_level(c.level)});
-    const image::CellCounter tissue(analysis.segmentation.tissue, {}, analysis.pixel_size_um,
-                                    options.analysis.cells.density_per_mm2);
-    const auto tissue_area = [&](const std::array<Vec2, 4>& corners) {
-      Positions polygon(4, 2);
-      for (int i = 0; i < 4; ++i) polygon.row(i) = (corners[i] - kImageToFitFrame).transpose();
-      return tissue.tissue_area_um2(polygon);
-    };
-    const Positions fine_positions = model.fine.positions(result.vertices, kFineLevel);
-    QuadCounting counted = count_cells(model.fine.level(kFineLevel), fine_positions, cells, tissue_area,
-                                       options.analysis.cells.density_per_mm2);
-    counted.counts.level = kFineLevel;
+    QuadCounting counted = count_analysis(analysis, model.fine, result.vertices, options.analysis);
     e.counts = std::move(counted.counts);
     e.timings["count"] = seconds_since(count_start);
     e.fit["cells_outside"] = counted.cells_outside;

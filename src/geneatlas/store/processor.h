@@ -45,6 +45,13 @@ QuadCounting count_cells(const subdiv::Level& fine, const Positions& fine_positi
                          const std::function<double(const std::array<Vec2, 4>&)>& tissue_area_um2,
                          double density_per_mm2);
 
+// The counting stage of an ingest: the analysis's cells, and its tissue for the "none"
+// estimate, counted into the level-kFineLevel quads of the mesh whose level-0 vertices are
+// `vertices` (the fit's pixel frame). `fine` is the section's hierarchy up to that level.
+// Used by the processor and by a re-count after a corrected fit (recount.h).
+QuadCounting count_analysis(const image::ImageAnalysis& analysis, const subdiv::Hierarchy& fine,
+                            const Positions& vertices, const image::AnalysisOptions& options);
+
 // The processor for `sections` (level-0 atlases; at least one). Per-section precomputation
 // (fitters, level-5 topology) happens here, once; the processor is then called from
 // several threads.

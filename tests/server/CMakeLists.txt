@@ -5,7 +5,7 @@ geneatlas_add_test(server_http_test SOURCES http_server_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
 if(TARGET geneatlas_store AND TARGET geneatlas_query)
   geneatlas_add_test(server_database_test SOURCES database_backend_test.cpp
-                     DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
+                     DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB SQLite::SQLite3)
 endif()
 geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas)

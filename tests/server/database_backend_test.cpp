@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <condition_variable>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -12,8 +13,10 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <opencv2/imgcodecs.hpp>
+#include <sqlite3.h>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/server/http_error.h"
 #include "geneatlas/server/http_server.h"
 #include "server/fake_backend.h"
 #include "server/test_atlas.h"
@@ -154,34 +157,89 @@ TEST_F(DatabaseServer, PaperQueries) {
   }
 }
 
-// Readers are answered while an ingest writes; the next query sees the new gene.
+// Readers are answered while another connection holds the database's write lock (as an
+// ingest does while it stores an image), and while images are added one after another;
+// the next query sees the new gene.
 TEST_F(DatabaseServer, ReadersWhileAnIngestWrites) {
+  std::mutex mutex;
+  std::condition_variable changed;
+  bool locked = false, readers_done = false;
   std::atomic<int> ok{0};
-  std::vector<std::thread> readers;
   std::thread writer([&] {
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(file_.c_str(), &raw), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(raw, "BEGIN IMMEDIATE; INSERT INTO meta(key, value) VALUES ('writer', 'busy')", nullptr,
+                           nullptr, nullptr),
+              SQLITE_OK);
+    {
+      std::unique_lock lock(mutex);
+      locked = true;
+      changed.notify_all();
+      changed.wait(lock, [&] { return readers_done; });
+    }
+    EXPECT_EQ(sqlite3_exec(raw, "ROLLBACK", nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(raw);
     auto db = store::Database::open(file_, store::OpenMode::read_write);
     const auto genes = test::test_genes();
     test::TestGene copy = *std::find_if(genes.begin(), genes.end(), [](const auto& g) { return g.name == "Npy"; });
-    copy.name = "Zz1";  // Npy's pattern under a name that sorts last
-    add_test_image(db, file_.parent_path(), copy, 1000);
+    for (int i = 0; i < 5; ++i) {
+      copy.name = fmt::format("Zz{}", i + 1);  // Npy's pattern under names that sort last
+      add_test_image(db, file_.parent_path(), copy, 1000 + i);
+    }
   });
-  for (int t = 0; t < 4; ++t)
-    readers.emplace_back([&] {
-      httplib::Client c("127.0.0.1", port_);
-      for (int i = 0; i < 10; ++i) {
-        const auto map = c.Get("/api/genes/Gad1/expression?section=6&level=2");
-        const auto answer = c.Post("/api/query", R"({"section": 6, "regions": ["TH"], "target": "high", "top": 3})", "application/json");
-        if (map && map->status == 200 && answer && answer->status == 200) ++ok;
-      }
-    });
+  const auto read = [&](int rounds) {
+    httplib::Client c("127.0.0.1", port_);
+    for (int i = 0; i < rounds; ++i) {
+      const auto map = c.Get("/api/genes/Gad1/expression?section=6&level=2");
+      const auto answer = c.Post("/api/query", R"({"section": 6, "regions": ["TH"], "target": "high", "top": 3})", "application/json");
+      if (map && map->status == 200 && answer && answer->status == 200) ++ok;
+    }
+  };
+  {
+    std::unique_lock lock(mutex);
+    changed.wait(lock, [&] { return locked; });
+  }
+  std::vector<std::thread> readers;
+  for (int t = 0; t < 4; ++t) readers.emplace_back(read, 5);
+  for (auto& r : readers) r.join();
+  EXPECT_EQ(ok, 20) << "every read answered while the write lock was held";
+  {
+    std::lock_guard lock(mutex);
+    readers_done = true;
+    changed.notify_all();
+  }
+  readers.clear();
+  for (int t = 0; t < 4; ++t) readers.emplace_back(read, 10);  // while the images are added
   writer.join();
   for (auto& r : readers) r.join();
-  EXPECT_EQ(ok, 40);
+  EXPECT_EQ(ok, 60);
   const json hot_spot = query({{"section", 6}, {"regions", {"Thalamus"}}, {"target", "high"},
-                               {"region_paint", {{"level", 1}, {"quads", {16}}}}, {"top", 3}});
-  ASSERT_EQ(hot_spot["results"].size(), 3u);
-  EXPECT_EQ(hot_spot["results"][2]["gene"], "Zz1");
-  EXPECT_EQ(hot_spot["results"][2]["error"], 0.0);
+                               {"region_paint", {{"level", 1}, {"quads", {16}}}}, {"top", 7}});
+  ASSERT_EQ(hot_spot["results"].size(), 7u);
+  EXPECT_EQ(hot_spot["results"][6]["gene"], "Zz5");
+  EXPECT_EQ(hot_spot["results"][6]["error"], 0.0);
+}
+
+// Saving a fit re-counts from the image file: one that is not the ingested image (here:
+// a test picture stored under a made-up content hash) is refused and nothing changes.
+TEST(DatabaseBackendSave, RefusesAnImageWhoseFileChanged) {
+  const auto file = make_database(std::filesystem::temp_directory_path() / fmt::format("geneatlas_server_save_{}", ::getpid()));
+  DatabaseBackend backend(file);
+  const ImageSummary before = backend.image(1);
+  const Positions fitted = backend.fitted_control_points(1);
+  Positions points = fitted;
+  points(0, 0) += 1;
+  try {
+    backend.save_fit(1, points);
+    ADD_FAILURE() << "saved a fit of a changed file";
+  } catch (const HttpError& e) {
+    EXPECT_EQ(e.status(), 409);
+    EXPECT_NE(std::string(e.what()).find("has changed since it was ingested"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(backend.fitted_control_points(1) == fitted);
+  EXPECT_EQ(backend.image(1).cells, before.cells);
+  EXPECT_FALSE(backend.image(1).corrected);
+  std::filesystem::remove_all(file.parent_path());
 }
 
 TEST(OpenDatabase, RefusesAFileThatIsNotOne) {

@@ -117,7 +117,7 @@ server::ImageSummary FakeBackend::image(std::int64_t id) const {
   std::lock_guard lock(mutex_);
   return {id, g.name, kSection, fmt::format("{}_s06.png", g.name), flagged ? "flagged" : "ok",
           flagged ? std::vector<std::string>{"fit error 0.11 above 0.08"} : std::vector<std::string>{},
-          flagged ? 0.11 : 0.03, true, kImageSize, kImageSize, cells_.at(id)};
+          flagged ? 0.11 : 0.03, true, kImageSize, kImageSize, cells_.at(id), corrected_.contains(id)};
 }
 
 std::vector<server::ImageSummary> FakeBackend::images(const std::optional<std::string>& name, std::optional<int> section) const {
@@ -165,6 +165,7 @@ server::ImageSummary FakeBackend::save_fit(std::int64_t id, const Positions& con
     std::lock_guard lock(mutex_);
     fits_[id] = control_points;
     cells_[id] = cells;
+    corrected_.insert(id);
   }
   return image(id);
 }

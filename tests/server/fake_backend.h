@@ -12,6 +12,7 @@
 // atlas at 10 um per pixel. Queries are answered by brute force at level 5 (L1 of average
 // levels; chi-squared of counts).
 #include <map>
+#include <set>
 #include <mutex>
 
 #include "geneatlas/server/expression_backend.h"
@@ -57,6 +58,7 @@ class FakeBackend final : public server::ExpressionBackend {
   std::vector<Gene> genes_;  // sorted by name
   mutable std::mutex mutex_;
   std::map<std::int64_t, Positions> fits_;  // image id (1 + gene index) -> control points
+  std::set<std::int64_t> corrected_;        // images whose fit was saved
   std::map<std::int64_t, std::int64_t> cells_;
 };
 

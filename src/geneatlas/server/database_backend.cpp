@@ -8,6 +8,7 @@
 
 #include "geneatlas/query/query.h"
 #include "geneatlas/server/http_error.h"
+#include "geneatlas/store/recount.h"
 
 namespace geneatlas::server {
 
@@ -32,14 +33,30 @@ class DatabaseBackend::Connection {
   std::optional<store::Database> db_;
 };
 
-namespace {
+// A section's query source, borrowed for one query and handed back to the section's pool
+// unless the section's images changed meanwhile.
+class DatabaseBackend::SourceLease {
+ public:
+  SourceLease(const DatabaseBackend& owner, int section, SourceKey key, std::unique_ptr<query::DatabaseSource> source)
+      : owner_(owner), section_(section), key_(std::move(key)), source_(std::move(source)) {}
+  ~SourceLease() {
+    std::lock_guard lock(owner_.mutex_);
+    SectionSources& pool = owner_.sources_[section_];
+    if (pool.key == key_) pool.idle.push_back(std::move(source_));
+  }
+  SourceLease(const SourceLease&) = delete;
+  SourceLease& operator=(const SourceLease&) = delete;
+  const query::DatabaseSource* operator->() const { return source_.get(); }
+  const query::DatabaseSource& operator*() const { return *source_; }
 
-query::QuadCounts to_query_counts(const store::CellCounts& c) {
-  const auto clamp = [](std::uint32_t v) { return static_cast<std::uint16_t>(std::min<std::uint32_t>(v, 65535)); };
-  using L = store::ExpressionLevel;
-  return {clamp(c[static_cast<int>(L::high)]), clamp(c[static_cast<int>(L::medium)]), clamp(c[static_cast<int>(L::low)]),
-          clamp(c[static_cast<int>(L::none)])};
-}
+ private:
+  const DatabaseBackend& owner_;
+  int section_;
+  SourceKey key_;
+  std::unique_ptr<query::DatabaseSource> source_;
+};
+
+namespace {
 
 query::Level to_query_level(int value) { return static_cast<query::Level>(value); }
 
@@ -155,15 +172,11 @@ cv::Mat DatabaseBackend::image_pixels(std::int64_t id) const {
 Positions DatabaseBackend::fitted_control_points(std::int64_t id) const {
   auto db = connect();
   const store::ImageRecord r = record(*db, id);
-  const auto vertices = r.fit.find("vertices");
-  if (r.fit.is_null() || vertices == r.fit.end() || !vertices->is_array())
-    throw not_found(fmt::format("image {} has no fit", id));
-  Positions points(static_cast<Eigen::Index>(vertices->size()), 2);
-  for (std::size_t i = 0; i < vertices->size(); ++i) {
-    points(static_cast<Eigen::Index>(i), 0) = (*vertices)[i].at(0).get<double>();
-    points(static_cast<Eigen::Index>(i), 1) = (*vertices)[i].at(1).get<double>();
+  try {
+    return store::fit_vertices(r.fit, fmt::format("image {}", id));
+  } catch (const Error& e) {
+    throw not_found(e.what());
   }
-  return points;
 }
 
 OpenedDatabase open_database(const std::filesystem::path& file) {
@@ -171,35 +184,48 @@ OpenedDatabase open_database(const std::filesystem::path& file) {
   return {backend->sections(), backend};
 }
 
-ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions&) {
-  throw HttpError(501, fmt::format("image {}: re-counting a corrected fit needs the store's image processing, "
-                                   "which this build of the server does not call yet", id));
-}
-
-std::shared_ptr<const query::InMemorySource> DatabaseBackend::query_source(store::Database& db, int section) const {
-  if (!db.has_section(section)) throw not_found(fmt::format("the database has no section {}", section));
-  const std::vector<store::ExpressionRef> refs = db.expressions(section);
-  std::vector<std::int64_t> image_ids;
-  for (const store::ExpressionRef& ref : refs) image_ids.push_back(ref.image_id);
+ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions& control_points) {
+  std::lock_guard write_lock(write_mutex_);
+  store::Database db = store::Database::open(file_, store::OpenMode::read_write);
+  record(db, id);
+  try {
+    store::recount_image(db, id, control_points);
+  } catch (const Error& e) {
+    // The points were checked against the image already: what is left is the image file
+    // (missing, changed since the ingest) or the database refusing the write.
+    throw HttpError(409, e.what());
+  }
   {
     std::lock_guard lock(mutex_);
-    if (auto it = sources_.find(section); it != sources_.end() && it->second.image_ids == image_ids) return it->second.source;
+    ++recounts_;
   }
-  std::vector<query::GeneCounts> genes;
-  for (const store::ExpressionRef& ref : refs) {
-    query::GeneCounts g{ref.gene_name, {}};
-    for (const store::CellCounts& c : db.image_counts(ref.image_id, store::kFineLevel).quads) g.finest.push_back(to_query_counts(c));
-    genes.push_back(std::move(g));
+  return summary(db, db.image(id));
+}
+
+DatabaseBackend::SourceLease DatabaseBackend::query_source(store::Database& db, int section) const {
+  if (!db.has_section(section)) throw not_found(fmt::format("the database has no section {}", section));
+  SourceKey key;
+  for (const store::ExpressionRef& ref : db.expressions(section)) key.image_ids.push_back(ref.image_id);
+  {
+    std::lock_guard lock(mutex_);
+    key.recounts = recounts_;
+    SectionSources& pool = sources_[section];
+    if (!(pool.key == key)) pool = {key, {}};
+    if (!pool.idle.empty()) {
+      std::unique_ptr<query::DatabaseSource> source = std::move(pool.idle.back());
+      pool.idle.pop_back();
+      return SourceLease(*this, section, std::move(key), std::move(source));
+    }
   }
-  auto source = std::make_shared<const query::InMemorySource>(db.section_atlas(section), std::move(genes));
-  std::lock_guard lock(mutex_);
-  sources_[section] = {std::move(image_ids), source};
-  return source;
+  // Its own connection: a source reads level-5 data of its candidates while it is used.
+  auto source = std::make_unique<query::DatabaseSource>(
+      std::make_shared<const store::Database>(store::Database::open(file_, store::OpenMode::read_only)), section);
+  return SourceLease(*this, section, std::move(key), std::move(source));
 }
 
 QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
   auto db = connect();
-  const auto source = query_source(*db, request.section);
+  const SourceLease source = query_source(*db, request.section);
   query::Query q;
   q.section = request.section;
   for (int id : request.region_ids) q.regions.push_back(source->atlas().regions[source->atlas().region_index(id)].name);

@@ -3,9 +3,12 @@
 // engine: what `geneatlas serve --db DB` answers with.
 //
 // Each request thread borrows its own read-only SQLite connection from a pool (WAL mode
-// lets them read while an ingest writes). Queries run on an in-memory query source per
-// section, built from the database on first use and rebuilt when the images chosen for
-// the section change (an ingest added one).
+// lets them read while an ingest writes). Queries run on the query module's
+// DatabaseSource (query/store_source.h), the same source as the CLI's: one per running
+// query (a source is used by one thread at a time), kept in a pool per section and
+// replaced when the images chosen for the section change (an ingest added one, a
+// corrected fit re-counted one). Saving a corrected fit opens a read-write connection
+// for the one transaction of store::recount_image.
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -13,7 +16,7 @@
 #include <vector>
 
 #include "geneatlas/atlas/atlas.h"
-#include "geneatlas/query/memory_source.h"
+#include "geneatlas/query/store_source.h"
 #include "geneatlas/server/expression_backend.h"
 #include "geneatlas/server/open_database.h"
 #include "geneatlas/store/database.h"
@@ -39,20 +42,30 @@ class DatabaseBackend final : public ExpressionBackend {
 
  private:
   class Connection;
+  class SourceLease;
   Connection connect() const;
   store::GeneInfo gene(store::Database& db, const std::string& name) const;
   store::ImageRecord record(store::Database& db, std::int64_t id) const;
   ImageSummary summary(store::Database& db, const store::ImageRecord& record) const;
-  std::shared_ptr<const query::InMemorySource> query_source(store::Database& db, int section) const;
+  SourceLease query_source(store::Database& db, int section) const;
 
   std::filesystem::path file_;
   mutable std::mutex mutex_;
   mutable std::vector<store::Database> idle_;  // read-only connections not in use
-  struct CachedSource {
-    std::vector<std::int64_t> image_ids;  // the images it was built from, by gene name
-    std::shared_ptr<const query::InMemorySource> source;
+  // What a section's sources were built from: the chosen images and the number of fits
+  // this backend had re-counted by then.
+  struct SourceKey {
+    std::vector<std::int64_t> image_ids;
+    std::uint64_t recounts = 0;
+    bool operator==(const SourceKey&) const = default;
   };
-  mutable std::map<int, CachedSource> sources_;
+  struct SectionSources {
+    SourceKey key;
+    std::vector<std::unique_ptr<query::DatabaseSource>> idle;
+  };
+  mutable std::map<int, SectionSources> sources_;
+  std::uint64_t recounts_ = 0;  // guarded by mutex_
+  std::mutex write_mutex_;      // one corrected fit saved at a time
 };
 
 }  // namespace geneatlas::server

@@ -36,6 +36,7 @@ struct ImageSummary {
   bool used = false;                // the image the gene's expression at its section comes from
   int width = 0, height = 0;        // pixels
   std::int64_t cells = 0;           // cells counted in the fitted mesh
+  bool corrected = false;           // its fit was corrected by hand (PUT .../fit)
 };
 
 // A gene's expression at one section and level, per quad in quad-tree order.

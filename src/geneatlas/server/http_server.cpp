@@ -83,7 +83,7 @@ json image_json(const ImageSummary& image) {
           {"file", image.file},     {"status", image.status}, {"flags", image.flags},
           {"fit_error", image.fit_error ? json(*image.fit_error) : json()},
           {"used", image.used},     {"width", image.width},   {"height", image.height},
-          {"cells", image.cells}};
+          {"cells", image.cells},   {"corrected", image.corrected}};
 }
 
 void send_error(httplib::Response& res, int status, const std::string& message) {

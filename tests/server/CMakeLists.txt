@@ -25,4 +25,13 @@ if(NODE_EXECUTABLE)
                    --server $<TARGET_FILE:serve_fake>
                    --out ${CMAKE_CURRENT_BINARY_DIR}/browser_artifacts)
   set_tests_properties(server_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
+  # The issue's walk-through on the small demo database (CTest fixture from tests/store).
+  if(TARGET geneatlas_store AND TARGET geneatlas_query)
+    add_test(NAME server_browser_demo_test
+             COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/page_test.mjs
+                     --geneatlas $<TARGET_FILE:geneatlas> --db ${PROJECT_BINARY_DIR}/tests/store/demo_small/demo.db
+                     --out ${CMAKE_CURRENT_BINARY_DIR}/browser_demo_artifacts)
+    set_tests_properties(server_browser_demo_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180
+                         FIXTURES_REQUIRED demo_database)
+  endif()
 endif()

@@ -110,6 +110,7 @@ ImageSummary DatabaseBackend::summary(store::Database& db, const store::ImageRec
   s.fit_error = r.fit_error;
   s.width = r.width;
   s.height = r.height;
+  s.corrected = r.fit.is_object() && r.fit.contains("corrected");
   if (r.section && r.status != store::ImageStatus::failed) {
     if (const auto g = db.find_gene(r.gene)) {
       const auto chosen = db.chosen_image(g->id, *r.section);  // the queries' choice

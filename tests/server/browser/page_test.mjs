@@ -1,16 +1,20 @@
 // The page in a real browser: Debian's chromium driven by playwright-core (no browser is
 // downloaded). Starts a server on a free port: the test server over the in-memory
 // FakeBackend (--server BIN), or `geneatlas serve --db DB` (--geneatlas BIN --db DB, e.g. on
-// the demo database). Then it does the paper's figure-12 query by hand: select the
-// thalamus, paint a hot spot in its lower-left corner, run the query and check the ranked
-// list against the API's own answer; open the best gene's image, drag a control point and
-// save with the token; and the figure-13 query: genes similar to Neurod6 over the cortex,
-// the gene found by search-as-you-type. A screenshot of each step goes to --out.
+// the demo database, served from a private copy so that the saved fit changes nothing
+// else). Then it does the paper's figure-12 query by hand: select the thalamus, paint a
+// hot spot in its lower-left corner, run the query and check the ranked list against the
+// API's own answer; open the best gene's image, drag a control point and save with the
+// token (the image is re-counted: the API then shows the new fit, marked corrected); and
+// the figure-13 query: genes similar to a reference gene over the cortex, the gene found
+// by search-as-you-type (--similar GENE; default Neurod6 on the test server, and on a
+// database the first gene by name whose image the queries use). A screenshot of each
+// step goes to --out.
 //
-// usage: node page_test.mjs (--server BIN | --geneatlas BIN --db DB) --out DIR [--section 6]
+// usage: node page_test.mjs (--server BIN | --geneatlas BIN --db DB) --out DIR [--section 6] [--similar GENE]
 // exit 0 pass, 1 fail, 77 skipped (no chromium, or playwright-core cannot be installed).
 import { execFileSync, spawn } from 'node:child_process';
-import { existsSync, mkdirSync, mkdtempSync } from 'node:fs';
+import { copyFileSync, existsSync, mkdirSync, mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import path from 'node:path';
 import { fileURLToPath, pathToFileURL } from 'node:url';
@@ -45,9 +49,18 @@ async function loadPlaywright() {
   return import(pathToFileURL(entry).href);
 }
 
-function startServer(options) {
-  const [binary, serveArgs] = options.db
-    ? [options.geneatlas, ['serve', '--db', options.db]]
+// A copy of the database (and its write-ahead log) in a fresh folder.
+function privateCopy(db) {
+  const dir = mkdtempSync(path.join(tmpdir(), 'geneatlas-browser-db-'));
+  const file = path.join(dir, path.basename(db));
+  copyFileSync(db, file);
+  if (existsSync(`${db}-wal`)) copyFileSync(`${db}-wal`, `${file}-wal`);
+  return { dir, file };
+}
+
+function startServer(options, db) {
+  const [binary, serveArgs] = db
+    ? [options.geneatlas, ['serve', '--db', db]]
     : [options.server, []];
   return new Promise((resolve, reject) => {
     const child = spawn(binary, [...serveArgs, '--port', '0', '--token', TOKEN], { stdio: ['ignore', 'ignore', 'pipe'] });
@@ -57,6 +70,7 @@ function startServer(options) {
       const m = text.match(/serving on (http:\/\/[^/]+\/)/);
       if (m) resolve({ child, url: m[1] });
     });
+    child.on('error', (e) => reject(new Error(`cannot start ${binary}: ${e.message}`)));
     child.on('exit', (code) => reject(new Error(`geneatlas serve exited with ${code}: ${text}`)));
     setTimeout(() => reject(new Error(`geneatlas serve did not start: ${text}`)), 15000);
   });
@@ -81,7 +95,8 @@ async function main() {
     process.exit(SKIP);
   }
   mkdirSync(options.out, { recursive: true });
-  const server = await startServer(options);
+  const copy = options.db ? privateCopy(options.db) : null;
+  const server = await startServer(options, copy && copy.file);
   // A fresh profile each run (playwright passes it as --user-data-dir).
   const browser = await playwright.chromium.launchPersistentContext(mkdtempSync(path.join(tmpdir(), 'geneatlas-chromium-')), {
     executablePath: CHROMIUM,
@@ -91,16 +106,17 @@ async function main() {
            '--disable-component-update', '--disable-sync'],
   });
   try {
-    await walkThrough(browser, server.url, options.out, options.section);
+    await walkThrough(browser, server.url, options);
   } finally {
     await browser.close();
     server.child.kill('SIGTERM');
+    if (copy) rmSync(copy.dir, { recursive: true, force: true });
   }
   console.log(`${checks - failures} passed, ${failures} failed`);
   process.exit(failures ? 1 : 0);
 }
 
-async function walkThrough(browser, url, out, section) {
+async function walkThrough(browser, url, { out, section, similar }) {
   const page = await browser.newPage();
   const pageErrors = [];
   page.on('pageerror', (e) => pageErrors.push(e.message));
@@ -180,7 +196,8 @@ async function walkThrough(browser, url, out, section) {
 
   if (health.database && answer.status === 200 && answer.body.results.length) {
     await correctAFit(page, shot, answer.body.results[0].gene, api);
-    await similarToGene(page, shot, api);
+    const used = (await api(`/api/images?section=${section}`)).body.filter((i) => i.used).map((i) => i.gene).sort();
+    await similarToGene(page, shot, api, similar || (used.includes('Neurod6') ? 'Neurod6' : used[0]));
   } else {
     console.log('note: no expression database, so images, the fit correction and gene targets were not exercised');
   }
@@ -202,23 +219,23 @@ async function compareWithApi(page, body, api, what) {
   return answer;
 }
 
-// 7. Figure 13: select the cortex, find Neurod6 by typing its first letters, run.
-async function similarToGene(page, shot, api) {
+// 7. Figure 13: select the cortex, find the reference gene by typing its first letters, run.
+async function similarToGene(page, shot, api, reference) {
   await page.click('#clear-paint');
   await page.fill('#region-name', 'Isocortex');
   await page.press('#region-name', 'Enter');
   await page.check('input[name="target"][value="gene"]');
   await page.click('#target-gene');
-  await page.keyboard.type('Neu');
-  await page.waitForFunction(() => [...document.querySelectorAll('#gene-names option')].some((o) => o.value === 'Neurod6'));
-  check(true, 'search-as-you-type suggests Neurod6');
-  await page.fill('#target-gene', 'Neurod6');
+  await page.keyboard.type(reference.slice(0, 3));
+  await page.waitForFunction((g) => [...document.querySelectorAll('#gene-names option')].some((o) => o.value === g), reference);
+  check(true, `search-as-you-type suggests ${reference}`);
+  await page.fill('#target-gene', reference);
   const [request] = await Promise.all([page.waitForRequest((r) => r.url().endsWith('/api/query')), page.click('#run-query')]);
   const body = JSON.parse(request.postData());
-  check(body.target.gene === 'Neurod6' && body.regions[0] === 'Isocortex', 'query is Neurod6 over the isocortex');
+  check(body.target.gene === reference && body.regions[0] === 'Isocortex', `query is ${reference} over the isocortex`);
   const answer = await compareWithApi(page, body, api, 'figure 13');
-  check(answer.status === 200 && answer.body.results.every((r) => r.gene !== 'Neurod6'), 'Neurod6 itself is left out');
-  await shot('08_similar_to_neurod6.png');
+  check(answer.status === 200 && answer.body.results.every((r) => r.gene !== reference), `${reference} itself is left out`);
+  await shot('08_similar_gene.png');
 }
 
 // 5-6. Open the gene's image, drag a control point, save with the token: re-counted.
@@ -230,16 +247,15 @@ async function correctAFit(page, shot, gene, api) {
   const before = (await api(`/api/images/${imageId}/fit`)).body.control_points;
   await page.check('#edit-fit');
   const stack = await page.locator('#correction').boundingBox();
-  // The control point nearest the middle of the mesh, so a small move cannot fold it.
+  // The crease vertex nearest the middle of the mesh: crease curves follow only their own
+  // control points, and a point far from the outline cannot fold the mesh with a small move.
   const [px, py] = await page.evaluate(() => {
-    const { editor } = window.geneatlas;
+    const { editor, state } = window.geneatlas;
     const n = editor.control.length / 2;
     let cx = 0, cy = 0;
     for (let i = 0; i < n; ++i) { cx += editor.control[2 * i] / n; cy += editor.control[2 * i + 1] / n; }
-    let best = 0;
-    for (let i = 1; i < n; ++i)
-      if (Math.hypot(editor.control[2 * i] - cx, editor.control[2 * i + 1] - cy) <
-          Math.hypot(editor.control[2 * best] - cx, editor.control[2 * best + 1] - cy)) best = i;
+    const distance = (i) => Math.hypot(editor.control[2 * i] - cx, editor.control[2 * i + 1] - cy);
+    const best = state.mesh.crease_vertices.reduce((a, b) => (distance(b) < distance(a) ? b : a));
     window.geneatlas.draggedPoint = best;
     return editor.pointPixel(best);
   });
@@ -259,6 +275,8 @@ async function correctAFit(page, shot, gene, api) {
   const after = (await api(`/api/images/${imageId}/fit`)).body.control_points;
   const moved = await page.evaluate(() => window.geneatlas.draggedPoint);
   check(Math.abs(after[2 * moved] - before[2 * moved]) > 1, 'the server stored the moved control point');
+  const image = (await api(`/api/images/${imageId}`)).body;
+  check(image.corrected === true && image.cells > 0, `the image is marked corrected and re-counted (${image.cells} cells, status ${image.status})`);
   await shot('07_fit_saved.png');
 }
 

@@ -232,6 +232,13 @@ async function expression(gene, level) {
   return { mesh: m, data };
 }
 
+// The gene's expression map, large; returns the id of the image it comes from.
+async function showLargeMap(gene) {
+  const { mesh: m, data } = await expression(gene, Math.min(Math.max(state.level, 3), state.maxMeshLevel));
+  drawExpressionMap($('expression-large'), m, data.average);
+  return data.image;
+}
+
 async function openGene(gene, item) {
   document.querySelectorAll('#results li.chosen').forEach((li) => li.classList.remove('chosen'));
   if (item) item.classList.add('chosen');
@@ -239,9 +246,7 @@ async function openGene(gene, item) {
   $('detail-title').textContent = `${gene} at section ${state.section}`;
   message($('fit-message'), '', false);
   try {
-    const { mesh: m, data } = await expression(gene, Math.min(Math.max(state.level, 3), state.maxMeshLevel));
-    drawExpressionMap($('expression-large'), m, data.average);
-    const image = await getJson(`/api/images/${data.image}`);
+    const image = await getJson(`/api/images/${await showLargeMap(gene)}`);
     await showImage(image);
   } catch (e) {
     message($('fit-message'), e.message, true);
@@ -272,8 +277,9 @@ async function saveFit() {
   message($('fit-message'), 'saving…', false);
   try {
     const answer = await sendJson('PUT', `/api/images/${image.id}/fit`, { control_points: editor.control }, $('token').value);
-    message($('fit-message'), `saved; image re-counted: ${answer.cells} cells`, false);
-    await showImage(await getJson(`/api/images/${image.id}`));
+    message($('fit-message'), `saved; image re-counted: ${answer.cells} cells, ${answer.status}`, false);
+    await showImage(answer);
+    await showLargeMap(answer.gene);
   } catch (e) {
     message($('fit-message'), e.message, true);
   }

@@ -6,6 +6,14 @@ geneatlas_add_test(server_http_test SOURCES http_server_test.cpp
 if(TARGET geneatlas_store AND TARGET geneatlas_query)
   geneatlas_add_test(server_database_test SOURCES database_backend_test.cpp
                      DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB SQLite::SQLite3)
+  # On a copy of the small demo database (CTest fixture demo_database of tests/store).
+  add_executable(server_demo_database_test demo_database_test.cpp)
+  target_link_libraries(server_demo_database_test PRIVATE geneatlas::server PkgConfig::HTTPLIB GTest::gtest_main)
+  target_compile_options(server_demo_database_test PRIVATE -Wall -Wextra)
+  target_compile_definitions(server_demo_database_test PRIVATE
+                             GENEATLAS_DEMO_DB="${PROJECT_BINARY_DIR}/tests/store/demo_small/demo.db")
+  gtest_discover_tests(server_demo_database_test DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED demo_database)
 endif()
 geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas)

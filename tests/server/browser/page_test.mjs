@@ -269,9 +269,12 @@ async function correctAFit(page, shot, gene, api) {
   check(curvesAfter.some((v, i) => Math.abs(v - curvesBefore[i]) > 0.5), 'the limit curves moved with it');
   await shot('06_fit_dragged.png');
   await page.fill('#token', TOKEN);
+  const mapRefetched = page.waitForRequest((r) => r.url().includes(`/api/genes/${gene}/expression`), { timeout: 60000 });
   await page.click('#save-fit');
-  await page.waitForFunction(() => /saved|rror|token/.test(document.querySelector('#fit-message').textContent));
+  await page.waitForFunction(() => /saved|rror|token/.test(document.querySelector('#fit-message').textContent), null,
+                             { timeout: 60000 });
   check((await page.textContent('#fit-message')).startsWith('saved'), 'corrected fit saved with the token');
+  check(Boolean(await mapRefetched.catch(() => null)), 'the large expression map is fetched again after the save');
   const after = (await api(`/api/images/${imageId}/fit`)).body.control_points;
   const moved = await page.evaluate(() => window.geneatlas.draggedPoint);
   check(Math.abs(after[2 * moved] - before[2 * moved]) > 1, 'the server stored the moved control point');

@@ -187,10 +187,11 @@ OpenedDatabase open_database(const std::filesystem::path& file) {
 
 ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions& control_points) {
   std::lock_guard write_lock(write_mutex_);
-  store::Database db = store::Database::open(file_, store::OpenMode::read_write);
-  record(db, id);
+  record(*connect(), id);
+  std::optional<store::Database> db;
   try {
-    store::recount_image(db, id, control_points);
+    db = store::Database::open(file_, store::OpenMode::read_write);
+    store::recount_image(*db, id, control_points);
   } catch (const Error& e) {
     // The points were checked against the image already: what is left is the image file
     // (missing, changed since the ingest) or the database refusing the write.
@@ -200,7 +201,7 @@ ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions& control
     std::lock_guard lock(mutex_);
     ++recounts_;
   }
-  return summary(db, db.image(id));
+  return summary(*db, db->image(id));
 }
 
 DatabaseBackend::SourceLease DatabaseBackend::query_source(store::Database& db, int section) const {

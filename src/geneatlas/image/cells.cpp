@@ -85,18 +85,21 @@ class ReferenceField {
   double global_ = 0;
 };
 
-// Whether (x, y) is the maximum of its (2r+1)^2 window; ties go to the first in raster order.
-bool is_peak(const cv::Mat& s, int x, int y, int r) {
-  const float v = s.at<float>(y, x);
-  for (int dy = -r; dy <= r; ++dy) {
-    const float* row = s.ptr<float>(y + dy);
+// Whether (x, y) is the maximum of its (2r+1)^2 window of (1 + w) s - w g (s smoothed, g
+// its surround; the difference of Gaussians formed on the fly, which spares a full-size
+// buffer); ties go to the first in raster order.
+bool is_peak(const cv::Mat& s, const cv::Mat& g, float w, int x, int y, int r) {
+  const auto at = [&](int xx, int yy) {
+    return (1 + w) * s.ptr<float>(yy)[xx] - w * g.ptr<float>(yy)[xx];
+  };
+  const float v = at(x, y);
+  for (int dy = -r; dy <= r; ++dy)
     for (int dx = -r; dx <= r; ++dx) {
       if (dx == 0 && dy == 0) continue;
-      const float w = row[x + dx];
+      const float u = at(x + dx, y + dy);
       const bool earlier = dy < 0 || (dy == 0 && dx < 0);
-      if (w > v || (earlier && w == v)) return false;
+      if (u > v || (earlier && u == v)) return false;
     }
-  }
   return true;
 }
 
@@ -136,16 +139,15 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
   // Peaks are sought on the smoothed OD minus part of its surround (a difference of
   // Gaussians): the flank of a darker neighbour is a slope there, not a plateau, so a
   // fainter cell pressed against it keeps a peak of its own.
-  cv::Mat peaks = smoothed;  // shares smoothed's pixels unless replaced below
+  cv::Mat surround;  // a new buffer: blurring into smoothed's own pixels would alter them
   if (options.surround_weight > 0) {
-    peaks = cv::Mat(smoothed.size(), CV_32F);
     const double surround_sigma = options.surround_sigma_diameters * diameter_px;
-    cv::Mat surround;
     cv::GaussianBlur(smoothed, surround, cv::Size(0, 0), surround_sigma, surround_sigma,
                      cv::BORDER_REPLICATE);
-    cv::addWeighted(smoothed, 1.0 + options.surround_weight, surround, -options.surround_weight,
-                    0, peaks);
+  } else {
+    surround = smoothed;  // weight 0: only read, never written
   }
+  const auto surround_weight = static_cast<float>(options.surround_weight);
   const int r = std::max(1, static_cast<int>(std::lround(0.3 * diameter_px)));
   // Colour of the unstained tissue: blue minus red OD, median over tissue pixels well
   // below the cell threshold.
@@ -169,7 +171,8 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
     const float* s = smoothed.ptr<float>(y);
     const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
     for (int x = r; x < smoothed.cols - r; ++x) {
-      if (!t[x] || s[x] - reference.nearest(x, y) < loose || !is_peak(peaks, x, y, r)) continue;
+      if (!t[x] || s[x] - reference.nearest(x, y) < loose || !is_peak(smoothed, surround, surround_weight, x, y, r))
+        continue;
       const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
       const double py =
           y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));

@@ -2,6 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
 #include "geneatlas/image/analysis.h"
 #include "synthetic_section.h"
 #include "truth.h"
@@ -58,6 +62,79 @@ TEST(Cells, UnexpressedGeneGivesAlmostNoCells) {
   const ImageAnalysis a = analyze_image(section.image);
   const double area_mm2 = a.segmentation.tissue_area_um2 * 1e-6;
   EXPECT_LT(a.cells.cells.size() / area_mm2, 5.0) << a.cells.cells.size() << " false cells";
+}
+
+// Adds a round absorber (disc of `radius` px, anti-aliased edge, OD `od` times the
+// per-channel `absorption`, B G R) to an 8-bit BGR image: light is multiplied by 10^-OD.
+void stamp(cv::Mat& bgr, const Vec2& centre, double radius, double od, const cv::Vec3d& absorption) {
+  const int reach = static_cast<int>(std::ceil(radius)) + 1;
+  for (int y = static_cast<int>(centre.y()) - reach; y <= static_cast<int>(centre.y()) + reach; ++y)
+    for (int x = static_cast<int>(centre.x()) - reach; x <= static_cast<int>(centre.x()) + reach;
+         ++x) {
+      const double cover = std::clamp(radius + 0.5 - (Vec2(x, y) - centre).norm(), 0.0, 1.0);
+      auto& pixel = bgr.at<cv::Vec3b>(y, x);
+      for (int c = 0; c < 3; ++c)
+        pixel[c] = cv::saturate_cast<std::uint8_t>(pixel[c] * std::pow(10.0, -od * cover * absorption[c]));
+    }
+}
+
+// Positions on a grid inside the tissue, at least `margin` px from its edge.
+std::vector<Vec2> grid_in_tissue(const test::SyntheticSection& section, int step, int margin) {
+  cv::Mat inner;
+  cv::erode(section.tissue_mask, inner,
+            cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  std::vector<Vec2> points;
+  for (int y = margin; y < inner.rows - margin; y += step)
+    for (int x = margin; x < inner.cols - margin; x += step)
+      if (inner.at<std::uint8_t>(y, x)) points.emplace_back(x + 0.3, y + 0.6);
+  return points;
+}
+
+TEST(Cells, OnlyBluePurpleSpecksAreCells) {
+  auto spec = test::typical_section(700, 450, 9);
+  spec.expressing_per_mm2 = 0;
+  const auto section = test::draw_section(spec);
+  const std::vector<Vec2> specks = grid_in_tissue(section, 20, 10);
+  const auto detected = [&](const cv::Vec3d& absorption) {
+    cv::Mat image = section.image.clone();
+    for (const Vec2& p : specks) stamp(image, p, 1.7, 0.4, absorption);
+    std::vector<test::TrueCell> truth;
+    for (const Vec2& p : specks) truth.push_back({p, CellLevel::high, 0.4});
+    return test::score_cells(analyze_image(image).cells.cells, truth, kMatchPx).matched;
+  };
+  const int stain = detected(spec.cell_absorption);  // blue-purple: absorbs red most
+  const int brown = detected({1.4, 1.0, 0.6});       // dust: absorbs blue most
+  const int grey = detected({1.0, 1.0, 1.0});        // debris
+  std::printf("%zu specks found as cells: stain-coloured %d, brown %d, grey %d\n", specks.size(),
+              stain, brown, grey);
+  ASSERT_GT(specks.size(), 200u);
+  EXPECT_GE(stain, 0.95 * specks.size());
+  EXPECT_LE(brown, 0.02 * specks.size());
+  EXPECT_LE(grey, 0.02 * specks.size());
+}
+
+TEST(Cells, FaintCellPressedAgainstADarkOneIsFound) {
+  auto spec = test::typical_section(700, 450, 10);
+  spec.expressing_per_mm2 = 0;
+  const auto section = test::draw_section(spec);
+  cv::Mat image = section.image.clone();
+  std::vector<test::TrueCell> faint;
+  for (const Vec2& p : grid_in_tissue(section, 16, 10)) {
+    stamp(image, p, 1.7, 0.8, spec.cell_absorption);  // high
+    const Vec2 beside = p + Vec2(3.4, 0.8);           // touching: 3.5 px apart, 3.4 px wide
+    stamp(image, beside, 1.7, 0.18, spec.cell_absorption);  // low
+    faint.push_back({beside, CellLevel::low, 0.18});
+  }
+  const auto found = test::score_cells(analyze_image(image).cells.cells, faint, kMatchPx);
+  AnalysisOptions plain;  // peaks of the smoothed OD alone
+  plain.cells.surround_weight = 0;
+  const auto plain_found =
+      test::score_cells(analyze_image(image, plain).cells.cells, faint, kMatchPx);
+  std::printf("faint cells beside dark ones: %d of %d found (%d without the surround term)\n",
+              found.matched, found.truth, plain_found.matched);
+  ASSERT_GT(found.truth, 200);
+  EXPECT_GE(found.recall(), 0.9);
+  EXPECT_LT(plain_found.recall(), found.recall());
 }
 
 TEST(Cells, NoneEstimateIsDensityTimesAreaMinusExpressing) {

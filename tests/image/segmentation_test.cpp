@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
 #include "geneatlas/image/analysis.h"
 #include "synthetic_section.h"
 
@@ -95,6 +98,31 @@ TEST(Segmentation, RobustToStainColourStrengthAndIllumination) {
 
 Segmentation segment(const test::SectionSpec& spec) {
   return analyze_image(draw_section(spec).image).segmentation;
+}
+
+// Air bubbles under the coverslip: a thin dark rim (2 px, grey) whose circle crosses the
+// section's edge, and one on the glass beside it. Neither may add glass to the mask.
+TEST(Segmentation, BubbleRimsAddNoGlass) {
+  const auto spec = typical_section();
+  auto section = draw_section(spec);
+  const test::Ellipse& brain = spec.pieces[0];
+  const cv::Point across(static_cast<int>(brain.centre.x()),
+                         static_cast<int>(brain.centre.y() - brain.b * 0.95));
+  const cv::Point beside(static_cast<int>(brain.centre.x() + brain.a * 0.55),
+                         static_cast<int>(brain.centre.y() - brain.b * 1.25));
+  cv::Mat rim = cv::Mat::zeros(section.image.size(), CV_8U);
+  cv::circle(rim, across, 60, cv::Scalar(255), 2, cv::LINE_AA);
+  cv::circle(rim, beside, 35, cv::Scalar(255), 2, cv::LINE_AA);
+  for (int y = 0; y < rim.rows; ++y)
+    for (int x = 0; x < rim.cols; ++x)
+      if (const int cover = rim.at<std::uint8_t>(y, x))
+        section.image.at<cv::Vec3b>(y, x) *= std::pow(10.0, -0.35 * cover / 255.0);
+  const Segmentation s = analyze_image(section.image).segmentation;
+  const double outline_dice = test::dice(s.mask, section.outline_mask);
+  std::printf("bubble rims: outline Dice %.4f, %zu pieces kept\n", outline_dice, s.outlines.size());
+  EXPECT_GE(outline_dice, 0.995);
+  EXPECT_EQ(s.outlines.size(), spec.pieces.size()) << "the rim on the glass is not a piece";
+  EXPECT_TRUE(s.quality.ok()) << issues(s);
 }
 
 TEST(Quality, EmptySlideHasNoTissue) {

@@ -2,7 +2,9 @@
 // Expressing cells: detection, expression level, and the estimate of non-expressing
 // ("none") cells per area (the paper's sec. 4.1).
 //
-// A stained cell is a small dark peak of the flattened OD image. Its signal is the peak
+// A stained cell is a small dark peak of the flattened OD image (sought on a difference of
+// Gaussians, so that a faint cell pressed against a dark one keeps its peak), blue-purple
+// like the NBT/BCIP precipitate on colour images (brown dust is not). Its signal is the peak
 // OD (Gaussian-smoothed at the cell scale) minus the OD of the unstained tissue around
 // it: the lower quantile of tissue OD in blocks of about 100 µm, clamped near the
 // image-wide unstained level so that a dense patch of cells does not raise its own

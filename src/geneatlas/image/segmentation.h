@@ -3,7 +3,7 @@
 //
 // On the flattened OD image (optical_density.h): smooth, threshold half way between the
 // background level and the unstained tissue level (the 50% point of the blurred edge),
-// take the outer contours of the foreground, keep the largest piece and the pieces near
+// remove thin lines (bubble rims, fibres), take the outer contours of the foreground, keep the largest piece and the pieces near
 // it that are neither dust nor much darker than tissue (a detached olfactory bulb, not a
 // stain), fill their holes. All sizes are
 // physical (µm) and converted with the pixel size.

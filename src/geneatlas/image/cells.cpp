@@ -86,11 +86,11 @@ class ReferenceField {
 };
 
 // Whether (x, y) is the maximum of its (2r+1)^2 window of (1 + w) s - w g (s smoothed, g
-// its surround; the difference of Gaussians formed on the fly, which spares a full-size
-// buffer); ties go to the first in raster order.
-bool is_peak(const cv::Mat& s, const cv::Mat& g, float w, int x, int y, int r) {
+// its surround, whose row 0 is row g_row0 of s; the difference of Gaussians is formed on
+// the fly); ties go to the first in raster order.
+bool is_peak(const cv::Mat& s, const cv::Mat& g, int g_row0, float w, int x, int y, int r) {
   const auto at = [&](int xx, int yy) {
-    return (1 + w) * s.ptr<float>(yy)[xx] - w * g.ptr<float>(yy)[xx];
+    return (1 + w) * s.ptr<float>(yy)[xx] - w * g.ptr<float>(yy - g_row0)[xx];
   };
   const float v = at(x, y);
   for (int dy = -r; dy <= r; ++dy)
@@ -138,15 +138,10 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
 
   // Peaks are sought on the smoothed OD minus part of its surround (a difference of
   // Gaussians): the flank of a darker neighbour is a slope there, not a plateau, so a
-  // fainter cell pressed against it keeps a peak of its own.
-  cv::Mat surround;  // a new buffer: blurring into smoothed's own pixels would alter them
-  if (options.surround_weight > 0) {
-    const double surround_sigma = options.surround_sigma_diameters * diameter_px;
-    cv::GaussianBlur(smoothed, surround, cv::Size(0, 0), surround_sigma, surround_sigma,
-                     cv::BORDER_REPLICATE);
-  } else {
-    surround = smoothed;  // weight 0: only read, never written
-  }
+  // fainter cell pressed against it keeps a peak of its own. The surround is blurred in
+  // strips of rows into one small reused buffer: a second full-size buffer cost more in
+  // page faults than the blur itself.
+  const double surround_sigma = options.surround_sigma_diameters * diameter_px;
   const auto surround_weight = static_cast<float>(options.surround_weight);
   const int r = std::max(1, static_cast<int>(std::lround(0.3 * diameter_px)));
   // Colour of the unstained tissue: blue minus red OD, median over tissue pixels well
@@ -167,22 +162,35 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
   }
   // A loose pre-test against the nearest block keeps the exact (interpolated) test rare.
   const auto loose = static_cast<float>(0.8 * options.low_od);
-  for (int y = r; y < smoothed.rows - r; ++y) {
-    const float* s = smoothed.ptr<float>(y);
-    const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
-    for (int x = r; x < smoothed.cols - r; ++x) {
-      if (!t[x] || s[x] - reference.nearest(x, y) < loose || !is_peak(smoothed, surround, surround_weight, x, y, r))
-        continue;
-      const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
-      const double py =
-          y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
-      const double signal = s[x] - reference.at(px, py);
-      if (signal < options.low_od) continue;
-      if (colour && colour->blue_minus_red(x, y, r) - tissue_blue_minus_red >
-                        -options.min_red_excess * signal)
-        continue;
-      detection.cells.push_back(
-          {Vec2(px, py), level_of(signal, options), static_cast<float>(signal)});
+  constexpr int kStripRows = 64;
+  cv::Mat strip;
+  for (int y0 = r; y0 < smoothed.rows - r; y0 += kStripRows) {
+    const int y1 = std::min(smoothed.rows - r, y0 + kStripRows);
+    // Rows y0 - r .. y1 + r of the surround; a filter on a row range reads the rows
+    // beyond it from the whole image, so the strip equals the full-image blur.
+    const cv::Mat rows = smoothed.rowRange(y0 - r, y1 + r);
+    if (surround_weight > 0)
+      cv::GaussianBlur(rows, strip, cv::Size(0, 0), surround_sigma, surround_sigma,
+                       cv::BORDER_REPLICATE);
+    const cv::Mat& surround = surround_weight > 0 ? strip : rows;
+    for (int y = y0; y < y1; ++y) {
+      const float* s = smoothed.ptr<float>(y);
+      const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
+      for (int x = r; x < smoothed.cols - r; ++x) {
+        if (!t[x] || s[x] - reference.nearest(x, y) < loose ||
+            !is_peak(smoothed, surround, y0 - r, surround_weight, x, y, r))
+          continue;
+        const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
+        const double py =
+            y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
+        const double signal = s[x] - reference.at(px, py);
+        if (signal < options.low_od) continue;
+        if (colour && colour->blue_minus_red(x, y, r) - tissue_blue_minus_red >
+                          -options.min_red_excess * signal)
+          continue;
+        detection.cells.push_back(
+            {Vec2(px, py), level_of(signal, options), static_cast<float>(signal)});
+      }
     }
   }
   return detection;

@@ -1,6 +1,7 @@
 // Phantom generation on one core: a full-size (>= 3500 x 2000 px, 3.3 µm/px) image of a
-// brain-sized atlas (392 M0 quads, 401k level-5 quads) with ~170k cells; locating the
-// cells; PNG encoding; the truth JSON.
+// brain-sized atlas (392 M0 quads, 401k level-5 quads) with ~190k cells, and of the
+// default section 6 (a larger canvas); locating cells with subdiv::QuadLocator; PNG
+// encoding (not part of generate); the truth JSON.
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -29,6 +30,8 @@ const PhantomGenerator* default_generator() {
   return generator.get();
 }
 
+// Seconds per image (CPU time, PNG encoding not included), the image size and cells,
+// and the CPU seconds of each stage of generate (mean over the iterations).
 void run(benchmark::State& state, const PhantomGenerator& generator, const Artefacts& artefacts) {
   cv::setNumThreads(1);
   PhantomOptions options;
@@ -36,18 +39,29 @@ void run(benchmark::State& state, const PhantomGenerator& generator, const Artef
   std::uint64_t seed = 1;
   std::size_t cells = 0;
   cv::Size size;
+  StageTimes sum;
   for (auto _ : state) {
     options.seed = seed;
     options.gene_seed = seed++;
-    const Phantom p = generator.generate(options);
+    StageTimes times;
+    const Phantom p = generator.generate(options, &times);
+    sum.anatomy_s += times.anatomy_s;
+    sum.labels_s += times.labels_s;
+    sum.cells_s += times.cells_s;
+    sum.drawing_s += times.drawing_s;
     cells = p.truth.cells.size();
     size = p.image.size();
     benchmark::DoNotOptimize(p.image.data);
   }
+  const double n = static_cast<double>(state.iterations());
   state.counters["cells"] = static_cast<double>(cells);
   state.counters["width"] = size.width;
   state.counters["height"] = size.height;
   state.counters["level5_quads"] = generator.hierarchy().level(generator.count_level()).num_quads();
+  state.counters["anatomy_ms"] = 1e3 * sum.anatomy_s / n;
+  state.counters["labels_ms"] = 1e3 * sum.labels_s / n;
+  state.counters["cells_ms"] = 1e3 * sum.cells_s / n;
+  state.counters["drawing_ms"] = 1e3 * sum.drawing_s / n;
 }
 
 void BM_GenerateEllipse(benchmark::State& state) { run(state, ellipse_generator(), Artefacts{}); }

@@ -1,9 +1,14 @@
 #include "geneatlas/phantom/paint.h"
 
 #include <algorithm>
+#include <array>
+#include <bit>
 #include <cmath>
+#include <iterator>
 
 #include <opencv2/imgproc.hpp>
+
+#include "geneatlas/core/error.h"
 
 namespace geneatlas::phantom {
 namespace {
@@ -11,65 +16,215 @@ namespace {
 constexpr double kPi = 3.141592653589793;
 // BGR. Slide white, tissue OD per unit tone (pale violet-grey, RGB ~ 196 186 204), and
 // precipitate OD per unit (NBT/BCIP purple-blue, RGB ~ 62 50 112 at OD 1).
-constexpr double kPaper[3] = {246, 248, 249};
-constexpr double kTissueOd[3] = {0.203, 0.296, 0.243};
-constexpr double kStainOd[3] = {0.803, 1.609, 1.394};
-constexpr int kTissueSteps = 1024;  // LUT entries per unit OD
-constexpr int kStainSteps = 512;
-constexpr double kMaxTissueOd = 2.0, kMaxStainOd = 6.0;
+constexpr float kPaper[3] = {246, 248, 249};
+constexpr float kTissueOd[3] = {0.203f, 0.296f, 0.243f};
+constexpr float kStainOd[3] = {0.803f, 1.609f, 1.394f};
+constexpr float kMaxTissueOd = 2.0f, kMaxStainOd = 6.0f;
+// The image is drawn in bands of rows: the precipitate OD of one band at a time stays in
+// cache, instead of a full-size float image whose fresh pages cost more than the drawing.
+constexpr int kBandRows = 8;
+constexpr int kRowPadding = 64;  // row buffers run past the width up to a lattice span
 
 double hash_signed(std::uint64_t h) { return unit_double(h) * 2 - 1; }
 
-// Values on a coarse lattice of nodes every `step` pixels, bilinearly interpolated.
+// A 32-bit integer hash with near-ideal avalanche (lowbias32, from Chris Wellons' hash
+// prospector) for per-pixel noise: 32-bit multiplies vectorise, 64-bit ones do not.
+constexpr std::uint32_t hash32(std::uint32_t x) {
+  x ^= x >> 16;
+  x *= 0x7feb352dU;
+  x ^= x >> 15;
+  x *= 0x846ca68bU;
+  x ^= x >> 16;
+  return x;
+}
+
+// e^-x for x in [0, 80]: e^-x = 2^-n 2^(n - x log2 e) with n the nearest integer, 2^-n
+// from the exponent bits and the rest (|exponent| <= ln2 / 2) by a degree-4 Taylor
+// polynomial; relative error below 5e-5 (a hundredth of a grey level). Plain
+// arithmetic, so that the pixel loop vectorises.
+inline float exp_negative(float x) {
+  const float y = x * 1.44269504f;
+  const int n = static_cast<int>(y + 0.5f);
+  const float g = (static_cast<float>(n) - y) * 0.693147181f;
+  const float p = 1.0f + g * (1.0f + g * (0.5f + g * (1.0f / 6 + g * (1.0f / 24))));
+  return p * std::bit_cast<float>((127 - n) << 23);
+}
+
+// Values on a coarse lattice of nodes every `Step` pixels, bilinearly interpolated. Node
+// (i, j) is node_value(i, j) rounded to float; nodes are computed when needed, two
+// lattice rows at a time as the image rows are drawn top to bottom, so no lattice is
+// stored whole.
+template <int Step, class NodeValue>
 class Lattice {
  public:
-  template <class NodeValue>
-  Lattice(cv::Size image, int step, NodeValue&& node_value)
-      : step_(step), columns_(image.width / step + 2), rows_(image.height / step + 2) {
-    values_.resize(static_cast<std::size_t>(columns_) * rows_);
-    for (int j = 0; j < rows_; ++j)
-      for (int i = 0; i < columns_; ++i) values_[static_cast<std::size_t>(j) * columns_ + i] = static_cast<float>(node_value(i, j));
-    x_index_.resize(image.width);
-    x_weight_.resize(image.width);
-    for (int x = 0; x < image.width; ++x) {
-      x_index_[x] = x / step;
-      x_weight_[x] = static_cast<float>(x % step) / step;
-    }
+  Lattice(cv::Size image, NodeValue node_value)
+      : node_value_(std::move(node_value)), columns_(image.width / Step + 2), rows_(image.height / Step + 2) {
+    for (auto& r : node_rows_) r.resize(columns_);
     row_.resize(columns_);
   }
-  // Row y, interpolated between lattice rows, as plain pointers: the pixel loop stores
-  // bytes, which may alias anything, so values it reads through members would be reloaded.
-  struct Row {
-    const float* values;
-    const int* index;
-    const float* weight;
-    float at(int x) const {
-      const int i = index[x];
-      return values[i] + weight[x] * (values[i + 1] - values[i]);
+  // Row y into out[begin .. end): interpolated between lattice rows, then along the row
+  // span by span (whole spans: out must hold end + Step values). Rows come in
+  // increasing order.
+  void expand_row(int y, float* out, int begin, int end) {
+    const int j = y / Step;
+    GENEATLAS_ASSERT(j >= lattice_row_, "lattice rows must be expanded top to bottom");
+    if (j == lattice_row_ + 1) {
+      std::swap(node_rows_[0], node_rows_[1]);
+      compute_nodes(j + 1, node_rows_[1]);
+    } else if (j != lattice_row_) {
+      compute_nodes(j, node_rows_[0]);
+      compute_nodes(j + 1, node_rows_[1]);
     }
-  };
-  Row select_row(int y) {
-    const int j = y / step_;
-    const float w = static_cast<float>(y % step_) / step_;
-    const float* a = &values_[static_cast<std::size_t>(j) * columns_];
-    const float* b = a + columns_;
+    lattice_row_ = j;
+    const float w = static_cast<float>(y % Step) / Step;
+    const float* a = node_rows_[0].data();
+    const float* b = node_rows_[1].data();
     for (int i = 0; i < columns_; ++i) row_[i] = a[i] + w * (b[i] - a[i]);
-    return {row_.data(), x_index_.data(), x_weight_.data()};
+    for (int i = begin / Step; i * Step < end; ++i) {
+      const float v = row_[i], d = row_[i + 1] - row_[i];
+      float* span = out + i * Step;
+      for (int t = 0; t < Step; ++t) span[t] = v + (static_cast<float>(t) / Step) * d;
+    }
   }
   // Bilinear value at any pixel position (for building one lattice from another).
   double value_at(int x, int y) const {
-    const int i = std::min(x / step_, columns_ - 2), j = std::min(y / step_, rows_ - 2);
-    const double u = std::min(1.0, static_cast<double>(x - i * step_) / step_);
-    const double v = std::min(1.0, static_cast<double>(y - j * step_) / step_);
-    const auto node = [&](int a, int b) { return static_cast<double>(values_[static_cast<std::size_t>(b) * columns_ + a]); };
+    const int i = std::min(x / Step, columns_ - 2), j = std::min(y / Step, rows_ - 2);
+    const double u = std::min(1.0, static_cast<double>(x - i * Step) / Step);
+    const double v = std::min(1.0, static_cast<double>(y - j * Step) / Step);
+    const auto node = [&](int a, int b) { return static_cast<double>(static_cast<float>(node_value_(a, b))); };
     return (1 - v) * ((1 - u) * node(i, j) + u * node(i + 1, j)) + v * ((1 - u) * node(i, j + 1) + u * node(i + 1, j + 1));
   }
 
  private:
-  int step_, columns_, rows_;
-  std::vector<float> values_, row_, x_weight_;
-  std::vector<int> x_index_;
+  void compute_nodes(int j, std::vector<float>& row) const {
+    for (int i = 0; i < columns_; ++i) row[i] = static_cast<float>(node_value_(i, j));
+  }
+
+  NodeValue node_value_;
+  int columns_, rows_;
+  int lattice_row_ = -2;  // node_rows_ hold lattice rows lattice_row_ and lattice_row_ + 1
+  std::array<std::vector<float>, 2> node_rows_;
+  std::vector<float> row_;
 };
+
+template <int Step, class NodeValue>
+Lattice<Step, NodeValue> make_lattice(cv::Size image, NodeValue node_value) {
+  return Lattice<Step, NodeValue>(image, std::move(node_value));
+}
+
+// The first and last image row a stamp touches (unclipped), and its first and last column.
+struct StampBox {
+  int x0, x1, y0, y1;
+};
+StampBox stamp_box(const Stamp& s) {
+  const Vec2& c = s.centre;
+  if (s.shape == Stamp::Shape::kCell) {
+    const double reach = s.radius + 0.5;
+    return {static_cast<int>(std::floor(c.x() - reach)), static_cast<int>(std::floor(c.x() + reach)),
+            static_cast<int>(std::floor(c.y() - reach)), static_cast<int>(std::floor(c.y() + reach))};
+  }
+  return {static_cast<int>(c.x() - s.radius), static_cast<int>(c.x() + s.radius) + 1,
+          static_cast<int>(c.y() - s.radius), static_cast<int>(c.y() + s.radius) + 1};
+}
+
+// The columns [begin, end) of a row outside which it is bare slide.
+struct Span {
+  int begin, end;
+  void add(int b, int e) {
+    begin = std::min(begin, b);
+    end = std::max(end, e);
+  }
+};
+
+// Adds the rows [first_row, end_row) of a stamp to `band`, whose row 0 is image row
+// `first_row`, `width` floats per row, and widens `spans` (one per band row) to the
+// columns it touches.
+void draw_stamp(float* band, Span* spans, int width, int first_row, int end_row, const Stamp& s) {
+  const StampBox box = stamp_box(s);
+  const int x0 = std::max(0, box.x0), x1 = std::min(width - 1, box.x1);
+  const int y0 = std::max(first_row, box.y0), y1 = std::min(end_row - 1, box.y1);
+  if (x0 > x1) return;
+  for (int y = y0; y <= y1; ++y) spans[y - first_row].add(x0, x1 + 1);
+  const Vec2& c = s.centre;
+  if (s.shape == Stamp::Shape::kCell) {
+    const double reach = s.radius + 0.5;
+    const double reach2 = reach * reach, inv_r2 = 1.0 / (s.radius * s.radius);
+    for (int y = y0; y <= y1; ++y) {
+      float* row = band + static_cast<std::size_t>(y - first_row) * width;
+      const double dy = y + 0.5 - c.y();
+      for (int x = x0; x <= x1; ++x) {
+        const double dx = x + 0.5 - c.x();
+        const double d2 = dx * dx + dy * dy;
+        if (d2 >= reach2) continue;
+        const double d = std::sqrt(d2);
+        const double coverage = std::min(1.0, reach - d);
+        // Slightly denser at the centre, as a stained soma is.
+        const double profile = 1 - 0.2 * std::min(1.0, d2 * inv_r2);
+        row[x] += static_cast<float>(s.peak * coverage * profile);
+      }
+    }
+  } else {
+    const double inv_r2 = 1.0 / (s.radius * s.radius);
+    for (int y = y0; y <= y1; ++y) {
+      float* row = band + static_cast<std::size_t>(y - first_row) * width;
+      const double dy2 = (y + 0.5 - c.y()) * (y + 0.5 - c.y());
+      for (int x = x0; x <= x1; ++x) {
+        const double dx = x + 0.5 - c.x();
+        const double t = 1 - (dx * dx + dy2) * inv_r2;
+        if (t > 0) row[x] += static_cast<float>(s.peak * t * t);
+      }
+    }
+  }
+}
+
+// The inputs of one image row, per pixel.
+struct RowInputs {
+  const float* fine;    // fine texture
+  const float* base;    // tissue tone with the coarse texture
+  const float* detail;  // strength of the fine texture
+  const float* light;   // illumination
+  const float* stain;   // precipitate OD
+  const std::uint8_t* tissue;  // 255 on tissue, else 0
+};
+
+// One row of the picture into three float channel planes (BGR, grey levels before
+// rounding); `tissue`, `stain` and `noise` are scratch rows. Pixel x's noise is
+// hash32(first_key + x). Outside `active` the row is bare slide (no tissue, no stain:
+// e^0 = 1) and fine, base, detail and stain are not read there. Simple loops over plain
+// arrays, so that the compiler vectorises them.
+void draw_row(int width, Span active, std::uint32_t first_key, float strength, const RowInputs& in, float* tissue,
+              float* stain, float* noise, const std::array<float*, 3>& planes) {
+  for (int x = 0; x < width; ++x) {
+    const std::uint32_t h = hash32(first_key + static_cast<std::uint32_t>(x));
+    // Sensor noise: about ±2 grey levels, triangular, from two bytes (the upper half of
+    // the hash is the grain).
+    const float sensor = static_cast<float>(static_cast<int>(h & 0xff) + static_cast<int>((h >> 8) & 0xff) + 1) *
+                             (1.0f / 256.0f) - 1.0f;
+    noise[x] = 2.0f * sensor;
+  }
+  // Local pointers: values read through `in` inside the loops would stop vectorisation.
+  const float *base = in.base, *detail = in.detail, *fine = in.fine, *light = in.light, *stain_od = in.stain;
+  const std::uint8_t* mask = in.tissue;
+  for (int x = active.begin; x < active.end; ++x) {
+    const std::uint32_t h = hash32(first_key + static_cast<std::uint32_t>(x));
+    const float grain_noise = static_cast<float>(static_cast<int>(h >> 16)) * (1.0f / 32768.0f) - 1.0f;  // [-1, 1)
+    const float value = strength * (base[x] * (1.0f + 0.06f * grain_noise) + detail[x] * fine[x]);
+    // The mask is 0 or 255: a multiplier of 0 or 1 (a branch would stop vectorisation).
+    tissue[x] = std::min(std::max(value, 0.0f), kMaxTissueOd) * static_cast<float>(mask[x] >> 7);
+  }
+  for (int x = active.begin; x < active.end; ++x) {
+    const float deposit = stain_od[x];  // by value: std::min's reference would stop vectorisation
+    stain[x] = deposit < kMaxStainOd ? deposit : kMaxStainOd;
+  }
+  for (int c = 0; c < 3; ++c) {
+    const float paper = kPaper[c], tissue_unit = kTissueOd[c], stain_unit = kStainOd[c];
+    float* plane = planes[c];
+    for (int x = 0; x < active.begin; ++x) plane[x] = paper * light[x] + noise[x];
+    for (int x = active.begin; x < active.end; ++x)
+      plane[x] = paper * exp_negative(tissue_unit * tissue[x] + stain_unit * stain[x]) * light[x] + noise[x];
+    for (int x = active.end; x < width; ++x) plane[x] = paper * light[x] + noise[x];
+  }
+}
 
 // Multiplies the pixels of a disc by `factor` (per channel), anti-aliased at its rim.
 void darken_disc(cv::Mat& image, const Vec2& centre, double radius, const cv::Vec3d& factor) {
@@ -79,9 +234,10 @@ void darken_disc(cv::Mat& image, const Vec2& centre, double radius, const cv::Ve
   const int y1 = std::min(image.rows - 1, static_cast<int>(std::ceil(centre.y() + radius + 1)));
   for (int y = y0; y <= y1; ++y) {
     auto* row = image.ptr<cv::Vec3b>(y);
+    const double dy = y + 0.5 - centre.y();
     for (int x = x0; x <= x1; ++x) {
-      const double d = std::hypot(x + 0.5 - centre.x(), y + 0.5 - centre.y());
-      const double coverage = std::clamp(radius + 0.5 - d, 0.0, 1.0);
+      const double dx = x + 0.5 - centre.x();
+      const double coverage = std::clamp(radius + 0.5 - std::sqrt(dx * dx + dy * dy), 0.0, 1.0);
       if (coverage <= 0) continue;
       for (int c = 0; c < 3; ++c)
         row[x][c] = cv::saturate_cast<uchar>(row[x][c] * (1 - coverage * (1 - factor[c])));
@@ -89,55 +245,14 @@ void darken_disc(cv::Mat& image, const Vec2& centre, double radius, const cv::Ve
   }
 }
 
-// Adds a smooth bump (1 - d²/R²)² of height `peak` to a float image.
-void add_bump(cv::Mat& od, const Vec2& centre, double radius, double peak) {
-  const int x0 = std::max(0, static_cast<int>(centre.x() - radius));
-  const int x1 = std::min(od.cols - 1, static_cast<int>(centre.x() + radius) + 1);
-  const int y0 = std::max(0, static_cast<int>(centre.y() - radius));
-  const int y1 = std::min(od.rows - 1, static_cast<int>(centre.y() + radius) + 1);
-  const double inv_r2 = 1.0 / (radius * radius);
-  for (int y = y0; y <= y1; ++y) {
-    float* row = od.ptr<float>(y);
-    const double dy2 = (y + 0.5 - centre.y()) * (y + 0.5 - centre.y());
-    for (int x = x0; x <= x1; ++x) {
-      const double dx = x + 0.5 - centre.x();
-      const double t = 1 - (dx * dx + dy2) * inv_r2;
-      if (t > 0) row[x] += static_cast<float>(peak * t * t);
-    }
-  }
-}
-
 }  // namespace
 
-void stamp_cell(cv::Mat& stain_od, const Vec2& centre, double radius_px, double peak) {
-  const double reach = radius_px + 0.5;
-  const int x0 = std::max(0, static_cast<int>(std::floor(centre.x() - reach)));
-  const int x1 = std::min(stain_od.cols - 1, static_cast<int>(std::floor(centre.x() + reach)));
-  const int y0 = std::max(0, static_cast<int>(std::floor(centre.y() - reach)));
-  const int y1 = std::min(stain_od.rows - 1, static_cast<int>(std::floor(centre.y() + reach)));
-  const double reach2 = reach * reach, inv_r2 = 1.0 / (radius_px * radius_px);
-  for (int y = y0; y <= y1; ++y) {
-    float* row = stain_od.ptr<float>(y);
-    const double dy = y + 0.5 - centre.y();
-    for (int x = x0; x <= x1; ++x) {
-      const double dx = x + 0.5 - centre.x();
-      const double d2 = dx * dx + dy * dy;
-      if (d2 >= reach2) continue;
-      const double d = std::sqrt(d2);
-      const double coverage = std::min(1.0, reach - d);
-      // Slightly denser at the centre, as a stained soma is.
-      const double profile = 1 - 0.2 * std::min(1.0, d2 * inv_r2);
-      row[x] += static_cast<float>(peak * coverage * profile);
-    }
-  }
-}
-
-void add_contamination(cv::Mat& stain_od, Rng& rng, bool heavy, double pixel_size_um) {
-  const double area_scale = static_cast<double>(stain_od.cols) * stain_od.rows / (3500.0 * 2000.0);
+void add_contamination(std::vector<Stamp>& stamps, Rng& rng, bool heavy, double pixel_size_um, cv::Size canvas) {
+  const double area_scale = static_cast<double>(canvas.width) * canvas.height / (3500.0 * 2000.0);
   const int stains = heavy ? 14 + rng.below(16) : 1 + rng.below(4);
   const int count = std::max(1, static_cast<int>(std::lround(stains * std::sqrt(area_scale))));
   for (int s = 0; s < count; ++s) {
-    const Vec2 centre(rng.uniform(0, stain_od.cols), rng.uniform(0, stain_od.rows));
+    const Vec2 centre(rng.uniform(0, canvas.width), rng.uniform(0, canvas.height));
     const double spread_um = heavy ? rng.uniform(150, 900) : rng.uniform(60, 400);
     const double spread = spread_um / pixel_size_um;
     const double strength = heavy ? rng.uniform(0.3, 0.9) : rng.uniform(0.08, 0.35);
@@ -149,116 +264,138 @@ void add_contamination(cv::Mat& stain_od, Rng& rng, bool heavy, double pixel_siz
       heading += rng.normal(0, 0.9);
       at += spread * rng.uniform(0.05, 0.25) * Vec2(std::cos(heading), std::sin(heading));
       const double size = spread * std::pow(rng.uniform(), 2.0) * (heavy ? 0.6 : 0.45) + 2.0;
-      add_bump(stain_od, at, size, strength * rng.uniform(0.3, 1.0) * std::min(1.0, 0.2 * spread / size));
+      const double peak = strength * rng.uniform(0.3, 1.0) * std::min(1.0, 0.2 * spread / size);
+      stamps.push_back({at, size, peak, Stamp::Shape::kBump});
     }
     // Precipitate granules: cell-sized dark grains, the part that fools a cell detector.
     const int granules = static_cast<int>(spread * spread * (heavy ? 0.01 : 0.004));
     for (int g = 0; g < granules; ++g) {
-      const Vec2 at = centre + spread * 0.7 * Vec2(rng.normal(), rng.normal());
-      stamp_cell(stain_od, at, rng.uniform(0.6, 2.2), rng.uniform(0.2, 0.9));
+      const Vec2 grain_at = centre + spread * 0.7 * Vec2(rng.normal(), rng.normal());
+      const double radius = rng.uniform(0.6, 2.2);
+      stamps.push_back({grain_at, radius, rng.uniform(0.2, 0.9), Stamp::Shape::kCell});
     }
   }
 }
 
-cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& stain_od,
-                const cv::Mat& removed, const ComposeOptions& options) {
+cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueLook& look,
+                const std::vector<Stamp>& stamps, const ComposeOptions& options) {
   const cv::Size size = labels.size();
-  // Exponentials as tables: OD -> transmitted fraction per channel.
-  const int tissue_entries = static_cast<int>(kMaxTissueOd * kTissueSteps) + 1;
-  const int stain_entries = static_cast<int>(kMaxStainOd * kStainSteps) + 1;
-  std::vector<float> tissue_lut(3 * tissue_entries), stain_lut(3 * stain_entries);
-  for (int c = 0; c < 3; ++c) {
-    for (int i = 0; i < tissue_entries; ++i)
-      tissue_lut[c * tissue_entries + i] = static_cast<float>(kPaper[c] * std::exp(-kTissueOd[c] * i / kTissueSteps));
-    for (int i = 0; i < stain_entries; ++i)
-      stain_lut[c * stain_entries + i] = static_cast<float>(std::exp(-kStainOd[c] * i / kStainSteps));
-  }
+  const int width = size.width, height = size.height;
   const std::uint64_t seed = options.texture_seed;
   auto node_noise = [seed](std::uint64_t salt) {
     return [seed, salt](int i, int j) {
       return hash_signed(mix64(seed ^ salt ^ (static_cast<std::uint64_t>(j) << 32 | static_cast<std::uint32_t>(i))));
     };
   };
-  Lattice coarse(size, 48, node_noise(0x1111));
+  const auto coarse = make_lattice<48>(size, node_noise(0x1111));
   const auto medium = node_noise(0x2222);
-  Lattice fine(size, 3, node_noise(0x3333));
+  auto fine = make_lattice<3>(size, node_noise(0x3333));
   // Region tone (with the coarse and medium stain texture folded in) and the strength of
   // the fine grain, on a 12 px lattice: internal structures differ softly rather than
   // with a drawn border; holes and background count as average tissue.
   constexpr int kToneStep = 12;
   auto label_at = [&](int i, int j) {
-    return labels.at<std::uint16_t>(std::min(j * kToneStep, size.height - 1), std::min(i * kToneStep, size.width - 1));
+    return labels.at<std::uint16_t>(std::min(j * kToneStep, height - 1), std::min(i * kToneStep, width - 1));
   };
   auto tone_at = [&](int i, int j) {
     const float t = look.tone[label_at(i, j)];
     return t > 0 ? t : 1.0f;
   };
-  Lattice base(size, kToneStep, [&](int i, int j) {
+  auto base = make_lattice<kToneStep>(size, [&](int i, int j) {
     return tone_at(i, j) * (1.0 + 0.10 * coarse.value_at(i * kToneStep, j * kToneStep) + 0.07 * medium(i, j));
   });
-  Lattice detail(size, kToneStep, [&](int i, int j) {
+  auto detail = make_lattice<kToneStep>(size, [&](int i, int j) {
     const int l = label_at(i, j);
     return tone_at(i, j) * (look.tone[l] > 0 ? look.grain[l] : 0.15f);
   });
   // Illumination: off-centre vignetting and a linear gradient (or flat).
   Rng light_rng(options.illumination_seed);
-  const double half_diagonal = 0.5 * std::hypot(size.width, size.height);
-  const Vec2 hot_spot = 0.5 * Vec2(size.width, size.height) +
+  const double half_diagonal = 0.5 * std::hypot(width, height);
+  const Vec2 hot_spot = 0.5 * Vec2(width, height) +
                         0.3 * half_diagonal * Vec2(light_rng.uniform(-1, 1), light_rng.uniform(-1, 1));
   const double vignetting = options.uneven_illumination ? light_rng.uniform(0.06, 0.14) : 0.0;
   const double gradient = options.uneven_illumination ? light_rng.uniform(0.0, 0.06) : 0.0;
   const double gradient_angle = light_rng.uniform(0, 2 * kPi);
   const Vec2 gradient_dir(std::cos(gradient_angle), std::sin(gradient_angle));
   constexpr int kLightStep = 32;
-  Lattice light(size, kLightStep, [&](int i, int j) {
+  auto light = make_lattice<kLightStep>(size, [&](int i, int j) {
     const Vec2 p(i * kLightStep, j * kLightStep);
     const Vec2 r = (p - hot_spot) / half_diagonal;
-    return 1.0 - vignetting * r.squaredNorm() - gradient * (0.5 + 0.5 * gradient_dir.dot((p - 0.5 * Vec2(size.width, size.height)) / half_diagonal));
+    return 1.0 - vignetting * r.squaredNorm() - gradient * (0.5 + 0.5 * gradient_dir.dot((p - 0.5 * Vec2(width, height)) / half_diagonal));
   });
 
+  // The stamps of each band, in stamp order (so every pixel adds them in the same order).
+  const int bands = (height + kBandRows - 1) / kBandRows;
+  std::vector<int> band_offsets(bands + 1, 0), band_stamps;
+  auto band_range = [&](const Stamp& s) {
+    const StampBox box = stamp_box(s);
+    return std::pair(std::max(0, box.y0) / kBandRows, std::min(height - 1, box.y1) / kBandRows);
+  };
+  for (const Stamp& s : stamps) {
+    const auto [first, last] = band_range(s);
+    for (int b = first; b <= last; ++b) ++band_offsets[b + 1];
+  }
+  for (int b = 0; b < bands; ++b) band_offsets[b + 1] += band_offsets[b];
+  band_stamps.resize(band_offsets.back());
+  std::vector<int> fill(band_offsets.begin(), band_offsets.end() - 1);
+  for (std::size_t i = 0; i < stamps.size(); ++i) {
+    const auto [first, last] = band_range(stamps[i]);
+    for (int b = first; b <= last; ++b) band_stamps[fill[b]++] = static_cast<int>(i);
+  }
+
   cv::Mat image(size, CV_8UC3);
-  const float paper[3] = {static_cast<float>(kPaper[0]), static_cast<float>(kPaper[1]), static_cast<float>(kPaper[2])};
+  std::vector<float> stain_band(static_cast<std::size_t>(kBandRows) * width);
+  std::vector<float> fine_values(width + kRowPadding), base_values(width + kRowPadding),
+      detail_values(width + kRowPadding), light_values(width + kRowPadding), tissue_values(width),
+      stain_values(width), noise_values(width);
+  // The channels of a band, one plane each: grey levels, then rounded and saturated to
+  // bytes (convertTo) and interleaved into the image (merge).
+  cv::Mat levels[3], bytes[3];
+  for (int c = 0; c < 3; ++c) {
+    levels[c].create(kBandRows, width, CV_32F);
+    bytes[c].create(kBandRows, width, CV_8U);
+  }
   const float strength = static_cast<float>(options.stain_strength);
-  const float* tone_of_label = look.tone.data();
-  const float* tissue_table = tissue_lut.data();
-  const float* stain_table = stain_lut.data();
-  const int width = size.width;
-  for (int y = 0; y < size.height; ++y) {
-    const Lattice::Row fine_row = fine.select_row(y), base_row = base.select_row(y),
-                       detail_row = detail.select_row(y), light_row = light.select_row(y);
-    const auto* label_row = labels.ptr<std::uint16_t>(y);
-    const auto* removed_row = removed.ptr<std::uint8_t>(y);
-    const auto* stain_row = stain_od.ptr<float>(y);
-    auto* out = image.ptr<uchar>(y);
-    for (int x = 0; x < width; ++x) {
-      const std::uint64_t h = mix64(seed ^ (static_cast<std::uint64_t>(y) * width + x));
-      // 32-bit ints: converting those to float is one instruction, 64-bit ones are not.
-      const float grain_noise = static_cast<float>(static_cast<int>(h & 0xffff)) * (1.0f / 32768.0f) - 1.0f;
-      const float sensor = static_cast<float>(static_cast<int>((h >> 16) & 0xffff) + static_cast<int>((h >> 32) & 0xffff)) *
-                               (1.0f / 65536.0f) - 1.0f;
-      const int label = label_row[x];
-      const bool is_tissue = label != 0 && removed_row[x] == 0 && tone_of_label[label] > 0;
-      const float illumination = light_row.at(x);
-      float b, g, r;
-      if (!is_tissue && stain_row[x] == 0) {  // bare slide: the common case, made cheap
-        b = paper[0] * illumination;
-        g = paper[1] * illumination;
-        r = paper[2] * illumination;
-      } else {
-        float tissue = 0;
-        if (is_tissue)
-          tissue = strength * (base_row.at(x) * (1.0f + 0.06f * grain_noise) + detail_row.at(x) * fine_row.at(x));
-        const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, tissue_entries - 1);
-        const int si = std::clamp(static_cast<int>(stain_row[x] * kStainSteps), 0, stain_entries - 1);
-        b = tissue_table[ti] * stain_table[si] * illumination;
-        g = tissue_table[tissue_entries + ti] * stain_table[stain_entries + si] * illumination;
-        r = tissue_table[2 * tissue_entries + ti] * stain_table[2 * stain_entries + si] * illumination;
+  // Pixel (x, y) has noise key y * width + x + noise_seed: distinct for every pixel.
+  const std::uint32_t noise_seed = static_cast<std::uint32_t>(seed ^ (seed >> 32));
+  std::array<Span, kBandRows> stain_spans;
+  for (int band = 0; band < bands; ++band) {
+    const int first_row = band * kBandRows, end_row = std::min(height, first_row + kBandRows);
+    const int band_rows = end_row - first_row;
+    std::fill(stain_band.begin(), stain_band.end(), 0.0f);
+    stain_spans.fill({width, 0});
+    for (int i = band_offsets[band]; i < band_offsets[band + 1]; ++i)
+      draw_stamp(stain_band.data(), stain_spans.data(), width, first_row, end_row, stamps[band_stamps[i]]);
+    for (int y = first_row; y < end_row; ++y) {
+      // The columns with tissue or stain.
+      const std::uint8_t* tissue_row = tissue_mask.ptr<std::uint8_t>(y);
+      Span active = stain_spans[y - first_row];
+      const auto is_tissue = [](std::uint8_t m) { return m != 0; };
+      const std::uint8_t* first_tissue = std::find_if(tissue_row, tissue_row + width, is_tissue);
+      if (first_tissue != tissue_row + width) {
+        const auto last_tissue = std::find_if(std::make_reverse_iterator(tissue_row + width),
+                                              std::make_reverse_iterator(first_tissue), is_tissue);
+        active.add(static_cast<int>(first_tissue - tissue_row), static_cast<int>(last_tissue.base() - tissue_row));
       }
-      const float noise = 2.0f * sensor + 0.5f;
-      out[3 * x] = static_cast<uchar>(std::clamp(b + noise, 0.0f, 255.0f));
-      out[3 * x + 1] = static_cast<uchar>(std::clamp(g + noise, 0.0f, 255.0f));
-      out[3 * x + 2] = static_cast<uchar>(std::clamp(r + noise, 0.0f, 255.0f));
+      active.end = std::max(active.begin, active.end);  // none: {width, width}
+      fine.expand_row(y, fine_values.data(), active.begin, active.end);
+      base.expand_row(y, base_values.data(), active.begin, active.end);
+      detail.expand_row(y, detail_values.data(), active.begin, active.end);
+      light.expand_row(y, light_values.data(), 0, width);
+      const int r = y - first_row;
+      draw_row(width, active, static_cast<std::uint32_t>(y) * static_cast<std::uint32_t>(width) + noise_seed, strength,
+               {fine_values.data(), base_values.data(), detail_values.data(), light_values.data(),
+                stain_band.data() + static_cast<std::size_t>(r) * width, tissue_row},
+               tissue_values.data(), stain_values.data(), noise_values.data(),
+               {levels[0].ptr<float>(r), levels[1].ptr<float>(r), levels[2].ptr<float>(r)});
     }
+    cv::Mat band_bytes[3];
+    for (int c = 0; c < 3; ++c) {
+      band_bytes[c] = bytes[c].rowRange(0, band_rows);
+      levels[c].rowRange(0, band_rows).convertTo(band_bytes[c], CV_8U);
+    }
+    cv::Mat band_image = image.rowRange(first_row, end_row);
+    cv::merge(band_bytes, 3, band_image);
   }
   return image;
 }
@@ -304,9 +441,10 @@ void add_bubbles(cv::Mat& image, Rng& rng, double pixel_size_um) {
     const int y1 = std::min(image.rows - 1, static_cast<int>(centre.y() + radius + rim + 2));
     for (int y = y0; y <= y1; ++y) {
       auto* row = image.ptr<cv::Vec3b>(y);
+      const double dy = y + 0.5 - centre.y();
       for (int x = x0; x <= x1; ++x) {
-        const double d = std::hypot(x + 0.5 - centre.x(), y + 0.5 - centre.y());
-        const double from_rim = (d - radius) / rim;
+        const double dx = x + 0.5 - centre.x();
+        const double from_rim = (std::sqrt(dx * dx + dy * dy) - radius) / rim;
         double factor = 1;
         if (std::abs(from_rim) < 1) factor = 1 - rim_darkness * (1 - from_rim * from_rim);  // dark rim
         else if (from_rim > -2.5 && from_rim <= -1) factor = 1.10;                          // bright inner ring

@@ -18,25 +18,34 @@ struct TissueLook {
   std::vector<float> grain;  // strength of the fine stain texture
 };
 
-// Adds one stained cell: an anti-aliased disc of `radius_px` centred at `centre` (pixel
-// coordinates, y down), with precipitate OD `peak` at its centre.
-void stamp_cell(cv::Mat& stain_od, const Vec2& centre, double radius_px, double peak);
+// A deposit of precipitate, in pixel coordinates (y down); overlapping stamps add.
+struct Stamp {
+  enum class Shape : std::uint8_t {
+    kCell,  // a stained soma: an anti-aliased disc of `radius`, OD `peak` at its centre, 20% less at the rim
+    kBump,  // a smooth bump peak * (1 - d²/radius²)² (contamination)
+  };
+  Vec2 centre = Vec2::Zero();
+  double radius = 1;  // px
+  double peak = 0;    // OD
+  Shape shape = Shape::kCell;
+};
 
-// Contamination stains: irregular blobs of precipitate on the slide. `heavy` is the bad
-// image mode. Scales with the pixel size.
-void add_contamination(cv::Mat& stain_od, Rng& rng, bool heavy, double pixel_size_um);
+// Contamination stains: irregular blobs of precipitate anywhere on a slide of `canvas`
+// pixels, appended to `stamps`. `heavy` is the bad image mode. Scales with the pixel size.
+void add_contamination(std::vector<Stamp>& stamps, Rng& rng, bool heavy, double pixel_size_um, cv::Size canvas);
 
 struct ComposeOptions {
   std::uint64_t texture_seed = 0;
-  double stain_strength = 1;   // multiplies the tissue OD (the cells are already scaled)
+  double stain_strength = 1;   // multiplies the tissue OD (the stamps are already scaled)
   bool uneven_illumination = false;
   std::uint64_t illumination_seed = 0;
 };
 
-// The BGR image from the label image (CV_16U), the precipitate OD (CV_32F) and the
-// removed-tissue mask (CV_8U, non-zero = no tissue).
-cv::Mat compose(const cv::Mat& labels, const TissueLook& look, const cv::Mat& stain_od,
-                const cv::Mat& removed, const ComposeOptions& options);
+// The BGR image from the label image (CV_16U: 1 + region index, 0 outside; it sets the
+// tissue tone), the tissue mask (CV_8U, 255 where tissue is drawn, else 0) and the
+// precipitate `stamps` (added in their order).
+cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueLook& look,
+                const std::vector<Stamp>& stamps, const ComposeOptions& options);
 
 // Dust specks and fibres, drawn over everything.
 void add_dust(cv::Mat& image, Rng& rng, double pixel_size_um);

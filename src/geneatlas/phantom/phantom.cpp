@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <fstream>
 #include <sstream>
 
@@ -36,6 +37,12 @@ constexpr double kCellRadiusUm[2] = {5.0, 6.6};          // 3-4 px across at 3.3
 constexpr double kLevelPeakOd[4] = {0, 0.35, 0.62, 1.0};  // none, low, medium, high
 constexpr double kDepthCellUm = 10;                       // cortical depth grid spacing
 constexpr int kRasterLevel = 3;                           // mesh level of the label image
+// Mask values while a phantom is made: tissue, and torn or missing parts (tissue or not),
+// which become 0 once the cells are placed.
+constexpr std::uint8_t kTissue = 255, kRemoved = 1;
+
+// CPU seconds since `start` (std::clock: this process; phantoms are made on one thread).
+double seconds_since(std::clock_t start) { return static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC; }
 
 const atlas::Region* find_any(const atlas::Atlas& a, std::initializer_list<const char*> names) {
   for (const char* n : names)
@@ -55,8 +62,9 @@ Vec2 boundary_point(const cv::Mat& labels, const Vec2& centre, double angle) {
   return centre;
 }
 
-// Removes the tissue beyond a wavy cut perpendicular to `inward` at `depth` px from `edge`.
-void cut_piece(cv::Mat& removed, Rng& rng, const Vec2& edge, const Vec2& inward, double depth, double length) {
+// Marks everything beyond a wavy cut perpendicular to `inward` at `depth` px from `edge`
+// as removed (kRemoved in the mask).
+void cut_piece(cv::Mat& mask, Rng& rng, const Vec2& edge, const Vec2& inward, double depth, double length) {
   const Vec2 along(-inward.y(), inward.x());
   const double wobble = 0.012 * length, wavelength = rng.uniform(0.15, 0.4) * length;
   const double phase = rng.uniform(0, 2 * kPi);
@@ -72,11 +80,11 @@ void cut_piece(cv::Mat& removed, Rng& rng, const Vec2& edge, const Vec2& inward,
     const Vec2 p = edge - 2 * length * inward + s * along;
     polygon.emplace_back(cvRound(p.x()), cvRound(p.y()));
   }
-  cv::fillPoly(removed, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(255));
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(kRemoved));
 }
 
-// A crack from the tissue edge inward: a tapering, meandering gap.
-void tear(cv::Mat& removed, Rng& rng, const Vec2& edge, const Vec2& inward, double length) {
+// A crack from the tissue edge inward: a tapering, meandering gap (kRemoved in the mask).
+void tear(cv::Mat& mask, Rng& rng, const Vec2& edge, const Vec2& inward, double length) {
   const double crack = rng.uniform(0.15, 0.35) * length;
   const double width = rng.uniform(5, 16);
   double heading = std::atan2(inward.y(), inward.x()) + rng.uniform(-0.5, 0.5);
@@ -100,7 +108,16 @@ void tear(cv::Mat& removed, Rng& rng, const Vec2& edge, const Vec2& inward, doub
     const Vec2 p = centre[i] - 0.5 * widths[i] * Vec2(-t.y(), t.x());
     polygon.emplace_back(cvRound(p.x() * 16), cvRound(p.y() * 16));
   }
-  cv::fillPoly(removed, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(255), cv::LINE_8, 4);
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{polygon}, cv::Scalar(kRemoved), cv::LINE_8, 4);
+}
+
+// The corners of quad q of `level` (subdiv::Hierarchy::quad_corners without its checks,
+// for the loops over every level-k quad).
+std::array<Vec2, 4> corners_of(const subdiv::Level& level, const Positions& positions, int q) {
+  const auto& quad = level.quads[q];
+  std::array<Vec2, 4> corners;
+  for (int i = 0; i < 4; ++i) corners[i] = Vec2(positions(quad[i], 0), positions(quad[i], 1));
+  return corners;
 }
 
 nlohmann::json matrix_json(const Eigen::Matrix2d& m) {
@@ -195,6 +212,8 @@ PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
     const auto c = hierarchy_.quad_corners(rest_positions_, count_level_, q);
     rest_quad_positive_[q] = signed_quad_area(c[0], c[1], c[2], c[3]) > 0;
   }
+  quad_region_.resize(counting.num_quads());
+  for (int q = 0; q < counting.num_quads(); ++q) quad_region_[q] = atlas_.region_index(counting.quad_regions[q]);
 
   const int n = static_cast<int>(atlas_.regions.size());
   facts_.num_regions = n;
@@ -291,7 +310,8 @@ double PhantomGenerator::cortical_depth(const Vec2& atlas_um) const {
   return (1 - fy) * ((1 - fx) * at(y, x) + fx * at(y, x + 1)) + fy * ((1 - fx) * at(y + 1, x) + fx * at(y + 1, x + 1));
 }
 
-Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
+Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* times) const {
+  std::clock_t clock = std::clock();
   if (!(options.pixel_size_um > 0)) throw Error(fmt::format("pixel size {} µm is not positive", options.pixel_size_um));
   if (!(options.cell_density_per_mm2 > 0 && options.cell_density_per_mm2 < 1e6))
     throw Error(fmt::format("cell density {} per mm² is outside (0, 1e6)", options.cell_density_per_mm2));
@@ -336,7 +356,7 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
     bool valid = true;
     for (int q = 0; q < level.num_quads() && valid; ++q) {
       if (!rest_quad_positive_[q]) continue;
-      const auto c = hierarchy_.quad_corners(deformed_k, count_level_, q);
+      const auto c = corners_of(level, deformed_k, q);
       valid = signed_quad_area(c[0], c[1], c[2], c[3]) > 0;
     }
     if (valid || attempt == 30) break;
@@ -359,16 +379,33 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
   const Vec2 shift = canvas_top_left - top_left;
   truth.affine.offset += shift;
   truth.m0_deformed_um = apply_affine(truth.affine, truth.m0_warped_um);
-  for (Eigen::Index i = 0; i < deformed_k.rows(); ++i) deformed_k.row(i) += shift.transpose();
   truth.pixel_map = viz::PixelMap::uniform(ps, canvas_top_left);
-  const Positions pixels_k = viz::to_pixels(deformed_k, truth.pixel_map);
+  // Level-k positions in pixels, in place (fresh memory is costly).
+  Positions pixels_k = std::move(deformed_k);
+  for (Eigen::Index i = 0; i < pixels_k.rows(); ++i) {
+    const Vec2 deformed = pixels_k.row(i).transpose() + shift;
+    pixels_k.row(i) = truth.pixel_map(deformed).transpose();
+  }
   const cv::Size size(width, height);
 
-  // --- Label image and the parts of the tissue that are gone.
+  if (times) times->anatomy_s = seconds_since(clock);
+
+  // --- Label image and tissue mask; torn or missing parts are marked kRemoved in the
+  // mask until the cells are placed.
+  clock = std::clock();
   for (Eigen::Index i = 0; i < deformed_raster.rows(); ++i) deformed_raster.row(i) += shift.transpose();
   phantom.labels = viz::rasterize_regions(hierarchy_.level(raster_level),
                                           viz::to_pixels(deformed_raster, truth.pixel_map), region_ids_, size);
-  cv::Mat removed(size, CV_8U, cv::Scalar(0));
+  const auto hole = std::find(facts_.region_is_hole.begin(), facts_.region_is_hole.end(), 1);
+  // The generator makes at most one region (VS) a hole; 0 stands for none, as no label is 0 inside.
+  const auto hole_label =
+      static_cast<std::uint16_t>(hole == facts_.region_is_hole.end() ? 0 : 1 + (hole - facts_.region_is_hole.begin()));
+  phantom.mask = cv::Mat(size, CV_8U);
+  for (int y = 0; y < height; ++y) {
+    const auto* l = phantom.labels.ptr<std::uint16_t>(y);
+    auto* m = phantom.mask.ptr<std::uint8_t>(y);
+    for (int x = 0; x < width; ++x) m[x] = l[x] != 0 && l[x] != hole_label ? kTissue : 0;
+  }
   const Vec2 brain_centre_px = truth.pixel_map(0.5 * (lo + hi) + shift);
   const double brain_length_px = extent_um.maxCoeff() / ps;
   const Artefacts& art = truth.artefacts;
@@ -379,39 +416,27 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
       // About half the brain: a cut through near the centre.
       const Vec2 inward(std::cos(angle), std::sin(angle));
       const Vec2 through = brain_centre_px + rng.uniform(-0.08, 0.08) * brain_length_px * inward;
-      cut_piece(removed, rng, through - inward, inward, 1.0, brain_length_px);
+      cut_piece(phantom.mask, rng, through - inward, inward, 1.0, brain_length_px);
     } else {
       const Vec2 edge = boundary_point(phantom.labels, brain_centre_px, angle);
       const Vec2 inward = (brain_centre_px - edge).normalized();
-      cut_piece(removed, rng, edge, inward, rng.uniform(0.04, 0.09) * brain_length_px, brain_length_px);
+      cut_piece(phantom.mask, rng, edge, inward, rng.uniform(0.04, 0.09) * brain_length_px, brain_length_px);
     }
   }
   if (art.tear) {
     Rng rng(stream_seed(options.seed, kTearStream));
     const Vec2 edge = boundary_point(phantom.labels, brain_centre_px, rng.uniform(0, 2 * kPi));
-    tear(removed, rng, edge, (brain_centre_px - edge).normalized(), brain_length_px);
+    tear(phantom.mask, rng, edge, (brain_centre_px - edge).normalized(), brain_length_px);
   }
-
-  std::vector<std::uint8_t> label_is_tissue(region_ids_.size() + 1, 0);
-  for (std::size_t r = 0; r < region_ids_.size(); ++r) label_is_tissue[r + 1] = !facts_.region_is_hole[r];
-  phantom.mask = cv::Mat(size, CV_8U);
-  for (int y = 0; y < height; ++y) {
-    const auto* l = phantom.labels.ptr<std::uint16_t>(y);
-    const auto* r = removed.ptr<std::uint8_t>(y);
-    auto* m = phantom.mask.ptr<std::uint8_t>(y);
-    for (int x = 0; x < width; ++x) m[x] = label_is_tissue[l[x]] && r[x] == 0 ? 255 : 0;
-  }
-  truth.tissue_area_um2 = cv::countNonZero(phantom.mask) * ps * ps;
+  if (times) times->labels_s = seconds_since(clock);
 
   // --- Cells on a jittered grid with a minimum distance (Poisson-disc-like), one site per
   // 1/density; each site's randomness comes from its own hash, so cells do not move when
   // anything else changes.
+  clock = std::clock();
   truth.gene = make_gene(options.gene_seed, facts_);
   Rng stain_rng(stream_seed(options.seed, kStainStream));
   truth.stain_strength = stain_rng.uniform(0.85, 1.15);
-  const subdiv::QuadLocator locator(level, pixels_k);
-  std::vector<int> quad_region(level.num_quads());
-  for (int q = 0; q < level.num_quads(); ++q) quad_region[q] = atlas_.region_index(level.quad_regions[q]);
   const double spacing = std::sqrt(1e6 / options.cell_density_per_mm2) / ps;  // px
   const double min_distance2 = (0.6 * spacing) * (0.6 * spacing);
   const Vec2 px_lo = pixels_k.colwise().minCoeff().transpose(), px_hi = pixels_k.colwise().maxCoeff().transpose();
@@ -419,15 +444,15 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
   const int rows = static_cast<int>((px_hi.y() - px_lo.y()) / spacing) + 1;
   const std::uint64_t cell_seed = stream_seed(options.seed, kCellStream);
   const std::uint64_t expression_seed = stream_seed(options.seed ^ mix64(options.gene_seed), kExpressionStream);
-  // Entry i + 1 of a row is site i; entries 0 and columns + 1 are empty sentinels.
+  auto site_key = [cell_seed](std::uint64_t site) { return mix64(cell_seed ^ mix64(site)); };
+  // Site i of grid row j lies in grid cell [i, i + 1) x [j, j + 1) (spacing units from
+  // px_lo); entries 0 and columns + 1 of a row are empty sentinels.
+  std::vector<Vec2> sites(static_cast<std::size_t>(rows) * columns);
   std::vector<Vec2> previous_row(columns + 2, Vec2::Constant(-1e9)), current_row(columns + 2, Vec2::Constant(-1e9));
-  cv::Mat stain_od(size, CV_32F, cv::Scalar(0));
-  truth.quad_counts.assign(level.num_quads(), {0, 0, 0, 0});
   for (int j = 0; j < rows; ++j) {
     for (int i = 0; i < columns; ++i) {
       const std::uint64_t site = static_cast<std::uint64_t>(j) * columns + i;
-      const std::uint64_t key = mix64(cell_seed ^ mix64(site));
-      KeyedDraws draws(key);
+      KeyedDraws draws(site_key(site));
       Vec2 p;
       for (int attempt = 0; attempt < 4; ++attempt) {
         p = px_lo + spacing * Vec2(i + draws.uniform(), j + draws.uniform());
@@ -437,41 +462,77 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
                              (p - previous_row[i + 2]).squaredNorm() < min_distance2;
         if (!crowded) break;
       }
-      current_row[i + 1] = p;
-      const int q = locator.locate(p);
-      if (q < 0) continue;
-      const int region = quad_region[q];
-      if (unit_double(mix64(key ^ 0x64656e73)) >= region_density_[region]) continue;
-      const int px = static_cast<int>(std::floor(p.x())), py = static_cast<int>(std::floor(p.y()));
-      if (px < 0 || py < 0 || px >= width || py >= height || removed.at<std::uint8_t>(py, px)) continue;
-
-      AnatomicalPoint anatomy;
-      const Vec2 uv = subdiv::bilinear_coordinates(locator.corners(q), p);
-      anatomy.atlas_um = subdiv::bilinear_point(hierarchy_.quad_corners(rest_positions_, count_level_, q), uv);
-      anatomy.region_index = region;
-      if (region == facts_.cortex_region) anatomy.cortical_depth_um = cortical_depth(anatomy.atlas_um);
-      const std::uint64_t expression_key = mix64(expression_seed ^ mix64(site));
-      const double p_express = propensity(truth.gene, anatomy, expression_key);
-      KeyedDraws cell_rng(expression_key + 1);
-      const double normal = cell_rng.normal();
-      const ExpressionLevel lvl = expression_level(truth.gene, p_express, normal, cell_rng.uniform());
-      truth.cells.push_back({p, lvl, q});
-      const int level_index = static_cast<int>(lvl);
-      ++truth.quad_counts[q][3 - level_index];  // {high, medium, low, none}
-      if (lvl != ExpressionLevel::kNone) {
-        const double radius = cell_rng.uniform(kCellRadiusUm[0], kCellRadiusUm[1]) / ps;
-        const double peak = kLevelPeakOd[level_index] * cell_rng.uniform(0.88, 1.12) * truth.stain_strength;
-        stamp_cell(stain_od, p, radius, peak);
-      }
+      current_row[i + 1] = sites[site] = p;
     }
     std::swap(previous_row, current_row);
     for (Vec2& v : current_row) v = Vec2::Constant(-1e9);
   }
+  // The quad of each site: the lowest-numbered level-k quad containing it (the rule of
+  // subdiv::QuadLocator), found quad by quad among the few sites of the grid cells its
+  // bounding box overlaps; a point outside the box is outside the quad.
+  std::vector<int> site_quad(sites.size(), -1);
+  const double inverse_spacing = 1 / spacing, rounding = 1e-6;  // grid units
+  auto grid_index = [&](double v, double origin, double slack, int count) {
+    return std::clamp(static_cast<int>(std::floor((v - origin) * inverse_spacing + slack)), 0, count - 1);
+  };
+  for (int q = 0; q < level.num_quads(); ++q) {
+    const std::array<Vec2, 4> corners = corners_of(level, pixels_k, q);
+    const Vec2 qlo = corners[0].cwiseMin(corners[1]).cwiseMin(corners[2]).cwiseMin(corners[3]);
+    const Vec2 qhi = corners[0].cwiseMax(corners[1]).cwiseMax(corners[2]).cwiseMax(corners[3]);
+    const int i0 = grid_index(qlo.x(), px_lo.x(), -rounding, columns), i1 = grid_index(qhi.x(), px_lo.x(), rounding, columns);
+    const int j0 = grid_index(qlo.y(), px_lo.y(), -rounding, rows), j1 = grid_index(qhi.y(), px_lo.y(), rounding, rows);
+    for (int j = j0; j <= j1; ++j)
+      for (int i = i0; i <= i1; ++i) {
+        const std::size_t s = static_cast<std::size_t>(j) * columns + i;
+        const Vec2& p = sites[s];
+        if (site_quad[s] < 0 && p.x() >= qlo.x() && p.y() >= qlo.y() && p.x() <= qhi.x() && p.y() <= qhi.y() &&
+            subdiv::quad_contains(corners, p))
+          site_quad[s] = q;
+      }
+  }
+  // Reserved, not filled: untouched reserved pages cost nothing.
+  const auto located = std::count_if(site_quad.begin(), site_quad.end(), [](int q) { return q >= 0; });
+  truth.cells.reserve(located);
+  std::vector<Stamp> stamps;
+  stamps.reserve(located + 1000);  // the expressing cells and some contamination
+  truth.quad_counts.assign(level.num_quads(), {0, 0, 0, 0});
+  for (std::size_t site = 0; site < sites.size(); ++site) {
+    const int q = site_quad[site];
+    if (q < 0) continue;
+    const int region = quad_region_[q];
+    if (unit_double(mix64(site_key(site) ^ 0x64656e73)) >= region_density_[region]) continue;
+    const Vec2& p = sites[site];
+    const int px = static_cast<int>(std::floor(p.x())), py = static_cast<int>(std::floor(p.y()));
+    if (px < 0 || py < 0 || px >= width || py >= height || phantom.mask.at<std::uint8_t>(py, px) == kRemoved) continue;
+
+    AnatomicalPoint anatomy;
+    const Vec2 uv = subdiv::bilinear_coordinates(corners_of(level, pixels_k, q), p);
+    anatomy.atlas_um = subdiv::bilinear_point(corners_of(level, rest_positions_, q), uv);
+    anatomy.region_index = region;
+    if (region == facts_.cortex_region) anatomy.cortical_depth_um = cortical_depth(anatomy.atlas_um);
+    const std::uint64_t expression_key = mix64(expression_seed ^ mix64(site));
+    const double p_express = propensity(truth.gene, anatomy, expression_key);
+    KeyedDraws cell_rng(expression_key + 1);
+    const double normal = cell_rng.normal();
+    const ExpressionLevel lvl = expression_level(truth.gene, p_express, normal, cell_rng.uniform());
+    truth.cells.push_back({p, lvl, q});
+    const int level_index = static_cast<int>(lvl);
+    ++truth.quad_counts[q][3 - level_index];  // {high, medium, low, none}
+    if (lvl != ExpressionLevel::kNone) {
+      const double radius = cell_rng.uniform(kCellRadiusUm[0], kCellRadiusUm[1]) / ps;
+      const double peak = kLevelPeakOd[level_index] * cell_rng.uniform(0.88, 1.12) * truth.stain_strength;
+      stamps.push_back({p, radius, peak, Stamp::Shape::kCell});
+    }
+  }
+  if (art.missing_piece || art.bad || art.tear) cv::threshold(phantom.mask, phantom.mask, kTissue - 1, kTissue, cv::THRESH_BINARY);
+  truth.tissue_area_um2 = cv::countNonZero(phantom.mask) * ps * ps;
+  if (times) times->cells_s = seconds_since(clock);
 
   // --- Photograph.
+  clock = std::clock();
   if (art.stains || art.bad) {
     Rng rng(stream_seed(options.seed, kContaminationStream));
-    add_contamination(stain_od, rng, art.bad, ps);
+    add_contamination(stamps, rng, art.bad, ps, size);
   }
   TissueLook look;
   look.tone.assign(region_ids_.size() + 1, 0);
@@ -485,7 +546,7 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
   compose_options.stain_strength = truth.stain_strength;
   compose_options.uneven_illumination = art.illumination;
   compose_options.illumination_seed = stream_seed(options.seed, kIlluminationStream);
-  phantom.image = compose(phantom.labels, look, stain_od, removed, compose_options);
+  phantom.image = compose(phantom.labels, phantom.mask, look, stamps, compose_options);
   if (art.bubbles) {
     Rng rng(stream_seed(options.seed, kBubbleStream));
     add_bubbles(phantom.image, rng, ps);
@@ -494,6 +555,7 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options) const {
     Rng rng(stream_seed(options.seed, kDustStream));
     add_dust(phantom.image, rng, ps);
   }
+  if (times) times->drawing_s = seconds_since(clock);
   return phantom;
 }
 

@@ -104,6 +104,15 @@ struct Phantom {
   PhantomTruth truth;
 };
 
+// CPU time of each stage of PhantomGenerator::generate (for benchmarks).
+struct StageTimes {
+  double anatomy_s = 0;  // deformation, subdivision to the counting level, canvas
+  double labels_s = 0;   // label image, torn or missing parts, tissue mask
+  double cells_s = 0;    // cell sites, their quads, anatomy and expression levels
+  double drawing_s = 0;  // the picture: texture, stain, light and artefacts
+  double total() const { return anatomy_s + labels_s + cells_s + drawing_s; }
+};
+
 // Precomputes what depends only on the atlas (subdivision hierarchy, region roles,
 // cortical depth), then makes phantoms of it. Thread-compatible: generate is const.
 class PhantomGenerator {
@@ -111,7 +120,8 @@ class PhantomGenerator {
   // `count_level`: the mesh level for the label image and the per-quad counts (paper: 5).
   explicit PhantomGenerator(atlas::Atlas atlas, int count_level = 5);
 
-  Phantom generate(const PhantomOptions& options) const;
+  // `times`, when given, receives the CPU time of each stage.
+  Phantom generate(const PhantomOptions& options, StageTimes* times = nullptr) const;
 
   const atlas::Atlas& atlas() const { return atlas_; }
   const subdiv::Hierarchy& hierarchy() const { return hierarchy_; }
@@ -126,6 +136,7 @@ class PhantomGenerator {
   subdiv::Hierarchy hierarchy_;
   Positions rest_positions_;  // undeformed level-k positions
   std::vector<std::uint8_t> rest_quad_positive_;  // level-k quad is counter-clockwise at rest
+  std::vector<int> quad_region_;                  // region index of each level-k quad
   AnatomyFacts facts_;
   std::vector<int> region_ids_;
   std::vector<double> region_density_;  // cell density factor per region index

@@ -2,6 +2,8 @@
 // brain-sized atlas (392 M0 quads, 401k level-5 quads) with ~190k cells, and of the
 // default section 6 (a larger canvas); locating cells with subdiv::QuadLocator; PNG
 // encoding (not part of generate); the truth JSON.
+#include <sys/resource.h>
+
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -13,6 +15,14 @@
 
 namespace geneatlas::phantom {
 namespace {
+
+// Minor page faults of this process so far: first touches of fresh memory, which cost
+// about 12 µs each on the shared build VM (a few tenths of a µs on bare metal).
+long minor_faults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
 
 const PhantomGenerator& ellipse_generator() {
   static const PhantomGenerator generator(test::ellipse_atlas(10000, 5600, 14));
@@ -40,6 +50,7 @@ void run(benchmark::State& state, const PhantomGenerator& generator, const Artef
   std::size_t cells = 0;
   cv::Size size;
   StageTimes sum;
+  const long faults_before = minor_faults();
   for (auto _ : state) {
     options.seed = seed;
     options.gene_seed = seed++;
@@ -54,6 +65,7 @@ void run(benchmark::State& state, const PhantomGenerator& generator, const Artef
     benchmark::DoNotOptimize(p.image.data);
   }
   const double n = static_cast<double>(state.iterations());
+  state.counters["page_faults"] = static_cast<double>(minor_faults() - faults_before) / n;
   state.counters["cells"] = static_cast<double>(cells);
   state.counters["width"] = size.width;
   state.counters["height"] = size.height;

@@ -40,15 +40,16 @@ const PhantomGenerator* default_generator() {
   return generator.get();
 }
 
-// Seconds per image (CPU time, PNG encoding not included), the image size and cells,
-// and the CPU seconds of each stage of generate (mean over the iterations).
+// Seconds per image (CPU time, PNG encoding not included) over seeds 1..N (N = the
+// fixed iteration count, so every run draws the same images), with the mean image size
+// and cell count, the CPU milliseconds of each stage of generate and the page faults
+// (first touches of fresh memory) per image.
 void run(benchmark::State& state, const PhantomGenerator& generator, const Artefacts& artefacts) {
   cv::setNumThreads(1);
   PhantomOptions options;
   options.artefacts = artefacts;
   std::uint64_t seed = 1;
-  std::size_t cells = 0;
-  cv::Size size;
+  double cells = 0, width = 0, height = 0;
   StageTimes sum;
   const long faults_before = minor_faults();
   for (auto _ : state) {
@@ -60,16 +61,16 @@ void run(benchmark::State& state, const PhantomGenerator& generator, const Artef
     sum.labels_s += times.labels_s;
     sum.cells_s += times.cells_s;
     sum.drawing_s += times.drawing_s;
-    cells = p.truth.cells.size();
-    size = p.image.size();
+    cells += static_cast<double>(p.truth.cells.size());
+    width += p.image.cols;
+    height += p.image.rows;
     benchmark::DoNotOptimize(p.image.data);
   }
   const double n = static_cast<double>(state.iterations());
+  state.counters["cells"] = cells / n;
+  state.counters["width"] = width / n;
+  state.counters["height"] = height / n;
   state.counters["page_faults"] = static_cast<double>(minor_faults() - faults_before) / n;
-  state.counters["cells"] = static_cast<double>(cells);
-  state.counters["width"] = size.width;
-  state.counters["height"] = size.height;
-  state.counters["level5_quads"] = generator.hierarchy().level(generator.count_level()).num_quads();
   state.counters["anatomy_ms"] = 1e3 * sum.anatomy_s / n;
   state.counters["labels_ms"] = 1e3 * sum.labels_s / n;
   state.counters["cells_ms"] = 1e3 * sum.cells_s / n;
@@ -120,10 +121,10 @@ void BM_TruthJson(benchmark::State& state) {
   state.counters["bytes"] = static_cast<double>(bytes);
 }
 
-BENCHMARK(BM_GenerateEllipse)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_GenerateEllipseAllArtefacts)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_GenerateEllipseBad)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_GenerateDefaultSection6)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_GenerateEllipse)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_GenerateEllipseAllArtefacts)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_GenerateEllipseBad)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_GenerateDefaultSection6)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_LocateCells)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TruthJson)->Unit(benchmark::kMillisecond);

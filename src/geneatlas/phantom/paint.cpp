@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <bit>
 #include <cmath>
 #include <iterator>
 
@@ -16,10 +15,14 @@ namespace {
 constexpr double kPi = 3.141592653589793;
 // BGR. Slide white, tissue OD per unit tone (pale violet-grey, RGB ~ 196 186 204), and
 // precipitate OD per unit (NBT/BCIP purple-blue, RGB ~ 62 50 112 at OD 1).
-constexpr float kPaper[3] = {246, 248, 249};
-constexpr float kTissueOd[3] = {0.203f, 0.296f, 0.243f};
-constexpr float kStainOd[3] = {0.803f, 1.609f, 1.394f};
-constexpr float kMaxTissueOd = 2.0f, kMaxStainOd = 6.0f;
+constexpr double kPaper[3] = {246, 248, 249};
+constexpr double kTissueOd[3] = {0.203, 0.296, 0.243};
+constexpr double kStainOd[3] = {0.803, 1.609, 1.394};
+constexpr int kTissueSteps = 1024;  // table entries per unit OD
+constexpr int kStainSteps = 512;
+constexpr double kMaxTissueOd = 2.0, kMaxStainOd = 6.0;
+constexpr int kTissueEntries = static_cast<int>(kMaxTissueOd * kTissueSteps) + 1;
+constexpr int kStainEntries = static_cast<int>(kMaxStainOd * kStainSteps) + 1;
 // The image is drawn in bands of rows: the precipitate OD of one band at a time stays in
 // cache, instead of a full-size float image whose fresh pages cost more than the drawing.
 constexpr int kBandRows = 8;
@@ -27,28 +30,19 @@ constexpr int kRowPadding = 64;  // row buffers run past the width up to a latti
 
 double hash_signed(std::uint64_t h) { return unit_double(h) * 2 - 1; }
 
-// A 32-bit integer hash with near-ideal avalanche (lowbias32, from Chris Wellons' hash
-// prospector) for per-pixel noise: 32-bit multiplies vectorise, 64-bit ones do not.
-constexpr std::uint32_t hash32(std::uint32_t x) {
-  x ^= x >> 16;
-  x *= 0x7feb352dU;
-  x ^= x >> 15;
-  x *= 0x846ca68bU;
-  x ^= x >> 16;
-  return x;
-}
-
-// e^-x for x in [0, 80]: e^-x = 2^-n 2^(n - x log2 e) with n the nearest integer, 2^-n
-// from the exponent bits and the rest (|exponent| <= ln2 / 2) by a degree-4 Taylor
-// polynomial; relative error below 5e-5 (a hundredth of a grey level). Plain
-// arithmetic, so that the pixel loop vectorises.
-inline float exp_negative(float x) {
-  const float y = x * 1.44269504f;
-  const int n = static_cast<int>(y + 0.5f);
-  const float g = (static_cast<float>(n) - y) * 0.693147181f;
-  const float p = 1.0f + g * (1.0f + g * (0.5f + g * (1.0f / 6 + g * (1.0f / 24))));
-  return p * std::bit_cast<float>((127 - n) << 23);
-}
+// Exponentials as tables: OD -> transmitted light per channel (times the slide white for
+// the tissue), channel c at c * entries.
+struct LightTables {
+  std::vector<float> tissue, stain;
+  LightTables() : tissue(3 * kTissueEntries), stain(3 * kStainEntries) {
+    for (int c = 0; c < 3; ++c) {
+      for (int i = 0; i < kTissueEntries; ++i)
+        tissue[c * kTissueEntries + i] = static_cast<float>(kPaper[c] * std::exp(-kTissueOd[c] * i / kTissueSteps));
+      for (int i = 0; i < kStainEntries; ++i)
+        stain[c * kStainEntries + i] = static_cast<float>(std::exp(-kStainOd[c] * i / kStainSteps));
+    }
+  }
+};
 
 // Values on a coarse lattice of nodes every `Step` pixels, bilinearly interpolated. Node
 // (i, j) is node_value(i, j) rounded to float; nodes are computed when needed, two
@@ -187,43 +181,58 @@ struct RowInputs {
   const std::uint8_t* tissue;  // 255 on tissue, else 0
 };
 
-// One row of the picture into three float channel planes (BGR, grey levels before
-// rounding); `tissue`, `stain` and `noise` are scratch rows. Pixel x's noise is
-// hash32(first_key + x). Outside `active` the row is bare slide (no tissue, no stain:
-// e^0 = 1) and fine, base, detail and stain are not read there. Simple loops over plain
-// arrays, so that the compiler vectorises them.
-void draw_row(int width, Span active, std::uint32_t first_key, float strength, const RowInputs& in, float* tissue,
-              float* stain, float* noise, const std::array<float*, 3>& planes) {
+// Per-pixel scratch rows of draw_row.
+struct RowScratch {
+  explicit RowScratch(int width) : grain(width), noise(width), tissue_index(width), stain_index(width) {}
+  std::vector<float> grain, noise;
+  std::vector<int> tissue_index, stain_index;
+};
+
+// One row of the picture (BGR bytes). Pixel x's noise is mix64(seed ^ (first_pixel + x)).
+// Outside `active` the row is bare slide (no tissue, no stain) and fine, base, detail and
+// stain are not read there. The index loop vectorises; the noise (64-bit multiplies) and
+// the table look-ups stay scalar.
+void draw_row(int width, Span active, std::uint64_t seed, std::uint64_t first_pixel, float strength,
+              const RowInputs& in, const LightTables& tables, RowScratch& scratch, std::uint8_t* out) {
+  float* grain = scratch.grain.data();
+  float* noise = scratch.noise.data();
+  int* tissue_index = scratch.tissue_index.data();
+  int* stain_index = scratch.stain_index.data();
   for (int x = 0; x < width; ++x) {
-    const std::uint32_t h = hash32(first_key + static_cast<std::uint32_t>(x));
-    // Sensor noise: about ±2 grey levels, triangular, from two bytes (the upper half of
-    // the hash is the grain).
-    const float sensor = static_cast<float>(static_cast<int>(h & 0xff) + static_cast<int>((h >> 8) & 0xff) + 1) *
-                             (1.0f / 256.0f) - 1.0f;
-    noise[x] = 2.0f * sensor;
+    const std::uint64_t h = mix64(seed ^ (first_pixel + static_cast<std::uint64_t>(x)));
+    // 32-bit ints: converting those to float is one instruction, 64-bit ones are not.
+    grain[x] = static_cast<float>(static_cast<int>(h & 0xffff)) * (1.0f / 32768.0f) - 1.0f;
+    const float sensor = static_cast<float>(static_cast<int>((h >> 16) & 0xffff) + static_cast<int>((h >> 32) & 0xffff)) *
+                             (1.0f / 65536.0f) - 1.0f;
+    noise[x] = 2.0f * sensor + 0.5f;  // + 0.5: the byte conversion truncates
   }
   // Local pointers: values read through `in` inside the loops would stop vectorisation.
-  const float *base = in.base, *detail = in.detail, *fine = in.fine, *light = in.light, *stain_od = in.stain;
+  const float *base = in.base, *detail = in.detail, *fine = in.fine, *light = in.light, *stain = in.stain;
   const std::uint8_t* mask = in.tissue;
   for (int x = active.begin; x < active.end; ++x) {
-    const std::uint32_t h = hash32(first_key + static_cast<std::uint32_t>(x));
-    const float grain_noise = static_cast<float>(static_cast<int>(h >> 16)) * (1.0f / 32768.0f) - 1.0f;  // [-1, 1)
-    const float value = strength * (base[x] * (1.0f + 0.06f * grain_noise) + detail[x] * fine[x]);
+    const float tissue = strength * (base[x] * (1.0f + 0.06f * grain[x]) + detail[x] * fine[x]);
+    const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, kTissueEntries - 1);
     // The mask is 0 or 255: a multiplier of 0 or 1 (a branch would stop vectorisation).
-    tissue[x] = std::min(std::max(value, 0.0f), kMaxTissueOd) * static_cast<float>(mask[x] >> 7);
+    tissue_index[x] = ti * (mask[x] >> 7);
+    stain_index[x] = std::clamp(static_cast<int>(stain[x] * kStainSteps), 0, kStainEntries - 1);
   }
+  const float paper[3] = {static_cast<float>(kPaper[0]), static_cast<float>(kPaper[1]), static_cast<float>(kPaper[2])};
+  const float* tissue_table = tables.tissue.data();
+  const float* stain_table = tables.stain.data();
+  auto bare = [&](int begin, int end) {
+    for (int x = begin; x < end; ++x)
+      for (int c = 0; c < 3; ++c)
+        out[3 * x + c] = static_cast<std::uint8_t>(std::clamp(paper[c] * light[x] + noise[x], 0.0f, 255.0f));
+  };
+  bare(0, active.begin);
   for (int x = active.begin; x < active.end; ++x) {
-    const float deposit = stain_od[x];  // by value: std::min's reference would stop vectorisation
-    stain[x] = deposit < kMaxStainOd ? deposit : kMaxStainOd;
+    const int ti = tissue_index[x], si = stain_index[x];
+    for (int c = 0; c < 3; ++c) {
+      const float value = tissue_table[c * kTissueEntries + ti] * stain_table[c * kStainEntries + si] * light[x];
+      out[3 * x + c] = static_cast<std::uint8_t>(std::clamp(value + noise[x], 0.0f, 255.0f));
+    }
   }
-  for (int c = 0; c < 3; ++c) {
-    const float paper = kPaper[c], tissue_unit = kTissueOd[c], stain_unit = kStainOd[c];
-    float* plane = planes[c];
-    for (int x = 0; x < active.begin; ++x) plane[x] = paper * light[x] + noise[x];
-    for (int x = active.begin; x < active.end; ++x)
-      plane[x] = paper * exp_negative(tissue_unit * tissue[x] + stain_unit * stain[x]) * light[x] + noise[x];
-    for (int x = active.end; x < width; ++x) plane[x] = paper * light[x] + noise[x];
-  }
+  bare(active.end, width);
 }
 
 // Multiplies the pixels of a disc by `factor` (per channel), anti-aliased at its rim.
@@ -271,8 +280,10 @@ void add_contamination(std::vector<Stamp>& stamps, Rng& rng, bool heavy, double 
     const int granules = static_cast<int>(spread * spread * (heavy ? 0.01 : 0.004));
     for (int g = 0; g < granules; ++g) {
       const Vec2 grain_at = centre + spread * 0.7 * Vec2(rng.normal(), rng.normal());
-      const double radius = rng.uniform(0.6, 2.2);
-      stamps.push_back({grain_at, radius, rng.uniform(0.2, 0.9), Stamp::Shape::kCell});
+      // Peak drawn before radius: the order in which earlier versions (GCC evaluating
+      // call arguments right to left) drew them, so their images are kept.
+      const double peak = rng.uniform(0.2, 0.9);
+      stamps.push_back({grain_at, rng.uniform(0.6, 2.2), peak, Stamp::Shape::kCell});
     }
   }
 }
@@ -346,22 +357,13 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
   cv::Mat image(size, CV_8UC3);
   std::vector<float> stain_band(static_cast<std::size_t>(kBandRows) * width);
   std::vector<float> fine_values(width + kRowPadding), base_values(width + kRowPadding),
-      detail_values(width + kRowPadding), light_values(width + kRowPadding), tissue_values(width),
-      stain_values(width), noise_values(width);
-  // The channels of a band, one plane each: grey levels, then rounded and saturated to
-  // bytes (convertTo) and interleaved into the image (merge).
-  cv::Mat levels[3], bytes[3];
-  for (int c = 0; c < 3; ++c) {
-    levels[c].create(kBandRows, width, CV_32F);
-    bytes[c].create(kBandRows, width, CV_8U);
-  }
+      detail_values(width + kRowPadding), light_values(width + kRowPadding);
+  RowScratch scratch(width);
+  static const LightTables tables;
   const float strength = static_cast<float>(options.stain_strength);
-  // Pixel (x, y) has noise key y * width + x + noise_seed: distinct for every pixel.
-  const std::uint32_t noise_seed = static_cast<std::uint32_t>(seed ^ (seed >> 32));
   std::array<Span, kBandRows> stain_spans;
   for (int band = 0; band < bands; ++band) {
     const int first_row = band * kBandRows, end_row = std::min(height, first_row + kBandRows);
-    const int band_rows = end_row - first_row;
     std::fill(stain_band.begin(), stain_band.end(), 0.0f);
     stain_spans.fill({width, 0});
     for (int i = band_offsets[band]; i < band_offsets[band + 1]; ++i)
@@ -382,20 +384,11 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
       base.expand_row(y, base_values.data(), active.begin, active.end);
       detail.expand_row(y, detail_values.data(), active.begin, active.end);
       light.expand_row(y, light_values.data(), 0, width);
-      const int r = y - first_row;
-      draw_row(width, active, static_cast<std::uint32_t>(y) * static_cast<std::uint32_t>(width) + noise_seed, strength,
+      draw_row(width, active, seed, static_cast<std::uint64_t>(y) * width, strength,
                {fine_values.data(), base_values.data(), detail_values.data(), light_values.data(),
-                stain_band.data() + static_cast<std::size_t>(r) * width, tissue_row},
-               tissue_values.data(), stain_values.data(), noise_values.data(),
-               {levels[0].ptr<float>(r), levels[1].ptr<float>(r), levels[2].ptr<float>(r)});
+                stain_band.data() + static_cast<std::size_t>(y - first_row) * width, tissue_row},
+               tables, scratch, image.ptr<std::uint8_t>(y));
     }
-    cv::Mat band_bytes[3];
-    for (int c = 0; c < 3; ++c) {
-      band_bytes[c] = bytes[c].rowRange(0, band_rows);
-      levels[c].rowRange(0, band_rows).convertTo(band_bytes[c], CV_8U);
-    }
-    cv::Mat band_image = image.rowRange(first_row, end_row);
-    cv::merge(band_bytes, 3, band_image);
   }
   return image;
 }

@@ -190,8 +190,8 @@ struct RowScratch {
 
 // One row of the picture (BGR bytes). Pixel x's noise is mix64(seed ^ (first_pixel + x)).
 // Outside `active` the row is bare slide (no tissue, no stain) and fine, base, detail and
-// stain are not read there. The index loop vectorises; the noise (64-bit multiplies) and
-// the table look-ups stay scalar.
+// stain are not read there. The noise and index loops vectorise; the table look-ups
+// and the byte stores stay scalar.
 void draw_row(int width, Span active, std::uint64_t seed, std::uint64_t first_pixel, float strength,
               const RowInputs& in, const LightTables& tables, RowScratch& scratch, std::uint8_t* out) {
   float* grain = scratch.grain.data();

@@ -1,6 +1,9 @@
 // Phantom generation on one core: a full-size (>= 3500 x 2000 px, 3.3 µm/px) image of a
-// brain-sized atlas (392 M0 quads, 401k level-5 quads) with ~170k cells; locating the
-// cells; PNG encoding; the truth JSON.
+// brain-sized atlas (392 M0 quads, 401k level-5 quads) with ~190k cells, and of the
+// default section 6 (a larger canvas); locating cells with subdiv::QuadLocator; PNG
+// encoding (not part of generate); the truth JSON.
+#include <sys/resource.h>
+
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -12,6 +15,14 @@
 
 namespace geneatlas::phantom {
 namespace {
+
+// Minor page faults of this process so far: first touches of fresh memory, which cost
+// about 12 µs each on the shared build VM (a few tenths of a µs on bare metal).
+long minor_faults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
 
 const PhantomGenerator& ellipse_generator() {
   static const PhantomGenerator generator(test::ellipse_atlas(10000, 5600, 14));
@@ -29,25 +40,41 @@ const PhantomGenerator* default_generator() {
   return generator.get();
 }
 
+// Seconds per image (CPU time, PNG encoding not included) over seeds 1..N (N = the
+// fixed iteration count, so every run draws the same images), with the mean image size
+// and cell count, the CPU milliseconds of each stage of generate and the page faults
+// (first touches of fresh memory) per image.
 void run(benchmark::State& state, const PhantomGenerator& generator, const Artefacts& artefacts) {
   cv::setNumThreads(1);
   PhantomOptions options;
   options.artefacts = artefacts;
   std::uint64_t seed = 1;
-  std::size_t cells = 0;
-  cv::Size size;
+  double cells = 0, width = 0, height = 0;
+  StageTimes sum;
+  const long faults_before = minor_faults();
   for (auto _ : state) {
     options.seed = seed;
     options.gene_seed = seed++;
-    const Phantom p = generator.generate(options);
-    cells = p.truth.cells.size();
-    size = p.image.size();
+    StageTimes times;
+    const Phantom p = generator.generate(options, &times);
+    sum.anatomy_s += times.anatomy_s;
+    sum.labels_s += times.labels_s;
+    sum.cells_s += times.cells_s;
+    sum.drawing_s += times.drawing_s;
+    cells += static_cast<double>(p.truth.cells.size());
+    width += p.image.cols;
+    height += p.image.rows;
     benchmark::DoNotOptimize(p.image.data);
   }
-  state.counters["cells"] = static_cast<double>(cells);
-  state.counters["width"] = size.width;
-  state.counters["height"] = size.height;
-  state.counters["level5_quads"] = generator.hierarchy().level(generator.count_level()).num_quads();
+  const double n = static_cast<double>(state.iterations());
+  state.counters["cells"] = cells / n;
+  state.counters["width"] = width / n;
+  state.counters["height"] = height / n;
+  state.counters["page_faults"] = static_cast<double>(minor_faults() - faults_before) / n;
+  state.counters["anatomy_ms"] = 1e3 * sum.anatomy_s / n;
+  state.counters["labels_ms"] = 1e3 * sum.labels_s / n;
+  state.counters["cells_ms"] = 1e3 * sum.cells_s / n;
+  state.counters["drawing_ms"] = 1e3 * sum.drawing_s / n;
 }
 
 void BM_GenerateEllipse(benchmark::State& state) { run(state, ellipse_generator(), Artefacts{}); }
@@ -94,10 +121,10 @@ void BM_TruthJson(benchmark::State& state) {
   state.counters["bytes"] = static_cast<double>(bytes);
 }
 
-BENCHMARK(BM_GenerateEllipse)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_GenerateEllipseAllArtefacts)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_GenerateEllipseBad)->Unit(benchmark::kMillisecond)->MinTime(2.0);
-BENCHMARK(BM_GenerateDefaultSection6)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_GenerateEllipse)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_GenerateEllipseAllArtefacts)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_GenerateEllipseBad)->Unit(benchmark::kMillisecond)->Iterations(4);
+BENCHMARK(BM_GenerateDefaultSection6)->Unit(benchmark::kMillisecond)->Iterations(3);
 BENCHMARK(BM_LocateCells)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EncodePng)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TruthJson)->Unit(benchmark::kMillisecond);

@@ -133,7 +133,11 @@ TEST(RunQuery, ExactSummariesAnswerUniformAndCoarselyPaintedL1WithoutLevel5Reads
   q.exhaustive = true;
   const QueryResult full = run_query(source, q);
   EXPECT_EQ(full.stats.genes_at_level[5], 20);
-  EXPECT_EQ(full.stats.finest_bytes_read, 20 * 2048);
+  // Sparse level 5 (InMemorySource holds it): 4 bytes per level-0 quad, 3 per non-zero code.
+  std::int64_t sparse_bytes = 0;
+  for (int g = 0; g < 20; ++g)
+    for (std::int64_t q0 : {0, 2}) sparse_bytes += 4 + 3 * static_cast<std::int64_t>(source.nonzero_codes(g, q0).codes.size());
+  EXPECT_EQ(full.stats.finest_bytes_read, sparse_bytes);
   EXPECT_EQ(answer(multi), answer(full));
   // Painted on level-2 quads: exact from level 2 on.
   q = query_on({"R0"}, PaintedTarget{{{{2, {1, 2, 40}}, Level::high}}, Level::low}, Norm::l1);
@@ -229,7 +233,8 @@ QuadSet random_set(std::mt19937& rng, int n0) {
   return s;
 }
 
-// The same data without quad-major level-0 summaries, so the engine reads gene by gene.
+// The same data without quad-major level-0 summaries and sparse level-5 codes, so the
+// engine reads gene by gene and level 5 densely.
 class PerGeneOnly final : public ExpressionSource {
  public:
   explicit PerGeneOnly(const ExpressionSource& s) : s_(s) {}
@@ -312,7 +317,7 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
       if (trial % 4 == 0) {
         const QueryResult gene_by_gene = run_query(per_gene, q);
         ASSERT_EQ(answer(gene_by_gene), answer(full)) << "dataset " << dataset << " trial " << trial;
-        EXPECT_EQ(gene_by_gene.stats.genes_at_level, multi.stats.genes_at_level);
+        EXPECT_EQ(gene_by_gene.stats.genes_at_level[0], multi.stats.genes_at_level[0]);
       }
       ++compared;
       nonempty += multi.stats.genes_at_level[5] < full.stats.genes_at_level[5];

@@ -1,6 +1,8 @@
 // Full scan and exact multi-resolution search (paper sec. 4.3). docs/query.md has the
 // definitions and the proof that every coarse bound is a lower bound of the level-5 error.
 #include <algorithm>
+#include <cstdlib>
+#include <limits>
 #include <optional>
 #include <tuple>
 
@@ -37,7 +39,8 @@ struct CoarsePlan {
   std::vector<std::array<std::int32_t, kBands>> target_bands;  // L1: band sums over R cap Q
   std::vector<std::int8_t> target_level;  // chi2: the target's level on all of Q, or -1
   std::vector<Counts4> target_counts;    // chi2 gene target: counts over R cap Q
-  bool exact = true;                     // L1: the bound equals the level-5 error
+  std::vector<bool> entry_exact;         // L1: this quad's bound equals its level-5 error
+  bool exact = true;                     // L1: so for every quad
 
   std::int32_t full() const { return 1 << (2 * (kFinestLevel - level)); }
   // Starts the entry of coarse quad q (quads come in ascending order).
@@ -55,11 +58,13 @@ struct CoarsePlan {
   }
   // Called when every entry is complete.
   void finish() {
+    entry_exact.assign(in.size(), true);
     for (std::size_t e = 0; e < in.size(); ++e) {
       const bool inside = in[e] == full();
       if (!inside) target_level[e] = -1;
       for (std::int32_t d : target_bands[e])
-        exact = exact && inside && (d == 0 || d == kCodesPerLevel * in[e]);
+        entry_exact[e] = entry_exact[e] && inside && (d == 0 || d == kCodesPerLevel * in[e]);
+      exact = exact && entry_exact[e];
     }
   }
 };
@@ -169,11 +174,66 @@ FinestPlan plan_finest(const ExpressionSource& source, const Query& query, Query
   return plan;
 }
 
+// The region by level-0 quad for level-5 L1 errors from sparse codes (docs/query.md,
+// "Sparse level 5"): over R cap Q, sum |a_q - b_q| = D(Q) + sum over the gene's non-zero
+// codes a_q in R of (|a_q - b_q| - b_q), with D(Q) the target's sum over R cap Q. Entries
+// are those of the level-0 coarse plan (the level-0 quads meeting R, ascending).
+struct SparsePlan {
+  std::vector<std::int64_t> quads;
+  std::vector<std::int64_t> target_sum;
+  std::vector<std::array<std::uint8_t, kFinestPerLevel0>> target;  // 0 outside R
+  std::vector<std::array<std::uint64_t, kFinestPerLevel0 / 64>> in_region;
+  std::vector<bool> inside;
+  // The entries whose level-0 bound is not exact, by decreasing D (where a refinement
+  // gains most), cut into chunks of growing size for early abandoning.
+  std::vector<std::vector<std::size_t>> chunks;
+};
+
+SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
+  SparsePlan plan;
+  std::size_t at = 0;
+  for (const QuadRange& r : finest.runs)
+    for (std::int64_t q = r.first; q < r.first + r.count; ++q, ++at) {
+      const std::int64_t q0 = q / kFinestPerLevel0;
+      if (plan.quads.empty() || plan.quads.back() != q0) {
+        plan.quads.push_back(q0);
+        plan.target_sum.push_back(0);
+        plan.target.push_back({});
+        plan.in_region.push_back({});
+      }
+      const auto local = static_cast<std::size_t>(q % kFinestPerLevel0);
+      plan.target.back()[local] = finest.target_codes[at];
+      plan.target_sum.back() += finest.target_codes[at];
+      plan.in_region.back()[local / 64] |= std::uint64_t{1} << (local % 64);
+    }
+  for (std::size_t e = 0; e < plan.quads.size(); ++e) {
+    bool all = true;
+    for (std::uint64_t w : plan.in_region[e]) all = all && w == ~std::uint64_t{0};
+    plan.inside.push_back(all);
+  }
+  std::vector<std::size_t> order;
+  for (std::size_t e = 0; e < plan.quads.size(); ++e)
+    if (!level0.entry_exact[e]) order.push_back(e);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return plan.target_sum[a] > plan.target_sum[b]; });
+  for (std::size_t begin = 0, end = 0; begin < order.size(); begin = end) {
+    end = std::min(order.size(), std::max(begin + 1, 2 * begin + (order.size() + 7) / 8));
+    plan.chunks.emplace_back(order.begin() + static_cast<std::ptrdiff_t>(begin),
+                             order.begin() + static_cast<std::ptrdiff_t>(end));
+  }
+  return plan;
+}
+
 class Search {
  public:
   Search(const ExpressionSource& source, const Query& query, QueryStats& stats)
       : source_(source), query_(query), stats_(stats), finest_(plan_finest(source, query, stats)) {
     stats_.region_quads = run_quads(finest_.runs);
+    const std::span<const int> levels = source_.summary_levels();
+    coarse_.resize(levels.size());
+    for (std::size_t i = levels.size(); i-- > 0;)
+      coarse_[i] = i + 1 == levels.size() ? plan_from_finest(finest_, levels[i]) : coarsen(coarse_[i + 1], levels[i]);
+    if (query_.norm == Norm::l1 && source_.has_nonzero_codes()) sparse_ = plan_sparse(finest_, coarse_[0]);
   }
 
   QueryResult exhaustive() {
@@ -186,64 +246,88 @@ class Search {
     return result(errors);
   }
 
+  // Every gene's bound at level 0, then the k genes of smallest bound refined to their
+  // errors, whose largest is a threshold; then every other gene in id order (sequential
+  // reads), refined stage by stage while its bound does not exceed the threshold of the k
+  // best errors found so far (docs/query.md, "The search").
   QueryResult multiresolution() {
-    // Plans from the finest summary level up, then cut after the first exact level.
-    const std::span<const int> levels = source_.summary_levels();
-    std::vector<CoarsePlan> coarse(levels.size());
-    for (std::size_t i = levels.size(); i-- > 0;)
-      coarse[i] = i + 1 == levels.size() ? plan_from_finest(finest_, levels[i]) : coarsen(coarse[i + 1], levels[i]);
+    // Stages: coarse_[0] (all genes at once), the finer summary levels up to the first
+    // exact one (L1), level 5. A gene target's band sums are not constant on any quad, so
+    // finer summary levels bound it hardly better than level 0: they are skipped when level
+    // 5 is read sparsely, which costs fewer bytes than they do.
     if (query_.norm == Norm::l1)
-      for (std::size_t i = 0; i < coarse.size(); ++i)
-        if (coarse[i].exact) {
-          coarse.resize(i + 1);
+      for (std::size_t i = 0; i < coarse_.size(); ++i)
+        if (coarse_[i].exact) {
+          coarse_.resize(i + 1);
           break;
         }
-    // Stage s < coarse.size() bounds from coarse[s]; stage coarse.size() is level 5. The
-    // last stage is final: level 5, or a coarse level where the L1 bound is exact.
-    const int last = coarse.back().exact && query_.norm == Norm::l1
-                         ? static_cast<int>(coarse.size()) - 1
-                         : static_cast<int>(coarse.size());
-    struct Node {
-      double bound;
-      bool final;
-      int gene;
-      int stage;
-    };
-    // Min-heap on (bound, gene). When a final node (e, g) is at the top, every other node
-    // has bound > e, or bound = e and a larger id: its final error is >= e and ranks after
-    // g. So the answer comes out by error, then gene id, i.e. name.
-    const auto later = [](const Node& a, const Node& b) {
-      return std::tie(a.bound, a.gene) > std::tie(b.bound, b.gene);
-    };
-    std::vector<Node> heap;
-    heap.reserve(source_.num_genes());
-    const std::vector<double> first = all_genes_bounds(coarse[0]);
-    for (int gene = 0; gene < source_.num_genes(); ++gene)
-      if (gene != finest_.target_gene)
-        heap.push_back({first.empty() ? coarse_bound(gene, coarse[0]) : first[gene], last == 0, gene, 0});
-    std::make_heap(heap.begin(), heap.end(), later);
-    std::vector<std::pair<double, int>> found;
-    while (static_cast<int>(found.size()) < query_.top_k && !heap.empty()) {
-      std::pop_heap(heap.begin(), heap.end(), later);
-      Node node = heap.back();
-      heap.pop_back();
-      if (node.final) {
-        found.emplace_back(node.bound, node.gene);
+    final_at_summary_ = query_.norm == Norm::l1 && coarse_.back().exact;
+    if (sparse_ && finest_.target_gene >= 0 && !final_at_summary_) coarse_.resize(1);
+    const std::vector<double> first = level0_bounds();
+    const int genes = source_.num_genes();
+    std::vector<std::pair<double, int>> seeds;
+    for (int gene = 0; gene < genes; ++gene)
+      if (gene != finest_.target_gene) seeds.emplace_back(first[gene], gene);
+    const auto k = std::min<std::size_t>(query_.top_k, seeds.size());
+    if (k == 0) return result({});
+    std::nth_element(seeds.begin(), seeds.begin() + k, seeds.end());
+    seeds.resize(k);
+    std::sort(seeds.begin(), seeds.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+    TopK best(k);
+    for (const auto& [bound, gene] : seeds) best.add(refine(gene, bound, kInfinity), gene);
+    for (int gene = 0, s = 0; gene < genes; ++gene) {
+      if (s < static_cast<int>(seeds.size()) && seeds[s].second == gene) {
+        ++s;
         continue;
       }
-      ++node.stage;
-      const double bound = node.stage < static_cast<int>(coarse.size())
-                               ? coarse_bound(node.gene, coarse[node.stage])
-                               : finest_error(node.gene);
-      node.bound = std::max(node.bound, bound);
-      node.final = node.stage == last;
-      heap.push_back(node);
-      std::push_heap(heap.begin(), heap.end(), later);
+      if (gene == finest_.target_gene || first[gene] > best.threshold()) continue;
+      const double error = refine(gene, first[gene], best.threshold());
+      if (error <= best.threshold()) best.add(error, gene);
     }
-    return result(found);
+    return result(best.sorted());
   }
 
  private:
+  static constexpr double kInfinity = std::numeric_limits<double>::infinity();
+
+  // The k smallest (error, gene id) pairs seen.
+  class TopK {
+   public:
+    explicit TopK(std::size_t k) : k_(k) {}
+    void add(double error, int gene) {
+      const std::pair<double, int> entry{error, gene};
+      if (heap_.size() == k_) {
+        if (!(entry < heap_.front())) return;
+        std::pop_heap(heap_.begin(), heap_.end());
+        heap_.pop_back();
+      }
+      heap_.push_back(entry);
+      std::push_heap(heap_.begin(), heap_.end());
+    }
+    // A gene whose error exceeds this is not among the k best.
+    double threshold() const { return heap_.size() < k_ ? kInfinity : heap_.front().first; }
+    std::vector<std::pair<double, int>> sorted() const {
+      auto out = heap_;
+      std::sort(out.begin(), out.end());
+      return out;
+    }
+
+   private:
+    std::size_t k_;
+    std::vector<std::pair<double, int>> heap_;
+  };
+
+  // The gene's error if its bounds stay at or below `threshold`, else a bound above it.
+  double refine(int gene, double level0_bound, double threshold) {
+    if (final_at_summary_ && coarse_.size() == 1) return level0_bound;
+    double bound = level0_bound;
+    for (std::size_t s = 1; s < coarse_.size(); ++s) {
+      bound = std::max(bound, coarse_bound(gene, coarse_[s]));
+      if (bound > threshold || (final_at_summary_ && s + 1 == coarse_.size())) return bound;
+    }
+    return std::max(bound, sparse_ ? sparse_error(gene, threshold) : finest_error(gene));
+  }
+
   QueryResult result(const std::vector<std::pair<double, int>>& found) const {
     QueryResult r;
     for (const auto& [error, gene] : found)
@@ -253,8 +337,73 @@ class Search {
     return r;
   }
 
-  // The level-5 error: L1 in codes (an integer), or chi-squared.
+  // sum_{q in R cap Q} |a_q - b_q| for entry e of the sparse plan, in codes.
+  std::int64_t sparse_entry_error(int gene, std::size_t e) {
+    const SparsePlan& p = *sparse_;
+    const NonzeroCodes nz = source_.nonzero_codes(gene, p.quads[e]);
+    const std::uint8_t* target = p.target[e].data();
+    std::int64_t sum = p.target_sum[e];
+    if (p.inside[e]) {
+      for (std::size_t i = 0; i < nz.codes.size(); ++i) {
+        const int b = target[nz.positions[i]];
+        sum += std::abs(int{nz.codes[i]} - b) - b;
+      }
+    } else {
+      const auto& in = p.in_region[e];
+      for (std::size_t i = 0; i < nz.codes.size(); ++i) {
+        const std::uint16_t at = nz.positions[i];
+        if (!((in[at / 64] >> (at % 64)) & 1)) continue;
+        const int b = target[at];
+        sum += std::abs(int{nz.codes[i]} - b) - b;
+      }
+    }
+    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + nz.positions.size_bytes() + nz.codes.size_bytes());
+    return sum;
+  }
+
+  // The level-0 L1 bound of each entry of the level-0 plan, in codes.
+  std::vector<std::int64_t> level0_entry_bounds(int gene) {
+    const CoarsePlan& plan = coarse_[0];
+    std::vector<std::int64_t> out;
+    out.reserve(plan.in.size());
+    for (const QuadRange& r : plan.runs) {
+      for (const BandSums& s : source_.band_sums(gene, 0, r)) {
+        const std::size_t at = out.size();
+        const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[at]);
+        std::int64_t sum = 0;
+        for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[at][i], slack);
+        out.push_back(sum);
+      }
+      stats_.summary_bytes_read += r.count * std::int64_t{sizeof(BandSums)};
+    }
+    return out;
+  }
+
+  // The level-5 L1 error from sparse codes, refining entry by entry (chunks of the sparse
+  // plan) from the level-0 bound: after each chunk, level-5 errors of the entries done plus
+  // level-0 bounds of the rest is a lower bound; it stops above `threshold`. Entries whose
+  // level-0 bound is exact are never read.
+  double sparse_error(int gene, double threshold) {
+    ++stats_.genes_at_level[kFinestLevel];
+    const std::vector<std::int64_t> level0 = level0_entry_bounds(gene);
+    std::int64_t bound = 0;
+    for (std::int64_t b : level0) bound += b;
+    for (const std::vector<std::size_t>& chunk : sparse_->chunks) {
+      for (std::size_t e : chunk) bound += sparse_entry_error(gene, e) - level0[e];
+      if (static_cast<double>(bound) > threshold) break;
+    }
+    return static_cast<double>(bound);
+  }
+
+  // The level-5 error: L1 in codes (an integer), or chi-squared. The one definition both
+  // engines use.
   double finest_error(int gene) {
+    if (sparse_) {
+      ++stats_.genes_at_level[kFinestLevel];
+      std::int64_t sum = 0;
+      for (std::size_t e = 0; e < sparse_->quads.size(); ++e) sum += sparse_entry_error(gene, e);
+      return static_cast<double>(sum);
+    }
     ++stats_.genes_at_level[kFinestLevel];
     std::size_t at = 0;
     if (query_.norm == Norm::l1) {
@@ -282,36 +431,45 @@ class Search {
     return sum;
   }
 
-  // Every gene's bound at the plan's level from quad-major summaries, adding per gene in the
-  // same quad order as coarse_bound; empty when the source does not hold them.
-  std::vector<double> all_genes_bounds(const CoarsePlan& plan) {
+  // Every gene's level-0 bound (0 for the target gene), from quad-major summaries where
+  // the source holds them, else gene by gene.
+  std::vector<double> level0_bounds() {
+    const CoarsePlan& plan = coarse_[0];
     const auto genes = static_cast<std::size_t>(source_.num_genes());
+    stats_.genes_at_level[plan.level] += static_cast<std::int64_t>(genes) - (finest_.target_gene >= 0);
     std::vector<double> bounds(genes, 0.0);
-    std::size_t at = 0;
+    const auto per_gene = [&] {
+      for (std::size_t g = 0; g < genes; ++g)
+        if (static_cast<int>(g) != finest_.target_gene) bounds[g] = coarse_bound(static_cast<int>(g), plan, false);
+    };
     const bool l1 = query_.norm == Norm::l1;
+    if (l1 ? source_.band_sums_of_all_genes(0, plan.runs[0].first).size() != genes
+           : source_.count_sums_of_all_genes(0, plan.runs[0].first).size() != genes) {
+      per_gene();
+      return bounds;
+    }
+    // Per gene and band a sum of at most 85 per level-5 quad of the section.
+    GENEATLAS_ASSERT(kCodesPerLevel * quads_at_level(source_.num_level0_quads(), kFinestLevel) <
+                         std::numeric_limits<std::int32_t>::max(), "section too large for 32-bit band bounds");
+    std::vector<std::int32_t> band_bounds(l1 ? kBands * genes : 0, 0);
+    std::size_t at = 0;
     for (const QuadRange& r : plan.runs)
       for (std::int64_t q = r.first; q < r.first + r.count; ++q, ++at) {
         if (l1) {
-          const auto s = source_.band_sums_of_all_genes(plan.level, q);
-          if (s.size() != genes) return {};
-          const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[at]);
-          const auto& d = plan.target_bands[at];
-          for (std::size_t g = 0; g < genes; ++g) {
-            std::int64_t sum = 0;
-            for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s[g].band[i], d[i], slack);
-            bounds[g] += static_cast<double>(sum);  // integers below 2^53: exact
-          }
+          const auto s = source_.band_sums_of_all_genes(0, q);
+          const std::int32_t slack = kCodesPerLevel * (plan.full() - plan.in[at]);
+          add_band_lower_bounds(s.front().band.data(), genes, plan.target_bands[at], slack, band_bounds.data());
           stats_.summary_bytes_read += static_cast<std::int64_t>(s.size_bytes());
         } else {
-          const auto s = source_.count_sums_of_all_genes(plan.level, q);
-          if (s.size() != genes) return {};
+          const auto s = source_.count_sums_of_all_genes(0, q);
           for (std::size_t g = 0; g < genes; ++g) bounds[g] += chi2_quad_bound(as_counts(s[g]), plan, at);
           stats_.summary_bytes_read += static_cast<std::int64_t>(s.size_bytes());
         }
       }
-    if (!l1)
-      for (double& b : bounds) b *= 1 - kChi2BoundDeflation;
-    stats_.genes_at_level[plan.level] += static_cast<std::int64_t>(genes) - (finest_.target_gene >= 0);
+    for (std::size_t g = 0; g < genes; ++g)
+      bounds[g] = l1 ? static_cast<double>(std::int64_t{band_bounds[kBands * g]} + band_bounds[kBands * g + 1] +
+                                           band_bounds[kBands * g + 2])
+                     : bounds[g] * (1 - kChi2BoundDeflation);
     return bounds;
   }
 
@@ -323,8 +481,8 @@ class Search {
     return plan.target_level[at] >= 0 ? chi2_to_level(x, Level(plan.target_level[at])) : 0.0;
   }
 
-  double coarse_bound(int gene, const CoarsePlan& plan) {
-    ++stats_.genes_at_level[plan.level];
+  double coarse_bound(int gene, const CoarsePlan& plan, bool count = true) {
+    if (count) ++stats_.genes_at_level[plan.level];
     std::size_t at = 0;
     if (query_.norm == Norm::l1) {
       std::int64_t sum = 0;
@@ -351,6 +509,9 @@ class Search {
   const Query& query_;
   QueryStats& stats_;
   FinestPlan finest_;
+  std::vector<CoarsePlan> coarse_;
+  std::optional<SparsePlan> sparse_;
+  bool final_at_summary_ = false;
 };
 
 }  // namespace

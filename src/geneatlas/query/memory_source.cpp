@@ -38,7 +38,9 @@ InMemorySource::InMemorySource(atlas::Atlas atlas, std::vector<GeneCounts> genes
         s.bands[level] = {};
         s.counts[level] = {};
       }
-    genes_.push_back({std::move(g.name), std::move(g.finest), std::move(s)});
+    SparseCodes nonzero;
+    sparse_codes(s.codes, nonzero);
+    genes_.push_back({std::move(g.name), std::move(g.finest), std::move(s), std::move(nonzero)});
   }
   level0_.build(*this, true);
 }

@@ -36,12 +36,17 @@ class InMemorySource final : public ExpressionSource {
   std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
     return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
   }
+  bool has_nonzero_codes() const override { return true; }
+  NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override {
+    return genes_[gene].nonzero.of(level0_quad);
+  }
 
  private:
   struct Gene {
     std::string name;
     std::vector<QuadCounts> finest;
     GeneSummaries summaries;
+    SparseCodes nonzero;
   };
   atlas::Atlas atlas_;
   std::vector<Gene> genes_;

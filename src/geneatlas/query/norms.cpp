@@ -1,5 +1,6 @@
 #include "geneatlas/query/norms.h"
 
+#include <algorithm>
 #include <cstdlib>
 
 #if defined(__SSE2__)
@@ -57,6 +58,26 @@ std::uint64_t sum_abs_diff(const std::uint8_t* a, std::uint8_t c, std::size_t n)
 #endif
   for (; i < n; ++i) sum += static_cast<std::uint64_t>(std::abs(int{a[i]} - int{c}));
   return sum;
+}
+
+// Compiled for AVX-512, AVX2 and plain x86-64, chosen at load time by the CPU.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#endif
+void add_band_lower_bounds(const std::uint32_t* sums, std::size_t genes, const std::array<std::int32_t, kBands>& target,
+                           std::int32_t slack, std::int32_t* acc) {
+  // Blocks of 16 genes, so that the band of each lane is fixed and the loop vectorises.
+  constexpr std::size_t kBlock = 16 * kBands;
+  std::int32_t t[kBlock];
+  for (std::size_t j = 0; j < kBlock; ++j) t[j] = target[j % kBands];
+  const std::size_t n = kBands * genes;
+  std::size_t j = 0;
+  for (; j + kBlock <= n; j += kBlock)
+    for (std::size_t l = 0; l < kBlock; ++l) {
+      const auto x = static_cast<std::int32_t>(sums[j + l]);
+      acc[j + l] += std::max(t[l] - x, 0) + std::max(x - t[l] - slack, 0);
+    }
+  for (; j < n; ++j) acc[j] += static_cast<std::int32_t>(band_lower_bound(sums[j], target[j % kBands], slack));
 }
 
 Counts4 as_counts(const QuadCounts& c) {

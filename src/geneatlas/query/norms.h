@@ -23,6 +23,12 @@ constexpr std::int64_t band_lower_bound(std::int64_t gene_sum, std::int64_t targ
   return (below > 0 ? below : 0) + (above > 0 ? above : 0);
 }
 
+// acc[3 g + i] += band_lower_bound(sums[3 g + i], target[i], slack) for genes g < genes
+// and bands i < 3: one level-0 quad's bounds for every gene at once (sums laid out as
+// BandSums by gene). Vectorised where the CPU allows; values must fit 32 bits.
+void add_band_lower_bounds(const std::uint32_t* sums, std::size_t genes, const std::array<std::int32_t, kBands>& target,
+                           std::int32_t slack, std::int32_t* acc);
+
 // Counts in the order high, medium, low, none (the CountSums order).
 using Counts4 = std::array<double, 4>;
 Counts4 as_counts(const QuadCounts& c);

@@ -67,6 +67,28 @@ int ExpressionSource::find_gene(const std::string& name) const {
 
 std::span<const BandSums> ExpressionSource::band_sums_of_all_genes(int, std::int64_t) const { return {}; }
 std::span<const CountSums> ExpressionSource::count_sums_of_all_genes(int, std::int64_t) const { return {}; }
+NonzeroCodes ExpressionSource::nonzero_codes(int, std::int64_t) const {
+  GENEATLAS_ASSERT(false, "this source holds no sparse level-5 codes");
+}
+
+NonzeroCodes SparseCodes::of(std::int64_t level0_quad) const {
+  const std::uint32_t first = offsets[level0_quad], count = offsets[level0_quad + 1] - first;
+  return {std::span(positions).subspan(first, count), std::span(codes).subspan(first, count)};
+}
+
+void sparse_codes(std::span<const std::uint8_t> finest_codes, SparseCodes& out) {
+  GENEATLAS_ASSERT(finest_codes.size() % kFinestPerLevel0 == 0, "level-5 codes of whole level-0 quads");
+  out.offsets.assign(1, 0);
+  out.positions.clear();
+  out.codes.clear();
+  for (std::size_t q = 0; q < finest_codes.size(); ++q) {
+    if (finest_codes[q] != 0) {
+      out.positions.push_back(static_cast<std::uint16_t>(q % kFinestPerLevel0));
+      out.codes.push_back(finest_codes[q]);
+    }
+    if ((q + 1) % kFinestPerLevel0 == 0) out.offsets.push_back(static_cast<std::uint32_t>(out.codes.size()));
+  }
+}
 
 void QuadMajorLevel0::build(const ExpressionSource& source, bool with_counts) {
   genes_ = static_cast<std::size_t>(source.num_genes());

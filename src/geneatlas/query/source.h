@@ -65,6 +65,26 @@ struct CountSums {
   std::array<std::uint32_t, 4> count{};
 };
 
+// The level-5 codes of one level-0 quad (its kFinestPerLevel0 level-5 quads) without the
+// zeros: the positions inside the quad (q mod kFinestPerLevel0, ascending) of the non-zero
+// codes, and those codes. At ~1 cell per level-5 quad most codes are 0, so this takes far
+// fewer bytes than the dense codes (3 per non-zero code).
+inline constexpr int kFinestPerLevel0 = 1 << (2 * kFinestLevel);
+struct NonzeroCodes {
+  std::span<const std::uint16_t> positions;
+  std::span<const std::uint8_t> codes;
+};
+
+// Non-zero codes of every level-0 quad of one gene, for sources to hold: those of quad q
+// are entries offsets[q] .. offsets[q + 1] - 1.
+struct SparseCodes {
+  std::vector<std::uint32_t> offsets;
+  std::vector<std::uint16_t> positions;
+  std::vector<std::uint8_t> codes;
+  NonzeroCodes of(std::int64_t level0_quad) const;
+};
+void sparse_codes(std::span<const std::uint8_t> finest_codes, SparseCodes& out);
+
 // A run of quads [first, first + count) at one level.
 struct QuadRange {
   std::int64_t first = 0;
@@ -99,6 +119,11 @@ class ExpressionSource {
   // quad by quad; an empty span where it does not (the engine then reads gene by gene).
   virtual std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const;
   virtual std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const;
+  // Optional: a gene's level-5 codes of one level-0 quad without the zeros (same values as
+  // finest_codes), where the source holds them so; such a source returns true from
+  // has_nonzero_codes(). The engine then computes level-5 L1 errors from these.
+  virtual bool has_nonzero_codes() const { return false; }
+  virtual NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const;
 
   int num_level0_quads() const { return atlas().mesh.num_quads(); }
   // Id of the gene named `name` (exact, case-sensitive), or -1. Binary search on the order.

@@ -27,6 +27,7 @@ void write_file(const std::filesystem::path& file, int n0, const std::vector<Gen
   for (const GeneCounts& g : genes) names.push_back(g.name);
   PackedFileWriter writer(file, n0, names, levels, with_counts);
   for (int g = static_cast<int>(genes.size()) - 1; g >= 0; --g) writer.write(g, genes[g].finest);
+  writer.finish();
   EXPECT_EQ(std::filesystem::file_size(file), writer.file_bytes());
 }
 
@@ -51,6 +52,10 @@ TEST(PackedFile, ReadsBackWhatTheInMemorySourceHolds) {
       const QuadRange all{0, quads_at_level(2, level)};
       EXPECT_TRUE(same(packed.band_sums(g, level, all), memory.band_sums(g, level, all)));
       EXPECT_TRUE(same(packed.count_sums(g, level, all), memory.count_sums(g, level, all)));
+    }
+    for (std::int64_t q0 = 0; q0 < 2; ++q0) {
+      EXPECT_TRUE(same(packed.nonzero_codes(g, q0).positions, memory.nonzero_codes(g, q0).positions));
+      EXPECT_TRUE(same(packed.nonzero_codes(g, q0).codes, memory.nonzero_codes(g, q0).codes));
     }
     const QuadRange part{100, 1500};
     EXPECT_TRUE(same(packed.finest_codes(g, part), memory.finest_codes(g, part)));

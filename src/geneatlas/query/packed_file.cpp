@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -17,23 +18,24 @@
 namespace geneatlas::query {
 namespace {
 
-constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '1'};
-constexpr std::uint32_t kVersion = 1;
+constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '2'};
+constexpr std::uint32_t kVersion = 2;
 constexpr std::uint32_t kWithCounts = 1;
 
 struct Header {
   char magic[8];
   std::uint32_t version, flags, num_level0_quads, num_genes, level_mask, reserved;
-  std::uint64_t names_offset, names_bytes, data_offset, gene_bytes;
+  std::uint64_t names_offset, names_bytes, data_offset, gene_bytes, sparse_offset, sparse_bytes;
+  std::uint64_t unused[6];
 };
-static_assert(sizeof(Header) == 64);
+static_assert(sizeof(Header) == 128);
 
 constexpr std::uint64_t round_up(std::uint64_t v, std::uint64_t to) { return (v + to - 1) / to * to; }
 
 // Offsets inside one gene's block.
 struct Layout {
   std::vector<std::uint64_t> band_offset, count_offset;  // per level 0..4
-  std::uint64_t codes = 0, counts = 0, gene_bytes = 0;
+  std::uint64_t sparse_index = 0, counts = 0, gene_bytes = 0;
 };
 
 Layout layout(int n0, std::span<const int> levels, bool with_counts) {
@@ -50,8 +52,8 @@ Layout layout(int n0, std::span<const int> levels, bool with_counts) {
       l.count_offset[level] = at;
       at += quads_at_level(n0, level) * sizeof(CountSums);
     }
-  l.codes = at;
-  at = round_up(at + quads_at_level(n0, kFinestLevel), 8);
+  l.sparse_index = round_up(at, 8);
+  at = round_up(l.sparse_index + sizeof(std::uint64_t) + (n0 + 1) * sizeof(std::uint32_t), 8);
   l.counts = at;
   if (with_counts) at += quads_at_level(n0, kFinestLevel) * sizeof(QuadCounts);
   l.gene_bytes = round_up(at, 64);
@@ -111,9 +113,12 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, int num_le
   h.names_bytes = names.size();
   h.data_offset = round_up(h.names_offset + h.names_bytes, 4096);
   h.gene_bytes = l.gene_bytes;
+  h.sparse_offset = h.data_offset + h.num_genes * h.gene_bytes;
   data_offset_ = h.data_offset;
   gene_bytes_ = h.gene_bytes;
   num_genes_ = h.num_genes;
+  sparse_offset_ = h.sparse_offset;
+  std::memcpy(header_.data(), &h, sizeof h);
   fd_ = ::open(file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   if (fd_ < 0) throw Error(fmt::format("{}: cannot create: {}", file.string(), std::strerror(errno)));
   write_all(fd_, &h, sizeof h, 0, file_);
@@ -123,10 +128,26 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, int num_le
 }
 
 PackedFileWriter::~PackedFileWriter() {
-  if (fd_ >= 0) ::close(fd_);
+  if (fd_ < 0) return;
+  try {
+    finish();
+  } catch (const Error&) {  // a destructor cannot report it; the file stays unreadable
+  }
 }
 
-std::uint64_t PackedFileWriter::file_bytes() const { return data_offset_ + num_genes_ * gene_bytes_; }
+void PackedFileWriter::finish() {
+  if (fd_ < 0) return;
+  Header h;
+  std::memcpy(&h, header_.data(), sizeof h);
+  h.sparse_bytes = sparse_bytes_;
+  write_all(fd_, &h, sizeof h, 0, file_);
+  if (::ftruncate(fd_, static_cast<off_t>(file_bytes())) != 0)
+    throw Error(fmt::format("{}: cannot size the file: {}", file_.string(), std::strerror(errno)));
+  const int fd = std::exchange(fd_, -1);
+  if (::close(fd) != 0) throw Error(fmt::format("{}: close failed: {}", file_.string(), std::strerror(errno)));
+}
+
+std::uint64_t PackedFileWriter::file_bytes() const { return sparse_offset_ + sparse_bytes_; }
 
 void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
   if (gene < 0 || static_cast<std::uint64_t>(gene) >= num_genes_)
@@ -142,7 +163,13 @@ void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
     write_vector(fd_, s.bands[level], base + l.band_offset[level], file_);
     if (with_counts_) write_vector(fd_, s.counts[level], base + l.count_offset[level], file_);
   }
-  write_vector(fd_, s.codes, base + l.codes, file_);
+  sparse_codes(s.codes, sparse_);
+  const std::uint64_t position = sparse_bytes_;
+  write_all(fd_, &position, sizeof position, base + l.sparse_index, file_);
+  write_vector(fd_, sparse_.offsets, base + l.sparse_index + sizeof position, file_);
+  write_vector(fd_, sparse_.positions, sparse_offset_ + position, file_);
+  write_vector(fd_, sparse_.codes, sparse_offset_ + position + sparse_.positions.size() * sizeof(std::uint16_t), file_);
+  sparse_bytes_ = round_up(position + sparse_.codes.size() * 3, 8);
   if (with_counts_) write_all(fd_, finest.data(), finest.size_bytes(), base + l.counts, file_);
 }
 
@@ -177,7 +204,7 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   with_counts_ = (h.flags & kWithCounts) != 0;
   const Layout l = layout(static_cast<int>(h.num_level0_quads), summary_levels_, with_counts_);
   if (l.gene_bytes != h.gene_bytes || h.names_offset + h.names_bytes > map_bytes_ ||
-      h.data_offset + h.num_genes * h.gene_bytes > map_bytes_)
+      h.sparse_offset != h.data_offset + h.num_genes * h.gene_bytes || h.sparse_offset + h.sparse_bytes > map_bytes_)
     fail("truncated or inconsistent layout");
   const auto* names = reinterpret_cast<const char*>(map_ + h.names_offset);
   for (std::uint64_t at = 0; at < h.names_bytes;) {
@@ -191,8 +218,20 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   gene_bytes_ = h.gene_bytes;
   band_offset_ = l.band_offset;
   count_offset_ = l.count_offset;
-  codes_offset_ = l.codes;
+  sparse_index_offset_ = l.sparse_index;
   counts_offset_ = l.counts;
+  sparse_ = map_ + h.sparse_offset;
+  const std::uint64_t n0 = h.num_level0_quads;
+  for (std::uint32_t g = 0; g < h.num_genes; ++g) {
+    const SparseIndex index = sparse_index(static_cast<int>(g));
+    std::uint64_t position = 0;
+    std::memcpy(&position, index.position, sizeof position);
+    std::uint32_t first = 0, last = 0;
+    std::memcpy(&first, index.offsets, sizeof first);
+    std::memcpy(&last, index.offsets + n0 * sizeof(std::uint32_t), sizeof last);
+    if (first != 0 || position % 8 != 0 || position + std::uint64_t{last} * 3 > h.sparse_bytes)
+      fail(fmt::format("gene {}: sparse level-5 codes outside the file", g));
+  }
   level0_.build(*this, with_counts_);
 }
 
@@ -214,9 +253,32 @@ std::span<const CountSums> PackedFileSource::count_sums(int gene, int level, Qua
   return {p + r.first, static_cast<std::size_t>(r.count)};
 }
 
+PackedFileSource::SparseIndex PackedFileSource::sparse_index(int gene) const {
+  const std::byte* p = gene_data(gene) + sparse_index_offset_;
+  return {p, p + sizeof(std::uint64_t)};
+}
+
+NonzeroCodes PackedFileSource::nonzero_codes(int gene, std::int64_t level0_quad) const {
+  const SparseIndex index = sparse_index(gene);
+  const auto* offsets = reinterpret_cast<const std::uint32_t*>(index.offsets);
+  const std::uint32_t total = offsets[atlas_.mesh.num_quads()];
+  const std::uint32_t first = offsets[level0_quad], count = offsets[level0_quad + 1] - first;
+  const std::byte* data = sparse_ + *reinterpret_cast<const std::uint64_t*>(index.position);
+  const auto* positions = reinterpret_cast<const std::uint16_t*>(data);
+  const auto* codes = reinterpret_cast<const std::uint8_t*>(data + total * sizeof(std::uint16_t));
+  return {{positions + first, count}, {codes + first, count}};
+}
+
 std::span<const std::uint8_t> PackedFileSource::finest_codes(int gene, QuadRange r) const {
-  const auto* p = reinterpret_cast<const std::uint8_t*>(gene_data(gene) + codes_offset_);
-  return {p + r.first, static_cast<std::size_t>(r.count)};
+  codes_buffer_.assign(static_cast<std::size_t>(r.count), 0);
+  for (std::int64_t q0 = r.first / kFinestPerLevel0; q0 * kFinestPerLevel0 < r.first + r.count; ++q0) {
+    const NonzeroCodes nz = nonzero_codes(gene, q0);
+    for (std::size_t i = 0; i < nz.codes.size(); ++i) {
+      const std::int64_t q = q0 * kFinestPerLevel0 + nz.positions[i];
+      if (q >= r.first && q < r.first + r.count) codes_buffer_[q - r.first] = nz.codes[i];
+    }
+  }
+  return codes_buffer_;
 }
 
 std::span<const QuadCounts> PackedFileSource::finest_counts(int gene, QuadRange r) const {

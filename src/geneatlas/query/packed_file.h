@@ -10,6 +10,7 @@
 //     summary level ascending; with counts, count sums (4 x u32 per quad) of each summary
 //     level; level-5 codes (1 byte per quad), padded to 8 bytes; with counts, level-5
 //     counts (4 x u16 per quad, high medium low none).
+#include <array>
 #include <cstddef>
 #include <filesystem>
 #include <string>
@@ -33,6 +34,8 @@ class PackedFileWriter {
   // Writes gene `gene`'s data (any order; every gene once). Throws geneatlas::Error on a
   // size mismatch, a count above 65535 or a failed write.
   void write(int gene, std::span<const QuadCounts> finest);
+  // Completes the header and closes the file (the destructor does it too, silently).
+  void finish();
   std::uint64_t file_bytes() const;
 
  private:
@@ -41,8 +44,10 @@ class PackedFileWriter {
   int num_level0_quads_;
   std::vector<int> summary_levels_;
   bool with_counts_;
-  std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0;
+  std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0, sparse_offset_ = 0, sparse_bytes_ = 0;
+  std::array<std::byte, 128> header_{};
   GeneSummaries summaries_;  // reused from gene to gene
+  SparseCodes sparse_;
 };
 
 class PackedFileSource final : public ExpressionSource {
@@ -69,9 +74,16 @@ class PackedFileSource final : public ExpressionSource {
   std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
     return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
   }
+  bool has_nonzero_codes() const override { return true; }
+  NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override;
 
  private:
   const std::byte* gene_data(int gene) const { return map_ + data_offset_ + gene * gene_bytes_; }
+  struct SparseIndex {
+    const std::byte* position;  // u64
+    const std::byte* offsets;   // u32[level-0 quads + 1]
+  };
+  SparseIndex sparse_index(int gene) const;
   void require_counts() const;
 
   atlas::Atlas atlas_;
@@ -84,7 +96,9 @@ class PackedFileSource final : public ExpressionSource {
   bool with_counts_ = false;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0;
   std::vector<std::uint64_t> band_offset_, count_offset_;  // per level 0..4, in a gene block
-  std::uint64_t codes_offset_ = 0, counts_offset_ = 0;
+  std::uint64_t sparse_index_offset_ = 0, counts_offset_ = 0;
+  const std::byte* sparse_ = nullptr;
+  mutable std::vector<std::uint8_t> codes_buffer_;  // finest_codes decodes into it
 };
 
 }  // namespace geneatlas::query

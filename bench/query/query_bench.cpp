@@ -1,12 +1,13 @@
-// Query latency on a synthetic 400-quad section at level 5 (synthetic_section.h), one core:
+// Query latency on the default atlas's section 6 at level 5 with synthetic genes
+// (synthetic_section.h), one core:
 // full scan against exact multi-resolution search for
 //   (a) a uniform target (high) over the thalamus,
 //   (b) a painted hot spot (high in a disc at the thalamus's lower-left, none elsewhere),
 //   (c) genes similar to a cortical-layer gene over the isocortex,
 // with 110 and 30,000 genes, read from packed memory-mapped files (generated on the first
 // run into --data, default ./query_bench_data). Prints a table with medians, ratios, the
-// memory-bandwidth floor of a full scan (bytes it must read / streaming-read bandwidth
-// measured here), level-5 bytes read per query and peak RSS.
+// memory-bandwidth floors of a full scan (bytes it must read, sparse and one byte per quad,
+// / streaming-read bandwidth measured here), bytes read per query and peak RSS.
 //
 //   query_bench [--genes=110,30000] [--data=DIR] [--multi-only] [--benchmark_... flags]
 // --multi-only runs no full scan (neither the check nor the timing), so that the peak RSS
@@ -43,8 +44,9 @@ struct Library {
   std::unique_ptr<PackedFileSource> source;
 };
 
-std::unique_ptr<PackedFileSource> open_or_generate(const atlas::Atlas& atlas, const QuadCentres& centres,
-                                                   const std::filesystem::path& file, int genes, bool with_counts) {
+std::unique_ptr<PackedFileSource> open_or_generate(const SyntheticSection& section, const std::filesystem::path& file,
+                                                   int genes, bool with_counts) {
+  const atlas::Atlas& atlas = section.atlas;
   try {
     auto source = std::make_unique<PackedFileSource>(atlas, file);
     if (source->num_genes() == genes) return source;
@@ -58,19 +60,20 @@ std::unique_ptr<PackedFileSource> open_or_generate(const atlas::Atlas& atlas, co
     PackedFileWriter writer(file, atlas.mesh.num_quads(), names, {0, 1, 2}, with_counts);
     std::vector<QuadCounts> finest;
     for (int g = 0; g < genes; ++g) {
-      synthetic_gene(atlas, centres, g, finest);
+      synthetic_gene(section, g, finest);
       writer.write(g, finest);
       if ((g + 1) % 2000 == 0) fmt::print(stderr, "  {} / {} genes\n", g + 1, genes);
     }
+    writer.finish();
     fmt::print(stderr, "generated {} ({:.2f} GB) in {:.0f} s\n", file.string(), writer.file_bytes() / 1e9,
                std::chrono::duration<double>(Clock::now() - start).count());
   }
   return std::make_unique<PackedFileSource>(atlas, file);
 }
 
-// Streaming read bandwidth of one core: the best of several sums over a 1 GiB buffer.
+// Streaming read bandwidth of one core: the best of several sums over a 512 MiB buffer.
 double read_bandwidth() {
-  const std::size_t n = (std::size_t{1} << 30) / sizeof(std::uint64_t);
+  const std::size_t n = (std::size_t{1} << 29) / sizeof(std::uint64_t);
   std::vector<std::uint64_t> buffer(n);
   std::iota(buffer.begin(), buffer.end(), 0);
   double best = 0;
@@ -126,27 +129,28 @@ struct Record {
 };
 
 // A disc of level-5 quads at the lower-left (anterior, ventral) part of the thalamus.
-PaintedTarget thalamus_hot_spot(const atlas::Atlas& atlas, const QuadCentres& centres) {
+PaintedTarget thalamus_hot_spot(const SyntheticSection& section) {
+  const atlas::Atlas& atlas = section.atlas;
   const int thalamus = atlas.find_region("thalamus")->id;
   float x_min = 1e9f, y_min = 1e9f, x_max = -1e9f, y_max = -1e9f;
-  for (std::size_t q = 0; q < centres.x.size(); ++q)
+  for (std::size_t q = 0; q < section.x.size(); ++q)
     if (atlas.mesh.quad_regions[q >> 10] == thalamus) {
-      x_min = std::min(x_min, centres.x[q]), x_max = std::max(x_max, centres.x[q]);
-      y_min = std::min(y_min, centres.y[q]), y_max = std::max(y_max, centres.y[q]);
+      x_min = std::min(x_min, section.x[q]), x_max = std::max(x_max, section.x[q]);
+      y_min = std::min(y_min, section.y[q]), y_max = std::max(y_max, section.y[q]);
     }
   const float cx = x_min + 0.25f * (x_max - x_min), cy = y_min + 0.3f * (y_max - y_min);
   const float r = 0.3f * std::min(x_max - x_min, y_max - y_min);
   PaintStroke spot{{kFinestLevel, {}}, Level::high};
-  for (std::size_t q = 0; q < centres.x.size(); ++q)
-    if ((centres.x[q] - cx) * (centres.x[q] - cx) + (centres.y[q] - cy) * (centres.y[q] - cy) < r * r)
+  for (std::size_t q = 0; q < section.x.size(); ++q)
+    if ((section.x[q] - cx) * (section.x[q] - cx) + (section.y[q] - cy) * (section.y[q] - cy) < r * r)
       spot.quads.quads.push_back(static_cast<std::int64_t>(q));
   return PaintedTarget{{spot}, Level::none};
 }
 
-std::vector<Case> cases(const atlas::Atlas& atlas, const QuadCentres& centres, bool with_chi2) {
+std::vector<Case> cases(const SyntheticSection& section, bool with_chi2) {
   int layer_gene = 0;
   std::vector<QuadCounts> finest;
-  while (synthetic_gene(atlas, centres, layer_gene, finest) != Pattern::layer) ++layer_gene;
+  while (synthetic_gene(section, layer_gene, finest) != Pattern::layer) ++layer_gene;
   std::vector<Case> out;
   for (Norm norm : {Norm::l1, Norm::chi2}) {
     if (norm == Norm::chi2 && !with_chi2) continue;
@@ -157,7 +161,7 @@ std::vector<Case> cases(const atlas::Atlas& atlas, const QuadCentres& centres, b
     a.norm = norm;
     out.push_back({fmt::format("(a) uniform high, thalamus, {}", n), a});
     Query b = a;
-    b.target = thalamus_hot_spot(atlas, centres);
+    b.target = thalamus_hot_spot(section);
     out.push_back({fmt::format("(b) painted hot spot, thalamus, {}", n), b});
     Query c = a;
     c.regions = {"isocortex"};
@@ -198,20 +202,25 @@ int main(int argc, char** argv) {
   bool multi_only = false;
   const std::vector<int> gene_counts = parse_args(argc, argv, data, multi_only);
   benchmark::Initialize(&argc, argv);
-  const geneatlas::atlas::Atlas atlas = synthetic_atlas();
-  const QuadCentres centres = quad_centres();
+  const auto setup = Clock::now();
+  const SyntheticSection section = synthetic_section();
+  fmt::print(stderr, "section {} at level 5: {} level-5 quads, set up in {:.1f} s\n", kSection, section.x.size(),
+             std::chrono::duration<double>(Clock::now() - setup).count());
 
   std::vector<std::unique_ptr<Library>> libraries;
   for (int genes : gene_counts) {
     auto lib = std::make_unique<Library>();
     lib->genes = genes;
     lib->with_counts = genes <= 1000;  // counts take 8 bytes per level-5 quad
-    lib->file = data / fmt::format("synthetic_v1_genes{}{}.pack", genes, lib->with_counts ? "_counts" : "");
-    lib->source = open_or_generate(atlas, centres, lib->file, genes, lib->with_counts);
+    lib->file = data / fmt::format("synthetic_v2_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
+    lib->source = open_or_generate(section, lib->file, genes, lib->with_counts);
+    fmt::print(stderr, "opened {}: RSS {} (anonymous {})\n", lib->file.string(), proc_status("VmRSS:"), proc_status("RssAnon:"));
     libraries.push_back(std::move(lib));
   }
   const double bandwidth = read_bandwidth();
-  const std::vector<Case> all_cases = cases(atlas, centres, true);
+  // Peak RSS from here on: that of the queries, not of the bandwidth buffer (freed).
+  std::ofstream("/proc/self/clear_refs") << "5";
+  const std::vector<Case> all_cases = cases(section, true);
 
   std::map<std::string, Record> records;
   for (const auto& lib : libraries) {
@@ -255,8 +264,10 @@ int main(int argc, char** argv) {
 
   fmt::print("\nread bandwidth (streaming sum, one core): {:.1f} GB/s\n", bandwidth / 1e9);
   fmt::print("median ms per query, wall clock (thread CPU time)\n");
-  fmt::print("{:>6} | {:<40} | {:>17} | {:>17} | {:>13} | {:>8} | {:>10} | {:>10} | {}\n", "genes", "query", "full scan",
-             "multi-resolution", "ratio", "floor", "full L5 MB", "multi L5 B", "genes at levels 0,1,2,5 (multi)");
+  fmt::print("floor: bytes a full scan reads (sparse level 5 as stored; dense: one byte per quad, counts 8) / bandwidth\n");
+  fmt::print("{:>6} | {:<36} | {:>17} | {:>17} | {:>13} | {:>15} | {:>9} | {:>10} | {:>10} | {}\n", "genes", "query",
+             "full scan", "multi-resolution", "ratio", "floor sp/dense", "full L5", "multi L5", "multi sum", "genes at levels 0,1,2,5 (multi)");
+  const auto megabytes = [](std::int64_t b) { return fmt::format("{:.3f} MB", b / 1e6); };
   for (const auto& lib : libraries)
     for (const Case& c : all_cases) {
       const std::string key = fmt::format("{} genes/{}/", lib->genes, c.label);
@@ -265,12 +276,15 @@ int main(int argc, char** argv) {
       const Record& f = records[key + "full"];
       const Record& m = records[key + "multi"];
       const double floor_ms = f.stats.finest_bytes_read / bandwidth * 1e3;
+      const double dense_bytes = static_cast<double>(m.stats.region_quads) * (lib->genes - 1) * (c.query.norm == Norm::l1 ? 1 : 8);
+      const double dense_floor_ms = dense_bytes / bandwidth * 1e3;
       const auto& at = m.stats.genes_at_level;
       const double fw = median(f.ms), fc = median(f.cpu_ms), mw = median(m.ms), mc = median(m.cpu_ms);
-      fmt::print("{:>6} | {:<40} | {:>7.3f} ({:>7.3f}) | {:>7.3f} ({:>7.3f}) | {:>5.1f}x ({:>4.1f}x) | {:>8.3f} | {:>10.1f} | {:>10} | {},{},{},{}\n",
-                 lib->genes, c.label, fw, fc, mw, mc, fw / mw, fc / mc, floor_ms,
-                 f.stats.finest_bytes_read / 1e6, m.stats.finest_bytes_read, at[0], at[1], at[2], at[5]);
-      fmt::print("{:>6} | {:<40} | best: {}\n", "", "", m.matches.empty() ? "" : fmt::format("{} {:.3f}, {} region quads",
+      fmt::print("{:>6} | {:<36} | {:>7.3f} ({:>7.3f}) | {:>7.3f} ({:>7.3f}) | {:>5.1f}x ({:>4.1f}x) | {:>6.2f} / {:>6.1f} | {:>9} | {:>10} | {:>10} | {},{},{},{}\n",
+                 lib->genes, c.label, fw, fc, mw, mc, fw / mw, fc / mc, floor_ms, dense_floor_ms,
+                 megabytes(f.stats.finest_bytes_read), megabytes(m.stats.finest_bytes_read),
+                 megabytes(m.stats.summary_bytes_read), at[0], at[1], at[2], at[5]);
+      fmt::print("{:>6} | {:<36} | best: {}\n", "", "", m.matches.empty() ? "" : fmt::format("{} {:.3f}, {} region quads",
                  m.matches.front().gene, m.matches.front().error, m.stats.region_quads));
     }
   fmt::print("peak RSS {} (now: anonymous {}, mapped file pages {}); files:", proc_status("VmHWM:"),

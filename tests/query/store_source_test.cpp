@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -78,6 +79,31 @@ TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
     }
   }
   EXPECT_THROW(store.section(99), Error);
+  EXPECT_EQ(dynamic_cast<const DatabaseSource&>(source).genes_summarized_at_open(), 24);
+
+  // With the query summaries stored, a source opens without reading level 5 and answers
+  // the same (band sums decoded from the database equal those computed from level 5).
+  {
+    store::Database db = store::Database::open(dir / "q.db", store::OpenMode::read_write);
+    EXPECT_EQ(store_query_summaries(db), 24);
+    EXPECT_EQ(store_query_summaries(db), 0);
+  }
+  const DatabaseStore summarized(dir / "q.db");
+  const auto& fast = dynamic_cast<const DatabaseSource&>(summarized.section(a.section));
+  EXPECT_EQ(fast.genes_summarized_at_open(), 0);
+  for (int g = 0; g < fast.num_genes(); ++g)
+    for (int level : {0, 1, 2}) {
+      const QuadRange all{0, quads_at_level(a.mesh.num_quads(), level)};
+      const auto got = fast.band_sums(g, level, all), want = reference.band_sums(g, level, all);
+      ASSERT_EQ(std::memcmp(got.data(), want.data(), got.size_bytes()), 0);
+    }
+  Query q;
+  q.section = a.section;
+  q.regions = {"r0"};
+  q.target = GeneTarget{genes[5].name};
+  const auto got = run_query(summarized, q).matches, want = run_query(reference, q).matches;
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i].gene, want[i].gene);
   fs::remove_all(dir);
 }
 

@@ -1,8 +1,11 @@
 #pragma once
 // The query engine's ExpressionSource over the expression database (store::Database):
 // per gene the image the store chooses for the section (best-fitting unflagged,
-// store/database.h), coarse summaries held in memory, level-5 data read from the database
-// for the candidate genes the engine asks about only (one gene's grid decoded at a time).
+// store/database.h). Only coarse summaries are held in memory: count sums from the
+// store's coarse counts, band sums from the summary the database keeps for the query
+// (store_query_summaries; computed from level 5 at open where it is missing). Level-5 data
+// is read from the database for the candidate genes only, one gene's grid decoded at a
+// time (the engine asks for many quads of one candidate in a row).
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -16,9 +19,8 @@ namespace geneatlas::query {
 
 class DatabaseSource final : public ExpressionSource {
  public:
-  // Reads every chosen gene's level-5 counts once to compute its summaries at
-  // `summary_levels` (ascending, containing 0, each < 5). `db` is shared with the other
-  // sections of a DatabaseStore and used from one thread at a time.
+  // Holds the summaries at `summary_levels` (ascending, containing 0, each < 5). `db` is
+  // shared with the other sections of a DatabaseStore and used from one thread at a time.
   DatabaseSource(std::shared_ptr<const store::Database> db, int section, std::vector<int> summary_levels = {0, 1, 2});
 
   const atlas::Atlas& atlas() const override { return atlas_; }
@@ -29,9 +31,13 @@ class DatabaseSource final : public ExpressionSource {
   std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
   std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
   std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
+  bool has_nonzero_codes() const override { return true; }
+  NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override;
 
   // The database image each gene's data comes from.
   std::int64_t image_of(int gene) const { return genes_[gene].image_id; }
+  // Genes whose band sums were computed from level 5 at open (no stored summary).
+  int genes_summarized_at_open() const { return summarized_at_open_; }
 
  private:
   struct Gene {
@@ -41,8 +47,7 @@ class DatabaseSource final : public ExpressionSource {
     std::vector<std::vector<CountSums>> counts;  // same
   };
   int level_index(int level) const;
-  // Decodes a gene's level-5 data unless it is the one decoded last: the engine asks for
-  // many ranges of one candidate in a row.
+  // Decodes a gene's level-5 data unless it is the one decoded last.
   void read_finest(int gene) const;
 
   std::shared_ptr<const store::Database> db_;
@@ -50,8 +55,10 @@ class DatabaseSource final : public ExpressionSource {
   atlas::Atlas atlas_;
   std::vector<int> summary_levels_;
   std::vector<Gene> genes_;
+  int summarized_at_open_ = 0;
   mutable std::vector<QuadCounts> counts_buffer_;
   mutable std::vector<std::uint8_t> codes_buffer_;
+  mutable SparseCodes nonzero_buffer_;
   mutable int cached_gene_ = -1;
 };
 
@@ -69,6 +76,11 @@ class DatabaseStore final : public ExpressionStore {
   mutable std::mutex mutex_;
   mutable std::map<int, std::unique_ptr<DatabaseSource>> sections_;
 };
+
+// Computes and stores in the database (opened read-write) the band sums at
+// `summary_levels` of every image with counts that lacks them, so that a DatabaseSource
+// opens without reading level-5 data. Returns the number of images summarized.
+int store_query_summaries(store::Database& db, const std::vector<int>& summary_levels = {0, 1, 2});
 
 // Level-5 counts of the store as the query engine's QuadCounts; throws geneatlas::Error
 // naming `source` when a count does not fit 16 bits.

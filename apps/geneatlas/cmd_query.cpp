@@ -80,7 +80,7 @@ struct QueryArguments {
   std::string db, paint, target = "high", norm = "l1";
   std::vector<std::string> regions;
   int section = 0, top = 10;
-  bool exhaustive = false, json = false;
+  bool exhaustive = false, json = false, store_summaries = false;
 };
 
 void run(const QueryArguments& args) {
@@ -96,6 +96,10 @@ void run(const QueryArguments& args) {
   q.top_k = args.top;
   q.exhaustive = args.exhaustive;
 
+  if (args.store_summaries) {
+    store::Database db = store::Database::open(args.db, store::OpenMode::read_write);
+    std::cerr << fmt::format("stored query summaries of {} images\n", query::store_query_summaries(db));
+  }
   const auto start = std::chrono::steady_clock::now();
   const query::DatabaseStore store(args.db);
   const auto opened = std::chrono::steady_clock::now();
@@ -115,7 +119,8 @@ void run(const QueryArguments& args) {
     out["open_ms"] = open_ms;
     out["stats"] = {{"region_quads", result.stats.region_quads},
                     {"genes_at_level", result.stats.genes_at_level},
-                    {"finest_bytes_read", result.stats.finest_bytes_read}};
+                    {"finest_bytes_read", result.stats.finest_bytes_read},
+                    {"summary_bytes_read", result.stats.summary_bytes_read}};
     std::cout << out.dump(1) << '\n';
     return;
   }
@@ -143,6 +148,9 @@ void add_query_command(CLI::App& app) {
   cmd->add_option("--top", args.top, "Number of genes to return");
   cmd->add_flag("--exhaustive", args.exhaustive, "Full scan at level 5 instead of the multi-resolution search");
   cmd->add_flag("--json", args.json, "Print {\"results\": [{\"gene\", \"error\"}], ...} as JSON");
+  cmd->add_flag("--store-summaries", args.store_summaries,
+                "First store the query's band sums in the database (opened read-write), so that it opens "
+                "without reading level-5 data");
   cmd->callback([] { run(args); });
 }
 

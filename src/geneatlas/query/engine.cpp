@@ -184,9 +184,10 @@ struct SparsePlan {
   std::vector<std::array<std::uint8_t, kFinestPerLevel0>> target;  // 0 outside R
   std::vector<std::array<std::uint64_t, kFinestPerLevel0 / 64>> in_region;
   std::vector<bool> inside;
-  // The entries whose level-0 bound is not exact, by decreasing D (where a refinement
-  // gains most), cut into chunks of growing size for early abandoning.
-  std::vector<std::vector<std::size_t>> chunks;
+  // The entries whose level-0 bound is not exact, by decreasing D: refining an entry adds
+  // at most 2 min(gene's sum, D) to its bound (its level-5 error is at most the sum of the
+  // two, its bound at least their difference), so these gain most.
+  std::vector<std::size_t> refine;
 };
 
 SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
@@ -211,16 +212,10 @@ SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
     for (std::uint64_t w : plan.in_region[e]) all = all && w == ~std::uint64_t{0};
     plan.inside.push_back(all);
   }
-  std::vector<std::size_t> order;
   for (std::size_t e = 0; e < plan.quads.size(); ++e)
-    if (!level0.entry_exact[e]) order.push_back(e);
-  std::stable_sort(order.begin(), order.end(),
+    if (!level0.entry_exact[e]) plan.refine.push_back(e);
+  std::stable_sort(plan.refine.begin(), plan.refine.end(),
                    [&](std::size_t a, std::size_t b) { return plan.target_sum[a] > plan.target_sum[b]; });
-  for (std::size_t begin = 0, end = 0; begin < order.size(); begin = end) {
-    end = std::min(order.size(), std::max(begin + 1, 2 * begin + (order.size() + 7) / 8));
-    plan.chunks.emplace_back(order.begin() + static_cast<std::ptrdiff_t>(begin),
-                             order.begin() + static_cast<std::ptrdiff_t>(end));
-  }
   return plan;
 }
 
@@ -361,35 +356,32 @@ class Search {
     return sum;
   }
 
-  // The level-0 L1 bound of each entry of the level-0 plan, in codes.
-  std::vector<std::int64_t> level0_entry_bounds(int gene) {
+  // Per entry of the level-0 plan, the gene's level-0 L1 bound, into entry_bound_.
+  void level0_entries(int gene) {
     const CoarsePlan& plan = coarse_[0];
-    std::vector<std::int64_t> out;
-    out.reserve(plan.in.size());
+    entry_bound_.clear();
     for (const QuadRange& r : plan.runs) {
       for (const BandSums& s : source_.band_sums(gene, 0, r)) {
-        const std::size_t at = out.size();
+        const std::size_t at = entry_bound_.size();
         const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[at]);
         std::int64_t sum = 0;
         for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[at][i], slack);
-        out.push_back(sum);
+        entry_bound_.push_back(sum);
       }
       stats_.summary_bytes_read += r.count * std::int64_t{sizeof(BandSums)};
     }
-    return out;
   }
 
-  // The level-5 L1 error from sparse codes, refining entry by entry (chunks of the sparse
-  // plan) from the level-0 bound: after each chunk, level-5 errors of the entries done plus
-  // level-0 bounds of the rest is a lower bound; it stops above `threshold`. Entries whose
-  // level-0 bound is exact are never read.
+  // The level-5 L1 error from sparse codes, refining entry by entry from the level-0 bound
+  // (Lemma 4): level-5 errors of the entries done plus level-0 bounds of the rest is a lower
+  // bound; it stops above `threshold`. Entries whose level-0 bound is exact are never read.
   double sparse_error(int gene, double threshold) {
     ++stats_.genes_at_level[kFinestLevel];
-    const std::vector<std::int64_t> level0 = level0_entry_bounds(gene);
+    level0_entries(gene);
     std::int64_t bound = 0;
-    for (std::int64_t b : level0) bound += b;
-    for (const std::vector<std::size_t>& chunk : sparse_->chunks) {
-      for (std::size_t e : chunk) bound += sparse_entry_error(gene, e) - level0[e];
+    for (std::int64_t b : entry_bound_) bound += b;
+    for (std::size_t e : sparse_->refine) {
+      bound += sparse_entry_error(gene, e) - entry_bound_[e];
       if (static_cast<double>(bound) > threshold) break;
     }
     return static_cast<double>(bound);
@@ -512,6 +504,7 @@ class Search {
   std::vector<CoarsePlan> coarse_;
   std::optional<SparsePlan> sparse_;
   bool final_at_summary_ = false;
+  std::vector<std::int64_t> entry_bound_;  // sparse_error's buffer
 };
 
 }  // namespace

@@ -356,6 +356,14 @@ class Search {
     return sum;
   }
 
+  static void prefetch(const NonzeroCodes& nz) {
+    constexpr std::size_t kLine = 64, kLines = 4;
+    const auto* positions = reinterpret_cast<const char*>(nz.positions.data());
+    const auto* codes = reinterpret_cast<const char*>(nz.codes.data());
+    for (std::size_t l = 0; l < kLines && l * kLine < nz.positions.size_bytes(); ++l) __builtin_prefetch(positions + l * kLine);
+    for (std::size_t l = 0; l < kLines && l * kLine < nz.codes.size_bytes(); ++l) __builtin_prefetch(codes + l * kLine);
+  }
+
   // Per entry of the level-0 plan, the gene's level-0 L1 bound, into entry_bound_.
   void level0_entries(int gene) {
     const CoarsePlan& plan = coarse_[0];
@@ -380,8 +388,11 @@ class Search {
     level0_entries(gene);
     std::int64_t bound = 0;
     for (std::int64_t b : entry_bound_) bound += b;
-    for (std::size_t e : sparse_->refine) {
-      bound += sparse_entry_error(gene, e) - entry_bound_[e];
+    const std::vector<std::size_t>& refine = sparse_->refine;
+    for (std::size_t i = 0; i < refine.size(); ++i) {
+      // The quads are read out of memory order: fetch the next one's codes meanwhile.
+      if (i + 1 < refine.size()) prefetch(source_.nonzero_codes(gene, sparse_->quads[refine[i + 1]]));
+      bound += sparse_entry_error(gene, refine[i]) - entry_bound_[refine[i]];
       if (static_cast<double>(bound) > threshold) break;
     }
     return static_cast<double>(bound);

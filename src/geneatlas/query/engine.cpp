@@ -320,7 +320,7 @@ class Search {
       bound = std::max(bound, coarse_bound(gene, coarse_[s]));
       if (bound > threshold || (final_at_summary_ && s + 1 == coarse_.size())) return bound;
     }
-    return std::max(bound, sparse_ ? sparse_error(gene, threshold) : finest_error(gene));
+    return std::max(bound, sparse_ ? sparse_error(gene, level0_bound, threshold) : finest_error(gene));
   }
 
   QueryResult result(const std::vector<std::pair<double, int>>& found) const {
@@ -356,43 +356,39 @@ class Search {
     return sum;
   }
 
+  static constexpr std::size_t kPrefetchAhead = 3;
   static void prefetch(const NonzeroCodes& nz) {
-    constexpr std::size_t kLine = 64, kLines = 4;
+    constexpr std::size_t kLine = 64, kLines = 16;
     const auto* positions = reinterpret_cast<const char*>(nz.positions.data());
     const auto* codes = reinterpret_cast<const char*>(nz.codes.data());
     for (std::size_t l = 0; l < kLines && l * kLine < nz.positions.size_bytes(); ++l) __builtin_prefetch(positions + l * kLine);
     for (std::size_t l = 0; l < kLines && l * kLine < nz.codes.size_bytes(); ++l) __builtin_prefetch(codes + l * kLine);
   }
 
-  // Per entry of the level-0 plan, the gene's level-0 L1 bound, into entry_bound_.
-  void level0_entries(int gene) {
+  // The gene's level-0 L1 bound on entry e of the level-0 plan, in codes.
+  std::int64_t level0_entry_bound(int gene, std::size_t e) {
     const CoarsePlan& plan = coarse_[0];
-    entry_bound_.clear();
-    for (const QuadRange& r : plan.runs) {
-      for (const BandSums& s : source_.band_sums(gene, 0, r)) {
-        const std::size_t at = entry_bound_.size();
-        const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[at]);
-        std::int64_t sum = 0;
-        for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[at][i], slack);
-        entry_bound_.push_back(sum);
-      }
-      stats_.summary_bytes_read += r.count * std::int64_t{sizeof(BandSums)};
-    }
+    const BandSums& s = source_.band_sums(gene, 0, {sparse_->quads[e], 1})[0];
+    const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[e]);
+    std::int64_t sum = 0;
+    for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[e][i], slack);
+    stats_.summary_bytes_read += std::int64_t{sizeof(BandSums)};
+    return sum;
   }
 
   // The level-5 L1 error from sparse codes, refining entry by entry from the level-0 bound
   // (Lemma 4): level-5 errors of the entries done plus level-0 bounds of the rest is a lower
   // bound; it stops above `threshold`. Entries whose level-0 bound is exact are never read.
-  double sparse_error(int gene, double threshold) {
+  double sparse_error(int gene, double level0_bound, double threshold) {
     ++stats_.genes_at_level[kFinestLevel];
-    level0_entries(gene);
-    std::int64_t bound = 0;
-    for (std::int64_t b : entry_bound_) bound += b;
+    auto bound = static_cast<std::int64_t>(level0_bound);
     const std::vector<std::size_t>& refine = sparse_->refine;
+    for (std::size_t i = 0; i < std::min(kPrefetchAhead, refine.size()); ++i)
+      prefetch(source_.nonzero_codes(gene, sparse_->quads[refine[i]]));
     for (std::size_t i = 0; i < refine.size(); ++i) {
-      // The quads are read out of memory order: fetch the next one's codes meanwhile.
-      if (i + 1 < refine.size()) prefetch(source_.nonzero_codes(gene, sparse_->quads[refine[i + 1]]));
-      bound += sparse_entry_error(gene, refine[i]) - entry_bound_[refine[i]];
+      // The quads are read out of memory order: fetch the next ones' codes meanwhile.
+      if (i + kPrefetchAhead < refine.size()) prefetch(source_.nonzero_codes(gene, sparse_->quads[refine[i + kPrefetchAhead]]));
+      bound += sparse_entry_error(gene, refine[i]) - level0_entry_bound(gene, refine[i]);
       if (static_cast<double>(bound) > threshold) break;
     }
     return static_cast<double>(bound);
@@ -515,7 +511,6 @@ class Search {
   std::vector<CoarsePlan> coarse_;
   std::optional<SparsePlan> sparse_;
   bool final_at_summary_ = false;
-  std::vector<std::int64_t> entry_bound_;  // sparse_error's buffer
 };
 
 }  // namespace

@@ -212,7 +212,7 @@ int main(int argc, char** argv) {
     auto lib = std::make_unique<Library>();
     lib->genes = genes;
     lib->with_counts = genes <= 1000;  // counts take 8 bytes per level-5 quad
-    lib->file = data / fmt::format("synthetic_v2_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
+    lib->file = data / fmt::format("synthetic_v3_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
     lib->source = open_or_generate(section, lib->file, genes, lib->with_counts);
     fmt::print(stderr, "opened {}: RSS {} (anonymous {})\n", lib->file.string(), proc_status("VmRSS:"), proc_status("RssAnon:"));
     libraries.push_back(std::move(lib));

@@ -1,7 +1,9 @@
 #include "geneatlas/query/norms.h"
 
+#include <array>
 #include <cstdlib>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -190,6 +192,67 @@ TEST(SumAbsDiff, MatchesScalarForAllLengthsAndOffsets) {
       ASSERT_EQ(sum_abs_diff(a.data() + offset, b.data() + offset, n), pair) << n;
       ASSERT_EQ(sum_abs_diff(a.data() + offset, std::uint8_t{170}, n), constant) << n;
     }
+}
+
+}  // namespace
+}  // namespace geneatlas::query
+
+namespace geneatlas::query {
+namespace {
+
+TEST(MaskedSum, MatchesAPlainLoopOverTheSetBits) {
+  std::mt19937 rng(5);
+  std::array<std::uint8_t, kFinestPerLevel0> target{};
+  std::array<std::uint64_t, kSupportWords> support{};
+  for (int trial = 0; trial < 200; ++trial) {
+    for (auto& t : target) t = static_cast<std::uint8_t>(rng());
+    for (auto& w : support) w = trial == 0 ? ~std::uint64_t{0} : trial == 1 ? 0 : (std::uint64_t{rng()} << 32 | rng()) & (std::uint64_t{rng()} << 32 | rng());
+    std::int64_t expected = 0;
+    for (int q = 0; q < kFinestPerLevel0; ++q)
+      if ((support[q / 64] >> (q % 64)) & 1) expected += target[q];
+    EXPECT_EQ(masked_sum(support.data(), target.data()), expected);
+  }
+}
+
+// Lemma 5 of docs/query.md: for a level-0 quad inside the region, (D - T) + |X - T| with T the
+// target's sum over the gene's non-zero quads never exceeds the level-5 L1 error, and equals
+// it when the supports are disjoint.
+TEST(SupportBound, NeverExceedsTheLevel5ErrorOfAQuad) {
+  std::mt19937 rng(8);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<std::uint8_t> a(kFinestPerLevel0), b(kFinestPerLevel0);
+    const int mode = trial % 3;  // 0 random, 1 gene's cells on the target's, 2 disjoint
+    for (int q = 0; q < kFinestPerLevel0; ++q) {
+      const bool target_cell = rng() % 4 == 0;
+      b[q] = target_cell ? static_cast<std::uint8_t>(1 + rng() % 255) : 0;
+      const bool gene_cell = mode == 1 ? target_cell : mode == 2 ? !target_cell && rng() % 3 == 0 : rng() % 4 == 0;
+      a[q] = gene_cell ? static_cast<std::uint8_t>(1 + rng() % 255) : 0;
+    }
+    SparseCodes sparse;
+    sparse_codes(a, sparse);
+    std::int64_t error = 0, d = 0, x = 0;
+    for (int q = 0; q < kFinestPerLevel0; ++q) error += std::abs(int{a[q]} - int{b[q]}), d += b[q], x += a[q];
+    const std::int64_t t = masked_sum(sparse.support_of(0).data(), b.data());
+    const std::int64_t bound = d - t + std::abs(x - t);
+    EXPECT_LE(bound, error) << trial;
+    if (mode == 2) {
+      EXPECT_EQ(bound, error) << trial;
+    }
+  }
+}
+
+TEST(AddBandLowerBounds, EqualsTheScalarBoundForEveryGene) {
+  std::mt19937 rng(3);
+  for (std::size_t genes : {1u, 15u, 16u, 17u, 100u}) {
+    std::vector<std::uint32_t> sums(kBands * genes);
+    for (auto& v : sums) v = rng() % 90000;
+    const std::array<std::int32_t, kBands> target{static_cast<std::int32_t>(rng() % 90000), 0, 87040};
+    const std::int32_t slack = static_cast<std::int32_t>(rng() % 20000);
+    std::vector<std::int32_t> acc(kBands * genes, 7);
+    add_band_lower_bounds(sums.data(), genes, target, slack, acc.data());
+    for (std::size_t j = 0; j < acc.size(); ++j)
+      EXPECT_EQ(acc[j], 7 + band_lower_bound(sums[j], target[j % kBands], slack)) << genes << " " << j;
+  }
 }
 
 }  // namespace

@@ -56,6 +56,7 @@ TEST(PackedFile, ReadsBackWhatTheInMemorySourceHolds) {
     for (std::int64_t q0 = 0; q0 < 2; ++q0) {
       EXPECT_TRUE(same(packed.nonzero_codes(g, q0).positions, memory.nonzero_codes(g, q0).positions));
       EXPECT_TRUE(same(packed.nonzero_codes(g, q0).codes, memory.nonzero_codes(g, q0).codes));
+      EXPECT_TRUE(same(packed.nonzero_support(g, q0), memory.nonzero_support(g, q0)));
     }
     const QuadRange part{100, 1500};
     EXPECT_TRUE(same(packed.finest_codes(g, part), memory.finest_codes(g, part)));

@@ -357,38 +357,65 @@ class Search {
   }
 
   static constexpr std::size_t kPrefetchAhead = 3;
-  static void prefetch(const NonzeroCodes& nz) {
+  template <class T>
+  static void prefetch(std::span<const T> data) {
     constexpr std::size_t kLine = 64, kLines = 16;
-    const auto* positions = reinterpret_cast<const char*>(nz.positions.data());
-    const auto* codes = reinterpret_cast<const char*>(nz.codes.data());
-    for (std::size_t l = 0; l < kLines && l * kLine < nz.positions.size_bytes(); ++l) __builtin_prefetch(positions + l * kLine);
-    for (std::size_t l = 0; l < kLines && l * kLine < nz.codes.size_bytes(); ++l) __builtin_prefetch(codes + l * kLine);
+    const auto* p = reinterpret_cast<const char*>(data.data());
+    for (std::size_t l = 0; l < kLines && l * kLine < data.size_bytes(); ++l) __builtin_prefetch(p + l * kLine);
+  }
+  static void prefetch(const NonzeroCodes& nz) {
+    prefetch(nz.positions);
+    prefetch(nz.codes);
   }
 
-  // The gene's level-0 L1 bound on entry e of the level-0 plan, in codes.
-  std::int64_t level0_entry_bound(int gene, std::size_t e) {
+  // The gene's level-0 L1 bound on entry e of the level-0 plan and its code sum over that
+  // level-0 quad.
+  std::pair<std::int64_t, std::int64_t> level0_entry(int gene, std::size_t e) {
     const CoarsePlan& plan = coarse_[0];
     const BandSums& s = source_.band_sums(gene, 0, {sparse_->quads[e], 1})[0];
     const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[e]);
     std::int64_t sum = 0;
     for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[e][i], slack);
     stats_.summary_bytes_read += std::int64_t{sizeof(BandSums)};
-    return sum;
+    return {sum, std::int64_t{s.band[0]} + s.band[1] + s.band[2]};
   }
 
-  // The level-5 L1 error from sparse codes, refining entry by entry from the level-0 bound
-  // (Lemma 4): level-5 errors of the entries done plus level-0 bounds of the rest is a lower
-  // bound; it stops above `threshold`. Entries whose level-0 bound is exact are never read.
+  // The level-5 L1 error from sparse codes, refining quad by quad from the gene's level-0
+  // bound (Lemma 4): first each quad's support bound (Lemma 5, quads inside R), then its
+  // level-5 error; a bound that exceeds `threshold` is returned at once. Entries whose
+  // level-0 bound is exact are never read.
   double sparse_error(int gene, double level0_bound, double threshold) {
     ++stats_.genes_at_level[kFinestLevel];
+    const SparsePlan& p = *sparse_;
     auto bound = static_cast<std::int64_t>(level0_bound);
-    const std::vector<std::size_t>& refine = sparse_->refine;
-    for (std::size_t i = 0; i < std::min(kPrefetchAhead, refine.size()); ++i)
-      prefetch(source_.nonzero_codes(gene, sparse_->quads[refine[i]]));
+    const std::vector<std::size_t>& refine = p.refine;
+    support_bound_.assign(refine.size(), 0);
+    for (std::size_t i = 0; i < std::min(kPrefetchAhead, refine.size()); ++i) {
+      prefetch(source_.band_sums(gene, 0, {p.quads[refine[i]], 1}));
+      prefetch(source_.nonzero_support(gene, p.quads[refine[i]]));
+    }
+    for (std::size_t i = 0; i < refine.size(); ++i) {
+      const std::size_t e = refine[i];
+      if (i + kPrefetchAhead < refine.size()) {
+        const std::int64_t ahead = p.quads[refine[i + kPrefetchAhead]];
+        prefetch(source_.band_sums(gene, 0, {ahead, 1}));
+        if (p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, ahead));
+      }
+      const auto [level0, mass] = level0_entry(gene, e);
+      std::int64_t b = level0;
+      if (p.inside[e]) {
+        const std::int64_t overlap = masked_sum(source_.nonzero_support(gene, p.quads[e]).data(), p.target[e].data());
+        b = std::max(b, p.target_sum[e] - overlap + std::abs(mass - overlap));
+        stats_.finest_bytes_read += kSupportWords * std::int64_t{sizeof(std::uint64_t)};
+      }
+      support_bound_[i] = b;
+      bound += b - level0;
+      if (static_cast<double>(bound) > threshold) return static_cast<double>(bound);
+    }
     for (std::size_t i = 0; i < refine.size(); ++i) {
       // The quads are read out of memory order: fetch the next ones' codes meanwhile.
-      if (i + kPrefetchAhead < refine.size()) prefetch(source_.nonzero_codes(gene, sparse_->quads[refine[i + kPrefetchAhead]]));
-      bound += sparse_entry_error(gene, refine[i]) - level0_entry_bound(gene, refine[i]);
+      if (i + kPrefetchAhead < refine.size()) prefetch(source_.nonzero_codes(gene, p.quads[refine[i + kPrefetchAhead]]));
+      bound += sparse_entry_error(gene, refine[i]) - support_bound_[i];
       if (static_cast<double>(bound) > threshold) break;
     }
     return static_cast<double>(bound);
@@ -511,6 +538,7 @@ class Search {
   std::vector<CoarsePlan> coarse_;
   std::optional<SparsePlan> sparse_;
   bool final_at_summary_ = false;
+  std::vector<std::int64_t> support_bound_;  // sparse_error's per-quad bounds
 };
 
 }  // namespace

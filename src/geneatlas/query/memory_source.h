@@ -40,6 +40,9 @@ class InMemorySource final : public ExpressionSource {
   NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override {
     return genes_[gene].nonzero.of(level0_quad);
   }
+  std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const override {
+    return genes_[gene].nonzero.support_of(level0_quad);
+  }
 
  private:
   struct Gene {

@@ -6,6 +6,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 namespace geneatlas::query {
 namespace {
@@ -33,7 +36,29 @@ std::uint64_t sad_sse2(const std::uint8_t* a, std::size_t n, LoadB load_b) {
 }
 #endif
 
+#if defined(__x86_64__) && defined(__GNUC__)
+// One masked load and one psadbw per 64 quads.
+__attribute__((target("avx512f,avx512bw"))) std::int64_t masked_sum_avx512(const std::uint64_t* support,
+                                                                           const std::uint8_t* target) {
+  __m512i acc = _mm512_setzero_si512();
+  for (int w = 0; w < kSupportWords; ++w)
+    acc = _mm512_add_epi64(acc, _mm512_sad_epu8(_mm512_maskz_loadu_epi8(support[w], target + 64 * w), _mm512_setzero_si512()));
+  return _mm512_reduce_add_epi64(acc);
+}
+#endif
+
 }  // namespace
+
+std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const bool avx512 = __builtin_cpu_supports("avx512bw");
+  if (avx512) return masked_sum_avx512(support, target);
+#endif
+  std::int64_t sum = 0;
+  for (int w = 0; w < kSupportWords; ++w)
+    for (std::uint64_t bits = support[w]; bits != 0; bits &= bits - 1) sum += target[64 * w + __builtin_ctzll(bits)];
+  return sum;
+}
 
 std::uint64_t sum_abs_diff(const std::uint8_t* a, const std::uint8_t* b, std::size_t n) {
   std::uint64_t sum = 0;

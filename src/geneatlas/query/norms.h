@@ -29,6 +29,10 @@ constexpr std::int64_t band_lower_bound(std::int64_t gene_sum, std::int64_t targ
 void add_band_lower_bounds(const std::uint32_t* sums, std::size_t genes, const std::array<std::int32_t, kBands>& target,
                            std::int32_t slack, std::int32_t* acc);
 
+// sum of target[64 w + k] over the set bits k of support[w], w < kSupportWords: a target's
+// sum over the non-zero quads of a gene in one level-0 quad (SparseCodes::support).
+std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target);
+
 // Counts in the order high, medium, low, none (the CountSums order).
 using Counts4 = std::array<double, 4>;
 Counts4 as_counts(const QuadCounts& c);

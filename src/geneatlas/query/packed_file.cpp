@@ -18,8 +18,8 @@
 namespace geneatlas::query {
 namespace {
 
-constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '2'};
-constexpr std::uint32_t kVersion = 2;
+constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '3'};
+constexpr std::uint32_t kVersion = 3;
 constexpr std::uint32_t kWithCounts = 1;
 
 struct Header {
@@ -167,9 +167,11 @@ void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
   const std::uint64_t position = sparse_bytes_;
   write_all(fd_, &position, sizeof position, base + l.sparse_index, file_);
   write_vector(fd_, sparse_.offsets, base + l.sparse_index + sizeof position, file_);
-  write_vector(fd_, sparse_.positions, sparse_offset_ + position, file_);
-  write_vector(fd_, sparse_.codes, sparse_offset_ + position + sparse_.positions.size() * sizeof(std::uint16_t), file_);
-  sparse_bytes_ = round_up(position + sparse_.codes.size() * 3, 8);
+  const std::uint64_t support_bytes = sparse_.support.size() * sizeof(std::uint64_t);
+  write_vector(fd_, sparse_.support, sparse_offset_ + position, file_);
+  write_vector(fd_, sparse_.positions, sparse_offset_ + position + support_bytes, file_);
+  write_vector(fd_, sparse_.codes, sparse_offset_ + position + support_bytes + sparse_.positions.size() * sizeof(std::uint16_t), file_);
+  sparse_bytes_ = round_up(position + support_bytes + sparse_.codes.size() * 3, 8);
   if (with_counts_) write_all(fd_, finest.data(), finest.size_bytes(), base + l.counts, file_);
 }
 
@@ -229,7 +231,8 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
     std::uint32_t first = 0, last = 0;
     std::memcpy(&first, index.offsets, sizeof first);
     std::memcpy(&last, index.offsets + n0 * sizeof(std::uint32_t), sizeof last);
-    if (first != 0 || position % 8 != 0 || position + std::uint64_t{last} * 3 > h.sparse_bytes)
+    if (first != 0 || position % 8 != 0 ||
+        position + n0 * kSupportWords * sizeof(std::uint64_t) + std::uint64_t{last} * 3 > h.sparse_bytes)
       fail(fmt::format("gene {}: sparse level-5 codes outside the file", g));
   }
   level0_.build(*this, with_counts_);
@@ -263,10 +266,17 @@ NonzeroCodes PackedFileSource::nonzero_codes(int gene, std::int64_t level0_quad)
   const auto* offsets = reinterpret_cast<const std::uint32_t*>(index.offsets);
   const std::uint32_t total = offsets[atlas_.mesh.num_quads()];
   const std::uint32_t first = offsets[level0_quad], count = offsets[level0_quad + 1] - first;
-  const std::byte* data = sparse_ + *reinterpret_cast<const std::uint64_t*>(index.position);
+  const std::byte* data = sparse_ + *reinterpret_cast<const std::uint64_t*>(index.position) +
+                          atlas_.mesh.num_quads() * std::size_t{kSupportWords} * sizeof(std::uint64_t);
   const auto* positions = reinterpret_cast<const std::uint16_t*>(data);
   const auto* codes = reinterpret_cast<const std::uint8_t*>(data + total * sizeof(std::uint16_t));
   return {{positions + first, count}, {codes + first, count}};
+}
+
+std::span<const std::uint64_t> PackedFileSource::nonzero_support(int gene, std::int64_t level0_quad) const {
+  const auto* support = reinterpret_cast<const std::uint64_t*>(
+      sparse_ + *reinterpret_cast<const std::uint64_t*>(sparse_index(gene).position));
+  return {support + level0_quad * kSupportWords, static_cast<std::size_t>(kSupportWords)};
 }
 
 std::span<const std::uint8_t> PackedFileSource::finest_codes(int gene, QuadRange r) const {

@@ -76,6 +76,7 @@ class PackedFileSource final : public ExpressionSource {
   }
   bool has_nonzero_codes() const override { return true; }
   NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override;
+  std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const override;
 
  private:
   const std::byte* gene_data(int gene) const { return map_ + data_offset_ + gene * gene_bytes_; }

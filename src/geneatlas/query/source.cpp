@@ -71,6 +71,10 @@ NonzeroCodes ExpressionSource::nonzero_codes(int, std::int64_t) const {
   GENEATLAS_ASSERT(false, "this source holds no sparse level-5 codes");
 }
 
+std::span<const std::uint64_t> ExpressionSource::nonzero_support(int, std::int64_t) const {
+  GENEATLAS_ASSERT(false, "this source holds no sparse level-5 codes");
+}
+
 NonzeroCodes SparseCodes::of(std::int64_t level0_quad) const {
   const std::uint32_t first = offsets[level0_quad], count = offsets[level0_quad + 1] - first;
   return {std::span(positions).subspan(first, count), std::span(codes).subspan(first, count)};
@@ -81,8 +85,10 @@ void sparse_codes(std::span<const std::uint8_t> finest_codes, SparseCodes& out) 
   out.offsets.assign(1, 0);
   out.positions.clear();
   out.codes.clear();
+  out.support.assign(finest_codes.size() / 64, 0);
   for (std::size_t q = 0; q < finest_codes.size(); ++q) {
     if (finest_codes[q] != 0) {
+      out.support[q / 64] |= std::uint64_t{1} << (q % 64);
       out.positions.push_back(static_cast<std::uint16_t>(q % kFinestPerLevel0));
       out.codes.push_back(finest_codes[q]);
     }

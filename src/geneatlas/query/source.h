@@ -76,12 +76,18 @@ struct NonzeroCodes {
 };
 
 // Non-zero codes of every level-0 quad of one gene, for sources to hold: those of quad q
-// are entries offsets[q] .. offsets[q + 1] - 1.
+// are entries offsets[q] .. offsets[q + 1] - 1; support words 16 q .. 16 q + 15 have bit k
+// of word w set where level-5 quad 64 w + k of quad q has a non-zero code.
+inline constexpr int kSupportWords = kFinestPerLevel0 / 64;
 struct SparseCodes {
   std::vector<std::uint32_t> offsets;
   std::vector<std::uint16_t> positions;
   std::vector<std::uint8_t> codes;
+  std::vector<std::uint64_t> support;
   NonzeroCodes of(std::int64_t level0_quad) const;
+  std::span<const std::uint64_t> support_of(std::int64_t level0_quad) const {
+    return std::span(support).subspan(level0_quad * kSupportWords, kSupportWords);
+  }
 };
 void sparse_codes(std::span<const std::uint8_t> finest_codes, SparseCodes& out);
 
@@ -124,6 +130,8 @@ class ExpressionSource {
   // has_nonzero_codes(). The engine then computes level-5 L1 errors from these.
   virtual bool has_nonzero_codes() const { return false; }
   virtual NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const;
+  // The same quad's support (kSupportWords words, SparseCodes::support), without the codes.
+  virtual std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const;
 
   int num_level0_quads() const { return atlas().mesh.num_quads(); }
   // Id of the gene named `name` (exact, case-sensitive), or -1. Binary search on the order.

@@ -143,6 +143,11 @@ NonzeroCodes DatabaseSource::nonzero_codes(int gene, std::int64_t level0_quad) c
   return nonzero_buffer_.of(level0_quad);
 }
 
+std::span<const std::uint64_t> DatabaseSource::nonzero_support(int gene, std::int64_t level0_quad) const {
+  read_finest(gene);
+  return nonzero_buffer_.support_of(level0_quad);
+}
+
 DatabaseStore::DatabaseStore(const std::filesystem::path& file, std::vector<int> summary_levels)
     : db_(std::make_shared<const store::Database>(store::Database::open(file, store::OpenMode::read_only))),
       summary_levels_(std::move(summary_levels)) {}

@@ -33,6 +33,7 @@ class DatabaseSource final : public ExpressionSource {
   std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
   bool has_nonzero_codes() const override { return true; }
   NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override;
+  std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const override;
 
   // The database image each gene's data comes from.
   std::int64_t image_of(int gene) const { return genes_[gene].image_id; }

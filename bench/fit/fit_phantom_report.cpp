@@ -16,12 +16,14 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/fit/fitter.h"
 #include "geneatlas/fit/from_image.h"
 #include "geneatlas/fit/output.h"
 #include "geneatlas/image/analysis.h"
+#include "geneatlas/image/boundary.h"
 #include "geneatlas/phantom/phantom.h"
 
 #include "statistics.h"
@@ -67,10 +69,52 @@ struct Section {
   fit::Fitter fitter;
 };
 
+// What the phantom's truth says about one fit, for the failure classification.
+struct Diagnosis {
+  std::string artefacts;
+  double segmentation_error = 0;  // image module's mask vs the true outline (overlap error)
+  bool candidate_ok = true;       // the chosen PCA candidate has the true orientation and handedness
+  double true_error = 0;          // fitted outline vs the true outline
+  // The same fit on the true outline (boundary points from image::outer_boundary).
+  fit::FitResult on_truth;
+  double on_truth_dice = 0;
+  bool on_truth_candidate_ok = true;
+};
+
 struct Outcome {
   fit::FitResult result;
   double dice = 0;
+  Diagnosis diagnosis;
 };
+
+// The section's outline with holes (ventricles) filled, as the image module's mask is.
+cv::Mat filled_outline(const cv::Mat& mask) {
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(mask.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::Mat out(mask.size(), CV_8U, cv::Scalar(0));
+  cv::drawContours(out, contours, -1, cv::Scalar(255), cv::FILLED);
+  return out;
+}
+
+// A segmentation that is exactly the true outline, for fitting without segmentation errors.
+image::Segmentation true_segmentation(const cv::Mat& outline) {
+  image::Segmentation s;
+  s.mask = outline;
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(outline.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  std::sort(contours.begin(), contours.end(),
+            [](const auto& a, const auto& b) { return cv::contourArea(a) > cv::contourArea(b); });
+  s.outlines = contours;
+  return s;
+}
+
+// The true atlas -> pixel linear map is the phantom's pixel map after its affine part
+// (the warp is small); the chosen candidate agrees in orientation and handedness when
+// their quotient has a positive determinant and trace.
+bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth& truth) {
+  const Eigen::Matrix2d quotient = (truth.pixel_map.linear * truth.affine.linear).inverse() * chosen;
+  return quotient.determinant() > 0 && quotient.trace() > 0;
+}
 
 class Runner {
  public:
@@ -104,8 +148,27 @@ class Runner {
       outcome.result.flagged = true;
       outcome.result.reasons.push_back("image: " + issue.reason);
     }
-    outcome.dice = mean_region_dice(fit::label_image(s.fitter, outcome.result), p.labels,
-                                    s.generator.atlas().regions.size());
+    const std::size_t regions = s.generator.atlas().regions.size();
+    outcome.dice = mean_region_dice(fit::label_image(s.fitter, outcome.result), p.labels, regions);
+
+    Diagnosis& d = outcome.diagnosis;
+    d.artefacts = p.truth.artefacts.to_string();
+    const cv::Mat outline = filled_outline(p.mask);
+    d.segmentation_error = fit::overlap_error(analysis.segmentation.mask, outline);
+    d.candidate_ok = same_orientation(outcome.result.affine.linear, p.truth);
+    d.true_error = fit::overlap_error(s.fitter.outline_mask(outcome.result), outline);
+    image::BoundaryOptions boundary_options;
+    boundary_options.refine_subpixel = false;
+    const image::Segmentation truth_segmentation = true_segmentation(outline);
+    const image::BoundaryPoints boundary = image::outer_boundary(truth_segmentation, pixel_size_um_, boundary_options);
+    fit::FitImage truth_input;
+    truth_input.tissue_mask = outline;
+    truth_input.boundary_points = boundary.points.rowwise() + Eigen::RowVector2d(0.5, 0.5);
+    truth_input.boundary_normals = boundary.normals;
+    truth_input.pixel_size_um = pixel_size_um_;
+    d.on_truth = s.fitter.fit(truth_input);
+    d.on_truth_dice = mean_region_dice(fit::label_image(s.fitter, d.on_truth), p.labels, regions);
+    d.on_truth_candidate_ok = same_orientation(d.on_truth.affine.linear, p.truth);
     return outcome;
   }
 
@@ -125,6 +188,27 @@ class Runner {
   std::map<int, std::unique_ptr<Section>> sections_;
 };
 
+// The first cause, by the phantom's truth, of a fit that was flagged or went wrong.
+std::string failure_cause(const Outcome& o) {
+  const Diagnosis& d = o.diagnosis;
+  constexpr double kSegmentationTolerance = 0.02, kFitTolerance = 0.03, kDiceTolerance = 0.9;
+  if (d.segmentation_error > kSegmentationTolerance) return "segmentation (mask differs from the true outline)";
+  if (!d.candidate_ok) return "wrong PCA candidate (sign or mirror)";
+  if (d.true_error > kFitTolerance || o.dice < kDiceTolerance) return "local fit (right candidate, wrong result)";
+  return "flag threshold (the fit is right)";
+}
+
+void print_diagnosis(int seed, int section, const Outcome& o) {
+  const Diagnosis& d = o.diagnosis;
+  std::printf("  seed %3d s%-2d %-34s seg %5.1f%% cand %s err %5.1f%% true %5.1f%% dice %.3f | on true outline: "
+              "cand %s err %5.1f%% dice %.3f%s | %s\n",
+              seed, section, d.artefacts.c_str(), 100 * d.segmentation_error, d.candidate_ok ? "ok " : "BAD",
+              100 * o.result.error, 100 * d.true_error, o.dice,
+              d.on_truth_candidate_ok ? "ok " : "BAD", 100 * d.on_truth.error, d.on_truth_dice,
+              d.on_truth.flagged ? " flagged" : "", failure_cause(o).c_str());
+  for (const std::string& r : o.result.reasons) std::printf("      - %s\n", r.c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -136,7 +220,9 @@ int main(int argc, char** argv) {
   const std::vector<int>& sections = runner.section_numbers();
 
   std::vector<double> errors, errors_affine, dice, fit_ms, unflagged_errors, unflagged_dice;
-  std::map<std::string, int> reasons;
+  std::map<std::string, int> reasons, causes, silent_causes;
+  std::printf("flagged or failed images (seg: image module's mask vs the true outline; cand: orientation of the "
+              "chosen PCA candidate; err: vs the image's mask; true: vs the true outline):\n");
   std::map<int, std::vector<double>> section_errors;
   std::map<int, int> section_flagged;
   int flagged = 0;
@@ -158,6 +244,11 @@ int main(int argc, char** argv) {
     section_errors[section].push_back(o.result.error);
     section_flagged[section] += o.result.flagged;
     for (const std::string& r : o.result.reasons) ++reasons[reason_kind(r)];
+    if (o.result.flagged || !o.diagnosis.candidate_ok || o.dice < 0.9) {
+      if (o.result.flagged) ++causes[failure_cause(o)];
+      else ++silent_causes[failure_cause(o)];
+      print_diagnosis(i + 1, section, o);
+    }
   }
   int bad_flagged = 0;
   for (int i = 0; i < bad_count; ++i) {
@@ -190,6 +281,10 @@ int main(int argc, char** argv) {
                 section_flagged[section], e.size());
   std::printf("flagged: %d of %d\n", flagged, count);
   for (const auto& [reason, n] : reasons) std::printf("  %3d x %s\n", n, reason.c_str());
+  std::printf("flagged images by cause (phantom truth):\n");
+  for (const auto& [cause, n] : causes) std::printf("  %3d x %s\n", n, cause.c_str());
+  if (!silent_causes.empty()) std::printf("unflagged images with a wrong candidate or Dice < 0.9, by cause:\n");
+  for (const auto& [cause, n] : silent_causes) std::printf("  %3d x %s\n", n, cause.c_str());
   std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);
   std::printf("(report ran %.1f min)\n", minutes);
   return 0;

@@ -4,7 +4,7 @@
 // fitted label image against the phantom's true label image, fit time (after image
 // analysis, one core), flagged images with their reasons, and how many bad-mode phantoms
 // (`phantom --bad`) are flagged.
-// Usage: fit_phantom_report [count=100] [bad_count=20] [pixel_size_um=3.3]
+// Usage: fit_phantom_report [count=100] [bad_count=20] [pixel_size_um=3.3] [first_seed=1]
 // (a larger pixel size gives smaller images; the canvas keeps its physical size).
 #include <algorithm>
 #include <chrono>
@@ -75,6 +75,7 @@ struct Diagnosis {
   double segmentation_error = 0;  // image module's mask vs the true outline (overlap error)
   bool candidate_ok = true;       // the chosen PCA candidate has the true orientation and handedness
   double true_error = 0;          // fitted outline vs the true outline
+  double lost = 0;                // brain without tissue (missing piece, tear) / tissue area
   // The same fit on the true outline (boundary points from image::outer_boundary).
   fit::FitResult on_truth;
   double on_truth_dice = 0;
@@ -155,6 +156,7 @@ class Runner {
     d.artefacts = p.truth.artefacts.to_string();
     const cv::Mat outline = filled_outline(p.mask);
     d.segmentation_error = fit::overlap_error(analysis.segmentation.mask, outline);
+    d.lost = fit::overlap_error(filled_outline(p.labels > 0), outline);
     d.candidate_ok = same_orientation(outcome.result.affine.linear, p.truth);
     d.true_error = fit::overlap_error(s.fitter.outline_mask(outcome.result), outline);
     image::BoundaryOptions boundary_options;
@@ -192,7 +194,9 @@ class Runner {
 std::string failure_cause(const Outcome& o) {
   const Diagnosis& d = o.diagnosis;
   constexpr double kSegmentationTolerance = 0.02, kFitTolerance = 0.03, kDiceTolerance = 0.9;
+  constexpr double kLostTolerance = 0.05;
   if (d.segmentation_error > kSegmentationTolerance) return "segmentation (mask differs from the true outline)";
+  if (d.lost > kLostTolerance) return "tissue missing (over 5% of the brain's area cut off or torn)";
   if (!d.candidate_ok) return "wrong PCA candidate (sign or mirror)";
   if (d.true_error > kFitTolerance || o.dice < kDiceTolerance) return "local fit (right candidate, wrong result)";
   return "flag threshold (the fit is right)";
@@ -200,9 +204,9 @@ std::string failure_cause(const Outcome& o) {
 
 void print_diagnosis(int seed, int section, const Outcome& o) {
   const Diagnosis& d = o.diagnosis;
-  std::printf("  seed %3d s%-2d %-34s seg %5.1f%% cand %s err %5.1f%% true %5.1f%% dice %.3f | on true outline: "
+  std::printf("  seed %3d s%-2d %-34s lost %4.1f%% seg %5.1f%% cand %s err %5.1f%% true %5.1f%% dice %.3f | on true outline: "
               "cand %s err %5.1f%% dice %.3f%s | %s\n",
-              seed, section, d.artefacts.c_str(), 100 * d.segmentation_error, d.candidate_ok ? "ok " : "BAD",
+              seed, section, d.artefacts.c_str(), 100 * d.lost, 100 * d.segmentation_error, d.candidate_ok ? "ok " : "BAD",
               100 * o.result.error, 100 * d.true_error, o.dice,
               d.on_truth_candidate_ok ? "ok " : "BAD", 100 * d.on_truth.error, d.on_truth_dice,
               d.on_truth.flagged ? " flagged" : "", failure_cause(o).c_str());
@@ -215,6 +219,9 @@ int main(int argc, char** argv) {
   const int count = argc > 1 ? std::stoi(argv[1]) : 100;
   const int bad_count = argc > 2 ? std::stoi(argv[2]) : 20;
   const double pixel_size_um = argc > 3 ? std::stod(argv[3]) : geneatlas::image::kDefaultPixelSizeUm;
+  // Normal phantom i (0-based) has seed first_seed + i and section (seed - 1) mod 11 + 1;
+  // other seeds give a separate set for tuning.
+  const int first_seed = argc > 4 ? std::stoi(argv[4]) : 1;
   cv::setNumThreads(1);  // one core, as the speed goal says
   Runner runner(pixel_size_um);
   const std::vector<int>& sections = runner.section_numbers();
@@ -229,8 +236,9 @@ int main(int argc, char** argv) {
   cv::Size size;
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < count; ++i) {
-    const int section = sections[i % sections.size()];
-    const Outcome o = runner.run(section, static_cast<std::uint64_t>(i + 1), false);
+    const int seed = first_seed + i;
+    const int section = sections[(seed - 1) % sections.size()];  // the same pair whatever first_seed
+    const Outcome o = runner.run(section, static_cast<std::uint64_t>(seed), false);
     size = o.result.image_size;
     errors.push_back(o.result.error);
     errors_affine.push_back(o.result.error_affine);
@@ -247,7 +255,7 @@ int main(int argc, char** argv) {
     if (o.result.flagged || !o.diagnosis.candidate_ok || o.dice < 0.9) {
       if (o.result.flagged) ++causes[failure_cause(o)];
       else ++silent_causes[failure_cause(o)];
-      print_diagnosis(i + 1, section, o);
+      print_diagnosis(seed, section, o);
     }
   }
   int bad_flagged = 0;
@@ -257,11 +265,8 @@ int main(int argc, char** argv) {
   }
   const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 60;
 
-  std::printf("%d phantoms of the default sections (", count);
-  for (std::size_t s = 0; s < sections.size() && s < static_cast<std::size_t>(count); ++s)
-    std::printf("%s%d", s ? "," : "", sections[s]);
-  std::printf(" in turn), random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
-              pixel_size_um, size.width, size.height);
+  std::printf("%d phantoms of the default sections (%d..%d in turn), seeds %d..%d, random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
+              count, sections.front(), sections.back(), first_seed, first_seed + count - 1, pixel_size_um, size.width, size.height);
   std::printf("error after the full fit: median %.2f%%  p95 %.2f%%  max %.2f%%   (goals <= 1.5%%, <= 3%%)\n",
               100 * percentile(errors, 0.5), 100 * percentile(errors, 0.95), 100 * percentile(errors, 1.0));
   std::printf("error affine only:        median %.2f%%  p95 %.2f%%  max %.2f%%\n", 100 * percentile(errors_affine, 0.5),

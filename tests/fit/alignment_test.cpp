@@ -44,6 +44,37 @@ TEST(OverlapError, CountsPixelsInExactlyOneMask) {
   EXPECT_THROW(overlap_error(cv::Mat::zeros(10, 10, CV_8U), tissue), Error);
 }
 
+TEST(TrimmedOutlineDistance, IgnoresTheFarthestPointsAndVertices) {
+  // A 100 x 100 square outline with a vertex every 10 units; points 2 units outside it.
+  Positions square(40, 2);
+  std::vector<int> loop;
+  for (int i = 0; i < 40; ++i) {
+    const int side = i / 10, t = 10 * (i % 10);
+    const Vec2 corners[4] = {{0, 0}, {100, 0}, {100, 100}, {0, 100}};
+    const Vec2 directions[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
+    square.row(i) = (corners[side] + t * directions[side]).transpose();
+    loop.push_back(i);
+  }
+  std::vector<Vec2> points;
+  for (int t = 5; t < 100; t += 10) {
+    points.emplace_back(t, -2), points.emplace_back(102, t), points.emplace_back(t, 102), points.emplace_back(-2, t);
+  }
+  auto as_positions = [](const std::vector<Vec2>& v) {
+    Positions p(v.size(), 2);
+    for (std::size_t i = 0; i < v.size(); ++i) p.row(static_cast<Eigen::Index>(i)) = v[i].transpose();
+    return p;
+  };
+  // Every point is 2 from the outline; every vertex is sqrt(2^2 + 5^2) from its nearest
+  // point (the corners farther, but they are the trimmed 10%).
+  const double near_vertex = std::sqrt(29.0);
+  EXPECT_NEAR(trimmed_outline_distance(as_positions(points), {loop}, square, 0.9), 2 + near_vertex, 1e-9);
+  // Debris far from the outline: 4 of 44 points, dropped by keeping the closest 90%.
+  for (int i = 0; i < 4; ++i) points.emplace_back(300 + i, 300);
+  EXPECT_NEAR(trimmed_outline_distance(as_positions(points), {loop}, square, 0.9), 2 + near_vertex, 1e-9);
+  EXPECT_GT(trimmed_outline_distance(as_positions(points), {loop}, square, 1.0), 2 + near_vertex + 10);
+  EXPECT_THROW(trimmed_outline_distance(Positions(0, 2), {loop}, square, 0.9), Error);
+}
+
 TEST(Outline, LoopBoundsTheSameAreaAsTheQuads) {
   const atlas::Atlas egg = test::egg_atlas(12, 8);
   const subdiv::Hierarchy h(egg.mesh, 3);

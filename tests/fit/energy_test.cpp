@@ -104,6 +104,29 @@ TEST(MatchPoints, NearestVertexInsideTheNormalConeAndRadius) {
   EXPECT_EQ(either[0].vertex, 1);
 }
 
+TEST(RejectOutliers, DropsMatchesFarAlongTheNormalRelativeToTheMedian) {
+  // Points on the line y = 0 with normals (0, 1); vertex v at height offsets[v].
+  const std::vector<double> offsets = {0.5, -1, 1.5, -0.8, 1, 40, -60, 0.2};
+  const int n = static_cast<int>(offsets.size());
+  Positions points(n, 2), normals(n, 2), vertices(n, 2);
+  std::vector<Correspondence> matches;
+  for (int i = 0; i < n; ++i) {
+    points.row(i) << 10.0 * i, 0;
+    normals.row(i) << 0, 1;
+    vertices.row(i) << 10.0 * i + 3, offsets[i];  // the tangential offset does not count
+    matches.push_back({i, i, 1.0});
+  }
+  const std::vector<double> residuals = normal_residuals(matches, points, normals, vertices);
+  for (int i = 0; i < n; ++i) EXPECT_DOUBLE_EQ(residuals[i], -offsets[i]);
+  // |residuals| sorted: 0.2 0.5 0.8 1 1 1.5 40 60; the upper median is 1, so the limit is 4.
+  const std::vector<Correspondence> kept = reject_outliers(matches, points, normals, vertices, 4, 0.1);
+  ASSERT_EQ(kept.size(), 6u);
+  for (const Correspondence& m : kept) EXPECT_LT(std::abs(offsets[m.vertex]), 4);
+  // A floor above the far ones keeps all; factor 0 is the paper's (no rejection).
+  EXPECT_EQ(reject_outliers(matches, points, normals, vertices, 4, 100).size(), matches.size());
+  EXPECT_EQ(reject_outliers(matches, points, normals, vertices, 0, 0.1).size(), matches.size());
+}
+
 TEST(CurveNormals, OutwardOnACounterClockwiseLoopAndFlippedByTheSign) {
   // Unit square, counter-clockwise (y up): outward normal at the midpoint of the bottom is -y.
   Positions square(8, 2);

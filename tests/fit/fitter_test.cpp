@@ -188,6 +188,21 @@ TEST(Fitter, HalfABrainIsFlagged) {
   EXPECT_GE(result.reasons.size(), 2u);  // the affine error and the stretch, at least
 }
 
+TEST(Fitter, AffineRefinementFitsTheOutlineBetterThanPcaAlone) {
+  // The warp moves the moments, so the PCA map is off; the robust point-to-line affine fit
+  // of the outline to the boundary points brings the affine error down, and keeps the
+  // candidate the PCA error picks (a wrong one would be far worse than either).
+  FitOptions pca_only, refined;
+  pca_only.local_fit = refined.local_fit = false;
+  pca_only.affine_iterations = 0;
+  const FitResult a = Fitter(warped().atlas, pca_only).fit(warped().synthetic.image);
+  const FitResult b = Fitter(warped().atlas, refined).fit(warped().synthetic.image);
+  std::printf("affine error: PCA %.4f, refined %.4f\n", a.error_affine, b.error_affine);
+  EXPECT_LT(b.error_affine, a.error_affine - 0.005);
+  EXPECT_GT(a.affine.linear.determinant() * b.affine.linear.determinant(), 0);
+  EXPECT_LT((b.affine.linear - a.affine.linear).norm(), 0.3 * a.affine.linear.norm());
+}
+
 TEST(Fitter, EmptyMaskAndMissingPointsAreFlaggedNotThrown) {
   test::SyntheticCase bad = warped().synthetic;
   bad.image.tissue_mask = cv::Mat(bad.image.tissue_mask.size(), CV_8U, cv::Scalar(0));  // new pixels: the copy shares them

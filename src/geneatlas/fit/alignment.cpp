@@ -1,5 +1,7 @@
 #include "geneatlas/fit/alignment.h"
 
+#include <algorithm>
+#include <limits>
 #include <map>
 
 #include <Eigen/Eigenvalues>
@@ -133,6 +135,47 @@ double overlap_error(const cv::Mat& outline_mask, const cv::Mat& tissue_mask) {
   cv::Mat differ;
   cv::bitwise_xor(tissue, outline, differ);
   return static_cast<double>(cv::countNonZero(differ)) / tissue_area;
+}
+
+namespace {
+
+double mean_of_smallest(std::vector<double> values, double keep) {
+  const std::size_t n = std::max<std::size_t>(1, static_cast<std::size_t>(keep * values.size()));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(n - 1), values.end());
+  double sum = 0;
+  for (std::size_t i = 0; i < n; ++i) sum += values[i];
+  return sum / n;
+}
+
+double segment_distance2(const Vec2& p, const Vec2& a, const Vec2& b) {
+  const Vec2 ab = b - a;
+  const double length2 = ab.squaredNorm();
+  const double t = length2 > 0 ? std::clamp((p - a).dot(ab) / length2, 0.0, 1.0) : 0.0;
+  return (a + t * ab - p).squaredNorm();
+}
+
+}  // namespace
+
+double trimmed_outline_distance(const Positions& points, const std::vector<std::vector<int>>& loops,
+                                const Positions& positions, double keep) {
+  std::vector<int> vertices;
+  for (const std::vector<int>& loop : loops) vertices.insert(vertices.end(), loop.begin(), loop.end());
+  if (points.rows() == 0 || vertices.empty()) throw Error("outline distance: no boundary point or no outline vertex");
+  std::vector<double> to_outline(points.rows()), to_points(vertices.size(), std::numeric_limits<double>::max());
+  for (Eigen::Index j = 0; j < points.rows(); ++j) {
+    const Vec2 p = points.row(j).transpose();
+    double best = std::numeric_limits<double>::max();
+    std::size_t v = 0;
+    for (const std::vector<int>& loop : loops)
+      for (std::size_t i = 0; i < loop.size(); ++i, ++v) {
+        const Vec2 a = positions.row(loop[i]).transpose();
+        best = std::min(best, segment_distance2(p, a, positions.row(loop[(i + 1) % loop.size()]).transpose()));
+        to_points[v] = std::min(to_points[v], (a - p).squaredNorm());
+      }
+    to_outline[j] = std::sqrt(best);
+  }
+  for (double& d : to_points) d = std::sqrt(d);
+  return mean_of_smallest(std::move(to_outline), keep) + mean_of_smallest(std::move(to_points), keep);
 }
 
 }  // namespace geneatlas::fit

@@ -51,4 +51,14 @@ cv::Mat rasterize_outline(const std::vector<std::vector<int>>& loops, const Posi
 // Throws geneatlas::Error if the sizes differ or the tissue is empty.
 double overlap_error(const cv::Mat& outline_mask, const cv::Mat& tissue_mask);
 
+// A robust distance between the image's boundary points and an outline (loops of vertex
+// ids into `positions`, same units): the mean of the smallest `keep` fraction of the
+// distances from each point to the outline's polygon, plus the same mean of the distances
+// from each outline vertex to the nearest point. Unlike the overlap error it is not
+// dominated by a piece of tissue that is missing, or by debris stuck to the tissue, so it
+// tells a correct alignment of the rest from a wrong (turned or mirrored) one.
+// Throws geneatlas::Error if there are no points or no outline vertices.
+double trimmed_outline_distance(const Positions& points, const std::vector<std::vector<int>>& loops,
+                                const Positions& positions, double keep);
+
 }  // namespace geneatlas::fit

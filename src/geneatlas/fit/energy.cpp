@@ -1,5 +1,6 @@
 #include "geneatlas/fit/energy.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -110,13 +111,37 @@ std::vector<Correspondence> match_points(const Positions& points, const Position
   return matches;
 }
 
+std::vector<double> normal_residuals(const std::vector<Correspondence>& matches, const Positions& points,
+                                     const Positions& normals, const Positions& vertex_positions) {
+  std::vector<double> out;
+  out.reserve(matches.size());
+  for (const Correspondence& m : matches)
+    out.push_back(normals.row(m.point).dot(points.row(m.point) - vertex_positions.row(m.vertex)));
+  return out;
+}
+
+std::vector<Correspondence> reject_outliers(const std::vector<Correspondence>& matches, const Positions& points,
+                                            const Positions& normals, const Positions& vertex_positions,
+                                            double factor, double min_distance) {
+  if (factor <= 0 || matches.empty()) return matches;
+  const std::vector<double> residuals = normal_residuals(matches, points, normals, vertex_positions);
+  std::vector<double> sizes(residuals.size());
+  for (std::size_t i = 0; i < residuals.size(); ++i) sizes[i] = std::abs(residuals[i]);
+  const auto middle = sizes.begin() + static_cast<std::ptrdiff_t>(sizes.size() / 2);
+  std::nth_element(sizes.begin(), middle, sizes.end());
+  const double limit = std::max(min_distance, factor * *middle);
+  std::vector<Correspondence> kept;
+  kept.reserve(matches.size());
+  for (std::size_t i = 0; i < matches.size(); ++i)
+    if (std::abs(residuals[i]) <= limit) kept.push_back(matches[i]);
+  return kept;
+}
+
 double fit_energy(const std::vector<Correspondence>& matches, const Positions& points,
                   const Positions& normals, const Positions& vertex_positions) {
   double energy = 0;
-  for (const Correspondence& m : matches) {
-    const double distance = normals.row(m.point).dot(points.row(m.point) - vertex_positions.row(m.vertex));
-    energy += m.weight * distance * distance;
-  }
+  const std::vector<double> residuals = normal_residuals(matches, points, normals, vertex_positions);
+  for (std::size_t i = 0; i < matches.size(); ++i) energy += matches[i].weight * residuals[i] * residuals[i];
   return energy;
 }
 

@@ -60,6 +60,18 @@ std::vector<Correspondence> match_points(const Positions& points, const Position
                                          const Positions& vertex_positions, const Positions& vertex_normals,
                                          const MatchOptions& options);
 
+// Signed distances n_j . (b_j - p_j) of the matches, in the points' units.
+std::vector<double> normal_residuals(const std::vector<Correspondence>& matches, const Positions& points,
+                                     const Positions& normals, const Positions& vertex_positions);
+
+// The matches whose |residual| is at most max(min_distance, factor * median |residual|):
+// data points with no counterpart on the mesh (the cut edge of a missing piece, the
+// sides of a tear, debris stuck to the tissue) lie far from the mesh once the rest fits,
+// while true correspondences shrink together. factor <= 0 keeps every match.
+std::vector<Correspondence> reject_outliers(const std::vector<Correspondence>& matches, const Positions& points,
+                                            const Positions& normals, const Positions& vertex_positions,
+                                            double factor, double min_distance);
+
 // E_f = sum_j w_j (n_j . (b_j - p_j))^2 with p_j = vertex_positions[vertex_j].
 double fit_energy(const std::vector<Correspondence>& matches, const Positions& points,
                   const Positions& normals, const Positions& vertex_positions);

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SVD>
@@ -148,6 +149,54 @@ double Fitter::deformation_energy(const FitResult& result) const {
   return z.dot(deformation_normal_ * z) * atlas_.mesh.num_quads() / (det * det);
 }
 
+viz::PixelMap Fitter::refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const {
+  const viz::PixelMap start = map;
+  const MatchOptions match{options_.normal_cone_degrees, options_.search_radius_fraction * image.tissue_mask.cols, false};
+  const double min_distance = options_.outlier_floor_fraction * std::sqrt(tissue_area);
+  // Atlas coordinates relative to the centroid, in units of the atlas's size, keep the
+  // 6 x 6 normal equations well conditioned.
+  const Vec2 centre = atlas_moments_.centroid;
+  const double unit = std::sqrt(atlas_moments_.area);
+  const Positions outer_atlas = gather(atlas_level_, outer_.ids);
+  constexpr int kMinMatches = 10;
+  constexpr double kConvergencePx = 0.5;
+  for (int iteration = 0; iteration < options_.affine_iterations; ++iteration) {
+    const Positions level = viz::to_pixels(atlas_level_, map);
+    const Positions outer = gather(level, outer_.ids);
+    const double det = map.linear.determinant();
+    const std::vector<Correspondence> matches =
+        reject_outliers(match_points(image.boundary_points, image.boundary_normals, outer,
+                                     curve_normals(outer_, level, det < 0 ? -1.0 : 1.0), match),
+                        image.boundary_points, image.boundary_normals, outer, options_.outlier_factor, min_distance);
+    if (static_cast<int>(matches.size()) < kMinMatches) break;
+    // Unknowns (A / unit, A c + t): residual n . (b - A (a - c) - (A c + t)).
+    Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
+    for (const Correspondence& m : matches) {
+      const Vec2 n = image.boundary_normals.row(m.point).transpose();
+      const Vec2 a = (outer_atlas.row(m.vertex).transpose() - centre) / unit;
+      Eigen::Matrix<double, 6, 1> row;
+      row << n.x() * a.x(), n.x() * a.y(), n.y() * a.x(), n.y() * a.y(), n.x(), n.y();
+      normal += m.weight * row * row.transpose();
+      rhs += m.weight * n.dot(image.boundary_points.row(m.point).transpose()) * row;
+    }
+    const Eigen::Matrix<double, 6, 1> theta = normal.ldlt().solve(rhs);
+    if (!theta.allFinite()) break;
+    viz::PixelMap next;
+    next.linear << theta(0), theta(1), theta(2), theta(3);
+    next.linear /= unit;
+    next.offset = Vec2(theta(4), theta(5)) - next.linear * centre;
+    // A step that flips or collapses the map, or turns it far from its PCA start (toward
+    // another candidate's pose), is no refinement of this candidate.
+    if (!(next.linear.determinant() * det > 0)) break;
+    if ((next.linear - start.linear).norm() > options_.affine_max_change * start.linear.norm()) break;
+    const double moved = (viz::to_pixels(outer_atlas, next) - outer).rowwise().norm().maxCoeff();
+    map = next;
+    if (moved < kConvergencePx) break;
+  }
+  return map;
+}
+
 bool Fitter::folded(const Positions& level_positions, double orientation) const {
   const int k = options_.level;
   for (int q = 0; q < hierarchy_.level(k).num_quads(); ++q) {
@@ -176,23 +225,27 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
   solver.setMaxIterations(static_cast<int>(10 * n));
 
   MatchOptions outer_match{options_.normal_cone_degrees, options_.search_radius_fraction * image.tissue_mask.cols, false};
+  const double min_distance = options_.outlier_floor_fraction * std::sqrt(tissue_area);
   MatchOptions internal_match = outer_match;
   internal_match.either_sign = true;
   const bool use_internal = options_.internal_weight > 0 && image.edge_points.rows() > 0 && internal_.size() > 0;
 
   for (int iteration = 0; iteration < options_.max_iterations; ++iteration) {
     const Positions outer_positions = gather(level, outer_.ids);
-    const std::vector<Correspondence> outer_matches =
+    const std::vector<Correspondence> outer_matches = reject_outliers(
         match_points(image.boundary_points, image.boundary_normals, outer_positions,
-                     curve_normals(outer_, level, orientation), outer_match);
+                     curve_normals(outer_, level, orientation), outer_match),
+        image.boundary_points, image.boundary_normals, outer_positions, options_.outlier_factor, min_distance);
     FitSystem system = fit_system(fit_quadratic(outer_matches, image.boundary_points, image.boundary_normals,
                                                 outer_.size()),
                                   outer_rows_, 1.0);
     result.matched_points = static_cast<int>(outer_matches.size());
     if (use_internal) {
-      const std::vector<Correspondence> internal_matches =
-          match_points(image.edge_points, image.edge_normals, gather(level, internal_.ids),
-                       curve_normals(internal_, level, 1.0), internal_match);
+      const Positions internal_positions = gather(level, internal_.ids);
+      const std::vector<Correspondence> internal_matches = reject_outliers(
+          match_points(image.edge_points, image.edge_normals, internal_positions,
+                       curve_normals(internal_, level, 1.0), internal_match),
+          image.edge_points, image.edge_normals, internal_positions, options_.outlier_factor, min_distance);
       const FitSystem internal = fit_system(
           fit_quadratic(internal_matches, image.edge_points, image.edge_normals, internal_.size()),
           internal_rows_, options_.internal_weight);
@@ -282,11 +335,18 @@ FitResult Fitter::fit(const FitImage& image) const {
     result.error_affine = result.error = overlap_error(outline_mask(result), mask);
     return finish();
   }
-  result.error_affine = 2;
-  for (const viz::PixelMap& candidate : candidates) {
-    const double error =
-        overlap_error(rasterize_outline(outline_, viz::to_pixels(atlas_level_, candidate), mask.size()), mask);
-    if (error < result.error_affine) result.error_affine = error, result.affine = candidate;
+  // Each candidate refined by the robust affine fit, then judged by the trimmed distance
+  // of its outline to the boundary points (the overlap error when there are none).
+  const bool have_points = image.boundary_points.rows() > 0;
+  double best_score = std::numeric_limits<double>::max();
+  for (const viz::PixelMap& pca : candidates) {
+    const viz::PixelMap candidate = refine_affine(image, pca, tissue_area);
+    const Positions level = viz::to_pixels(atlas_level_, candidate);
+    const double error = overlap_error(rasterize_outline(outline_, level, mask.size()), mask);
+    const double score = have_points
+                             ? trimmed_outline_distance(image.boundary_points, outline_, level, options_.candidate_keep)
+                             : error;
+    if (score < best_score) best_score = score, result.error_affine = error, result.affine = candidate;
   }
   result.vertices = viz::to_pixels(atlas_.mesh.vertices, result.affine);
   result.error = result.error_affine;

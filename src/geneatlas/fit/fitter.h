@@ -33,6 +33,23 @@ struct FitOptions {
   double anchor_weight = 1e-6;
   double normal_cone_degrees = 45;
   double search_radius_fraction = 0.05;  // of the image width
+  // Beyond the paper: robust matching. Each iteration drops the matches farther along the
+  // normal than max(outlier_floor_fraction * l, outlier_factor * their median distance),
+  // so boundary that has no counterpart on the atlas (the cut edge of a missing piece, a
+  // tear) does not drag the outline; outlier_factor = 0 keeps every match (the paper).
+  double outlier_factor = 4;
+  double outlier_floor_fraction = 0.02;  // of l = sqrt(tissue area)
+  // Beyond the paper: each PCA candidate is refined by this many iterations of an affine
+  // point-to-line fit to the robust matches before the candidates are compared, so that
+  // the alignment follows the outline rather than the moments a missing piece has moved.
+  int affine_iterations = 10;
+  // ... stopping before the linear part moves farther than this (relative Frobenius norm)
+  // from the PCA candidate's: a nearly symmetric outline lets a wrong candidate's
+  // refinement shear its way onto the tissue.
+  double affine_max_change = 0.3;
+  // The candidates are compared by trimmed_outline_distance over this fraction of the
+  // closest points (alignment.h), robust to that much boundary without a counterpart.
+  double candidate_keep = 0.8;
   int max_iterations = 30;
   double convergence_px = 0.05;  // stop when no level-k vertex moved more than this
   // Beyond the paper: weight of internal edge points (FitImage::edge_points) against
@@ -96,7 +113,7 @@ class Fitter {
   double deformation_energy(const FitResult& result) const;
 
  private:
-  struct Solve;
+  viz::PixelMap refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const;
   void local_fit(const FitImage& image, double tissue_area, FitResult& result) const;
   bool folded(const Positions& level_positions, double orientation) const;
 

@@ -16,6 +16,20 @@ namespace geneatlas::image {
 // (CV_8U or CV_16U, 1 or 3 channels). A black sample counts as half a level.
 cv::Mat raw_optical_density(const cv::Mat& image);
 
+// OD of single channels of a BGR image (8 or 16 bit) at chosen pixels, for colour tests
+// at a few points without a full-size buffer.
+class ChannelOd {
+ public:
+  explicit ChannelOd(const cv::Mat& bgr);
+  // OD of blue minus OD of red, averaged over the (2r+1)^2 window around (x, y) (clamped
+  // to the image).
+  double blue_minus_red(int x, int y, int r = 0) const;
+
+ private:
+  const cv::Mat& bgr_;
+  std::vector<float> lut_;
+};
+
 // The background's OD as a quadratic polynomial of the pixel position, in coordinates
 // normalised by the image size (u = x / width, v = y / height; pixels, y down).
 struct BackgroundField {
@@ -27,6 +41,10 @@ struct BackgroundField {
 
 struct FlattenOptions {
   double block_um = 50;  // size of the blocks the background is estimated from
+  // Glass is told from tissue by each block's floor, this quantile of its pixels: the
+  // unstained tissue between stained cells, so that densely expressing tissue does not
+  // form a third class above tissue that would pull the glass/tissue split up.
+  double floor_quantile = 0.2;
 };
 
 struct FlatImage {
@@ -43,6 +61,11 @@ struct FlatImage {
 // holds the same pixels), which spares a full-size buffer.
 FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
                              const FlattenOptions& options = {});
+
+// The q-quantile of each block_px x block_px block of a CV_32F field (every second pixel
+// of every second row), CV_32F of size (cols / block_px, rows / block_px); the last
+// partial blocks are merged into their neighbours.
+cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q);
 
 // Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
 // min and max). Returns the min for a constant sample.

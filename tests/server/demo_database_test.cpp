@@ -1,12 +1,14 @@
 // `serve --db` on a copy of the small demo database (CTest fixture demo_database): a saved
 // fit is re-counted and the very next query uses the new counts, both when the image keeps
 // its id in the queries (a used image corrected) and when it joins them (a flagged image
-// whose correction fits within 8%).
+// whose correction fits within 8%); and a multi-resolution query after a saved fit prunes
+// with the new coarse data, not that of the sources pooled before the save.
 #include "geneatlas/server/http_server.h"
 
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <thread>
 
 #include <fmt/format.h>
@@ -14,6 +16,7 @@
 #include <httplib.h>
 #include <nlohmann/json.hpp>
 
+#include "geneatlas/query/store_source.h"
 #include "geneatlas/server/open_database.h"
 
 namespace geneatlas::server {
@@ -31,11 +34,18 @@ class DemoServer : public ::testing::Test {
     if (!fs::exists(demo)) GTEST_SKIP() << demo << " is missing (CTest fixture demo_database)";
     dir_ = fs::temp_directory_path() / fmt::format("geneatlas_demo_server_{}", ::getpid());
     fs::create_directories(dir_);
-    const fs::path file = dir_ / "demo.db";
-    fs::copy_file(demo, file, fs::copy_options::overwrite_existing);
+    file_ = dir_ / "demo.db";
+    fs::copy_file(demo, file_, fs::copy_options::overwrite_existing);
     if (fs::exists(demo.string() + "-wal"))
-      fs::copy_file(demo.string() + "-wal", file.string() + "-wal", fs::copy_options::overwrite_existing);
-    OpenedDatabase data = open_database(file);
+      fs::copy_file(demo.string() + "-wal", file_.string() + "-wal", fs::copy_options::overwrite_existing);
+    {
+      // Stored query summaries, so that a stale one would be read back after a re-count.
+      auto db = store::Database::open(file_, store::OpenMode::read_write);
+      query::store_query_summaries(db);
+    }
+    OpenedDatabase data = open_database(file_);
+    for (const atlas::Atlas& a : data.sections)
+      if (a.section == 6) mesh_ = a.mesh;
     ServerOptions options;
     options.port = 0;
     options.token = kToken;
@@ -70,6 +80,14 @@ class DemoServer : public ::testing::Test {
     for (const json& m : answer["results"]) out[m["gene"].get<std::string>()] = m["error"].get<double>();
     return out;
   }
+  // The ranked genes of target `level` over level-0 quad `quad` of section 6.
+  json ranking(int quad, const std::string& level, int top, bool exhaustive) {
+    const json body = {{"section", 6}, {"region_paint", {{"level", 0}, {"quads", {quad}}}}, {"target", level},
+                       {"top", top}, {"exhaustive", exhaustive}};
+    const auto r = httplib::Client("127.0.0.1", port_).Post("/api/query", body.dump(), "application/json");
+    EXPECT_TRUE(r && r->status == 200) << (r ? r->body : "no response");
+    return r && r->status == 200 ? json::parse(r->body)["results"] : json::array();
+  }
   json save(const json& image, const json& control_points) {
     const httplib::Headers token = {{"Authorization", std::string("Bearer ") + kToken}};
     httplib::Client client("127.0.0.1", port_);
@@ -81,6 +99,8 @@ class DemoServer : public ::testing::Test {
   }
 
   fs::path dir_;
+  fs::path file_;
+  mesh::QuadMesh mesh_;
   std::unique_ptr<Server> server_;
   std::thread thread_;
   int port_ = 0;
@@ -126,6 +146,87 @@ TEST_F(DemoServer, QueriesUseTheCountsOfASavedFit) {
   EXPECT_EQ(unflagged["status"], "ok");
   EXPECT_EQ(unflagged["used"], true);
   EXPECT_TRUE(errors().contains(flagged_gene));
+}
+
+// The level-0 quads of `mesh` whose 1-ring (the quads sharing a vertex with it) has no
+// vertex on the mesh boundary, each with the vertices of its 1-ring. Subdivision is affine
+// invariant and local, so scaling a 1-ring's vertices about the quad's centre scales the
+// quad's level-5 quads alike, and leaves the outline (and the fit error) as it was.
+std::map<int, std::set<int>> interior_rings(const mesh::QuadMesh& mesh) {
+  std::map<std::pair<int, int>, int> edge_uses;
+  for (const auto& quad : mesh.quads)
+    for (int i = 0; i < 4; ++i) ++edge_uses[std::minmax(quad[i], quad[(i + 1) % 4])];
+  std::set<int> boundary;
+  for (const auto& [edge, uses] : edge_uses)
+    if (uses == 1) boundary.insert({edge.first, edge.second});
+  std::map<int, std::set<int>> out;
+  for (int q = 0; q < mesh.num_quads(); ++q) {
+    std::set<int> ring;
+    for (const auto& other : mesh.quads)
+      if (std::any_of(other.begin(), other.end(), [&](int v) { return std::count(mesh.quads[q].begin(), mesh.quads[q].end(), v); }))
+        ring.insert(other.begin(), other.end());
+    if (std::none_of(ring.begin(), ring.end(), [&](int v) { return boundary.contains(v); })) out[q] = ring;
+  }
+  return out;
+}
+
+TEST_F(DemoServer, MultiResolutionQueryAfterASavedFitPrunesWithTheNewCounts) {
+  // Target none over one level-0 quad: a gene's error there is its expression there. Find
+  // the quad and used image where that gene's expression is highest above the lowest
+  // gene's; shrinking the quad's 1-ring to 3% empties the quad of the image's cells,
+  // so the gene must rank first, while its pooled coarse data still bounds it above the
+  // runner-up (target none: the level-0 band sums are the exact error).
+  const int top = 1;
+  std::map<std::string, json> used;
+  for (const json& image : get("/api/images?section=6"))
+    if (image["used"]) used[image["gene"].get<std::string>()] = image;
+  ASSERT_GE(used.size(), 2u);
+  // Chosen from the level-0 averages, then checked with the queries' own errors.
+  std::map<std::string, json> averages;
+  for (const auto& [gene, image] : used) averages[gene] = get(fmt::format("/api/genes/{}/expression?section=6&level=0", gene))["average"];
+  int best_quad = -1;
+  std::string best_gene;
+  double best_margin = 0;
+  const auto rings = interior_rings(mesh_);
+  for (const auto& [quad, ring] : rings) {
+    double lowest = 3, highest = 0;
+    std::string highest_gene;
+    for (const auto& [gene, average] : averages) {
+      const double a = average[quad].is_number() ? average[quad].get<double>() : 0;
+      lowest = std::min(lowest, a);
+      if (a > highest) highest = a, highest_gene = gene;
+    }
+    if (lowest > 0 && highest - lowest > best_margin) best_margin = highest - lowest, best_quad = quad, best_gene = highest_gene;
+  }
+  ASSERT_GE(best_quad, 0) << rings.size() << " interior quads, none with every gene expressed";
+  const json before = ranking(best_quad, "none", 1000, true);
+  ASSERT_EQ(before.size(), used.size());
+  ASSERT_EQ(before.back()["gene"], best_gene);
+  ASSERT_GT(before[0]["error"].get<double>(), 0) << "another gene could tie with the emptied quad";
+  ASSERT_GT(before.back()["error"].get<double>(), before[0]["error"].get<double>()) << "a stale bound would not prune";
+  EXPECT_NE(ranking(best_quad, "none", top, false)[0]["gene"], best_gene);  // warms the pool of sources
+
+  const json image = used.at(best_gene);
+  json points = get(fmt::format("/api/images/{}/fit", image["id"].get<int>()))["control_points"];
+  double cx = 0, cy = 0;
+  for (int v : mesh_.quads[best_quad]) cx += points[2 * v].get<double>() / 4, cy += points[2 * v + 1].get<double>() / 4;
+  constexpr double kScale = 0.03;
+  for (int v : rings.at(best_quad)) {
+    points[2 * v] = cx + kScale * (points[2 * v].get<double>() - cx);
+    points[2 * v + 1] = cy + kScale * (points[2 * v + 1].get<double>() - cy);
+  }
+  const json saved = save(image, points);
+  ASSERT_EQ(saved["used"], true) << "the shrunk quad must not change the outline, nor the image chosen";
+
+  const json exhaustive = ranking(best_quad, "none", top, true);
+  ASSERT_EQ(exhaustive.size(), 1u);
+  EXPECT_EQ(exhaustive[0]["gene"], best_gene) << "the shrunk quad holds almost no cells of " << best_gene;
+  EXPECT_EQ(ranking(best_quad, "none", top, false), exhaustive) << "the multi-resolution search used stale bounds";
+
+  // A source opened afresh reads no stale stored summary: the re-count dropped the image's.
+  const query::DatabaseSource fresh(
+      std::make_shared<const store::Database>(store::Database::open(file_, store::OpenMode::read_only)), 6);
+  EXPECT_EQ(fresh.genes_summarized_at_open(), 1);
 }
 
 }  // namespace

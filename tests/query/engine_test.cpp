@@ -133,10 +133,11 @@ TEST(RunQuery, ExactSummariesAnswerUniformAndCoarselyPaintedL1WithoutLevel5Reads
   q.exhaustive = true;
   const QueryResult full = run_query(source, q);
   EXPECT_EQ(full.stats.genes_at_level[5], 20);
-  // Sparse level 5 (InMemorySource holds it): 4 bytes per level-0 quad, 3 per non-zero code.
+  // Sparse level 5 (InMemorySource holds it): per level-0 quad its offset (4 bytes) and
+  // support (128), and 1 byte per non-zero code.
   std::int64_t sparse_bytes = 0;
   for (int g = 0; g < 20; ++g)
-    for (std::int64_t q0 : {0, 2}) sparse_bytes += 4 + 3 * static_cast<std::int64_t>(source.nonzero_codes(g, q0).codes.size());
+    for (std::int64_t q0 : {0, 2}) sparse_bytes += 4 + 128 + static_cast<std::int64_t>(source.nonzero_codes(g, q0).codes.size());
   EXPECT_EQ(full.stats.finest_bytes_read, sparse_bytes);
   EXPECT_EQ(answer(multi), answer(full));
   // Painted on level-2 quads: exact from level 2 on.

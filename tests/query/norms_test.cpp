@@ -214,6 +214,33 @@ TEST(MaskedSum, MatchesAPlainLoopOverTheSetBits) {
   }
 }
 
+// The level-5 L1 error of one level-0 quad from the gene's support and non-zero codes, over a
+// region that covers all, none or part of each 64-quad word, against the dense definition.
+TEST(SparseQuadError, EqualsTheDenseErrorOverTheRegion) {
+  std::mt19937 rng(9);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<std::uint8_t> a(kFinestPerLevel0), target(kFinestPerLevel0, 0);
+    std::array<std::uint64_t, kSupportWords> region{};
+    const int density = 1 + trial % 5;  // one non-zero code in 1..5 quads
+    for (int q = 0; q < kFinestPerLevel0; ++q) {
+      a[q] = rng() % density == 0 ? static_cast<std::uint8_t>(1 + rng() % 255) : 0;
+      const int word_mode = (q / 64 + trial) % 3;  // 0 all in, 1 none, 2 random
+      if (word_mode == 0 || (word_mode == 2 && rng() % 2 == 0)) {
+        region[q / 64] |= std::uint64_t{1} << (q % 64);
+        target[q] = static_cast<std::uint8_t>(rng() % 3 == 0 ? 0 : rng() % 256);
+      }
+    }
+    SparseCodes sparse;
+    sparse_codes(a, sparse);
+    std::int64_t expected = 0;
+    for (int q = 0; q < kFinestPerLevel0; ++q)
+      if ((region[q / 64] >> (q % 64)) & 1) expected += std::abs(int{a[q]} - int{target[q]});
+    EXPECT_EQ(sparse_quad_error(sparse.support_of(0).data(), sparse.of(0).codes.data(), region.data(), target.data()),
+              expected)
+        << trial;
+  }
+}
+
 // Lemma 5 of docs/query.md: for a level-0 quad inside the region, (D - T) + |X - T| with T the
 // target's sum over the gene's non-zero quads never exceeds the level-5 L1 error, and equals
 // it when the supports are disjoint.

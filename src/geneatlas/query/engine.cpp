@@ -214,8 +214,6 @@ SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
   }
   for (std::size_t e = 0; e < plan.quads.size(); ++e)
     if (!level0.entry_exact[e]) plan.refine.push_back(e);
-  std::stable_sort(plan.refine.begin(), plan.refine.end(),
-                   [&](std::size_t a, std::size_t b) { return plan.target_sum[a] > plan.target_sum[b]; });
   return plan;
 }
 
@@ -332,28 +330,14 @@ class Search {
     return r;
   }
 
-  // sum_{q in R cap Q} |a_q - b_q| for entry e of the sparse plan, in codes.
+  // sum_{q in R cap Q} |a_q - b_q| for entry e of the sparse plan, in codes, from the
+  // gene's support and non-zero codes of that quad.
   std::int64_t sparse_entry_error(int gene, std::size_t e) {
     const SparsePlan& p = *sparse_;
+    const std::span<const std::uint64_t> support = source_.nonzero_support(gene, p.quads[e]);
     const NonzeroCodes nz = source_.nonzero_codes(gene, p.quads[e]);
-    const std::uint8_t* target = p.target[e].data();
-    std::int64_t sum = p.target_sum[e];
-    if (p.inside[e]) {
-      for (std::size_t i = 0; i < nz.codes.size(); ++i) {
-        const int b = target[nz.positions[i]];
-        sum += std::abs(int{nz.codes[i]} - b) - b;
-      }
-    } else {
-      const auto& in = p.in_region[e];
-      for (std::size_t i = 0; i < nz.codes.size(); ++i) {
-        const std::uint16_t at = nz.positions[i];
-        if (!((in[at / 64] >> (at % 64)) & 1)) continue;
-        const int b = target[at];
-        sum += std::abs(int{nz.codes[i]} - b) - b;
-      }
-    }
-    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + nz.positions.size_bytes() + nz.codes.size_bytes());
-    return sum;
+    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + support.size_bytes() + nz.codes.size_bytes());
+    return sparse_quad_error(support.data(), nz.codes.data(), p.in_region[e].data(), p.target[e].data());
   }
 
   static constexpr std::size_t kPrefetchAhead = 3;
@@ -362,10 +346,6 @@ class Search {
     constexpr std::size_t kLine = 64, kLines = 16;
     const auto* p = reinterpret_cast<const char*>(data.data());
     for (std::size_t l = 0; l < kLines && l * kLine < data.size_bytes(); ++l) __builtin_prefetch(p + l * kLine);
-  }
-  static void prefetch(const NonzeroCodes& nz) {
-    prefetch(nz.positions);
-    prefetch(nz.codes);
   }
 
   // The gene's level-0 L1 bound on entry e of the level-0 plan and its code sum over that
@@ -380,6 +360,14 @@ class Search {
     return {sum, std::int64_t{s.band[0]} + s.band[1] + s.band[2]};
   }
 
+  void prefetch_first_quads(int gene) {
+    const SparsePlan& p = *sparse_;
+    for (std::size_t i = 0; i < std::min(kPrefetchAhead, p.refine.size()); ++i) {
+      prefetch(source_.band_sums(gene, 0, {p.quads[p.refine[i]], 1}));
+      prefetch(source_.nonzero_support(gene, p.quads[p.refine[i]]));
+    }
+  }
+
   // The level-5 L1 error from sparse codes, refining quad by quad from the gene's level-0
   // bound (Lemma 4): first each quad's support bound (Lemma 5, quads inside R), then its
   // level-5 error; a bound that exceeds `threshold` is returned at once. Entries whose
@@ -390,10 +378,7 @@ class Search {
     auto bound = static_cast<std::int64_t>(level0_bound);
     const std::vector<std::size_t>& refine = p.refine;
     support_bound_.assign(refine.size(), 0);
-    for (std::size_t i = 0; i < std::min(kPrefetchAhead, refine.size()); ++i) {
-      prefetch(source_.band_sums(gene, 0, {p.quads[refine[i]], 1}));
-      prefetch(source_.nonzero_support(gene, p.quads[refine[i]]));
-    }
+    prefetch_first_quads(gene);
     for (std::size_t i = 0; i < refine.size(); ++i) {
       const std::size_t e = refine[i];
       if (i + kPrefetchAhead < refine.size()) {
@@ -414,7 +399,10 @@ class Search {
     }
     for (std::size_t i = 0; i < refine.size(); ++i) {
       // The quads are read out of memory order: fetch the next ones' codes meanwhile.
-      if (i + kPrefetchAhead < refine.size()) prefetch(source_.nonzero_codes(gene, p.quads[refine[i + kPrefetchAhead]]));
+      if (i + kPrefetchAhead < refine.size()) {
+        prefetch(source_.nonzero_codes(gene, p.quads[refine[i + kPrefetchAhead]]).codes);
+        if (!p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, p.quads[refine[i + kPrefetchAhead]]));
+      }
       bound += sparse_entry_error(gene, refine[i]) - support_bound_[i];
       if (static_cast<double>(bound) > threshold) break;
     }

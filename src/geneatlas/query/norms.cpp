@@ -60,6 +60,48 @@ std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target
   return sum;
 }
 
+namespace {
+
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx512f,avx512bw,avx512vbmi2"))) std::int64_t sparse_quad_error_avx512(
+    const std::uint64_t* support, const std::uint8_t* codes, const std::uint64_t* region, const std::uint8_t* target) {
+  const __m512i zero = _mm512_setzero_si512();
+  __m512i acc = zero;
+  for (int w = 0; w < kSupportWords; ++w) {
+    const __m512i a = _mm512_mask_mov_epi8(zero, region[w], _mm512_mask_expandloadu_epi8(zero, support[w], codes));
+    const __m512i t = _mm512_maskz_loadu_epi8(region[w], target + 64 * w);
+    acc = _mm512_add_epi64(acc, _mm512_sad_epu8(a, t));
+    codes += __builtin_popcountll(support[w]);
+  }
+  alignas(64) std::int64_t lanes[8];
+  _mm512_store_si512(lanes, acc);
+  std::int64_t sum = 0;
+  for (std::int64_t lane : lanes) sum += lane;
+  return sum;
+}
+#endif
+
+}  // namespace
+
+std::int64_t sparse_quad_error(const std::uint64_t* support, const std::uint8_t* codes, const std::uint64_t* region,
+                               const std::uint8_t* target) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const bool vbmi2 = __builtin_cpu_supports("avx512vbmi2") && __builtin_cpu_supports("avx512bw");
+  if (vbmi2) return sparse_quad_error_avx512(support, codes, region, target);
+#endif
+  std::int64_t sum = 0;
+  for (int w = 0; w < kSupportWords; ++w) {
+    const std::uint64_t bits = support[w];
+    for (std::uint64_t in = region[w]; in != 0; in &= in - 1) {
+      const int k = __builtin_ctzll(in);
+      const int a = (bits >> k) & 1 ? codes[__builtin_popcountll(bits & ((std::uint64_t{1} << k) - 1))] : 0;
+      sum += std::abs(a - int{target[64 * w + k]});
+    }
+    codes += __builtin_popcountll(bits);
+  }
+  return sum;
+}
+
 std::uint64_t sum_abs_diff(const std::uint8_t* a, const std::uint8_t* b, std::size_t n) {
   std::uint64_t sum = 0;
   std::size_t i = 0;

@@ -33,6 +33,13 @@ void add_band_lower_bounds(const std::uint32_t* sums, std::size_t genes, const s
 // sum over the non-zero quads of a gene in one level-0 quad (SparseCodes::support).
 std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target);
 
+// sum over the level-5 quads q of one level-0 quad with bit q of `region` set of |a_q - t_q|,
+// where a_q is the gene's code (`codes` holds its non-zero codes in the order of the set bits
+// of `support`, SparseCodes) and t_q = target[q]: the level-5 L1 error of the quad in codes.
+// AVX-512 (VBMI2): one expanding load, one masked move and one psadbw per 64 quads.
+std::int64_t sparse_quad_error(const std::uint64_t* support, const std::uint8_t* codes, const std::uint64_t* region,
+                               const std::uint8_t* target);
+
 // Counts in the order high, medium, low, none (the CountSums order).
 using Counts4 = std::array<double, 4>;
 Counts4 as_counts(const QuadCounts& c);

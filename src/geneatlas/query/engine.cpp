@@ -360,6 +360,11 @@ class Search {
     return {sum, std::int64_t{s.band[0]} + s.band[1] + s.band[2]};
   }
 
+  void prefetch_quad(int gene, std::int64_t level0_quad) {
+    prefetch(source_.nonzero_support(gene, level0_quad));
+    prefetch(source_.nonzero_codes(gene, level0_quad).codes);
+  }
+
   void prefetch_first_quads(int gene) {
     const SparsePlan& p = *sparse_;
     for (std::size_t i = 0; i < std::min(kPrefetchAhead, p.refine.size()); ++i) {
@@ -414,8 +419,15 @@ class Search {
   double finest_error(int gene) {
     if (sparse_) {
       ++stats_.genes_at_level[kFinestLevel];
+      const std::vector<std::int64_t>& quads = sparse_->quads;
       std::int64_t sum = 0;
-      for (std::size_t e = 0; e < sparse_->quads.size(); ++e) sum += sparse_entry_error(gene, e);
+      for (std::size_t e = 0; e < quads.size(); ++e) {
+        // Fetch ahead in the order of the scan, into the next gene's first quads.
+        const std::size_t ahead = e + kPrefetchAhead;
+        if (ahead < quads.size()) prefetch_quad(gene, quads[ahead]);
+        else if (gene + 1 < source_.num_genes() && ahead - quads.size() < quads.size()) prefetch_quad(gene + 1, quads[ahead - quads.size()]);
+        sum += sparse_entry_error(gene, e);
+      }
       return static_cast<double>(sum);
     }
     ++stats_.genes_at_level[kFinestLevel];

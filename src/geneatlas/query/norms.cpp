@@ -68,10 +68,15 @@ __attribute__((target("avx512f,avx512bw,avx512vbmi2"))) std::int64_t sparse_quad
   const __m512i zero = _mm512_setzero_si512();
   __m512i acc = zero;
   for (int w = 0; w < kSupportWords; ++w) {
-    const __m512i a = _mm512_mask_mov_epi8(zero, region[w], _mm512_mask_expandloadu_epi8(zero, support[w], codes));
+    // A masked load and an expansion in registers: the expanding load from memory is slow
+    // on some CPUs (microcoded on AMD Zen 4).
+    const int n = __builtin_popcountll(support[w]);
+    const __mmask64 first_n = n == 64 ? ~__mmask64{0} : (__mmask64{1} << n) - 1;
+    const __m512i packed = _mm512_mask_loadu_epi8(zero, first_n, codes);
+    const __m512i a = _mm512_mask_mov_epi8(zero, region[w], _mm512_mask_expand_epi8(zero, support[w], packed));
     const __m512i t = _mm512_maskz_loadu_epi8(region[w], target + 64 * w);
     acc = _mm512_add_epi64(acc, _mm512_sad_epu8(a, t));
-    codes += __builtin_popcountll(support[w]);
+    codes += n;
   }
   alignas(64) std::int64_t lanes[8];
   _mm512_store_si512(lanes, acc);

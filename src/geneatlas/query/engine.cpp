@@ -348,11 +348,18 @@ class Search {
     for (std::size_t l = 0; l < kLines && l * kLine < data.size_bytes(); ++l) __builtin_prefetch(p + l * kLine);
   }
 
+  // A gene's level-0 band sums of one quad, from the quad-major summaries where the source
+  // holds them: genes are refined in id order, so neighbours share cache lines there.
+  const BandSums& level0_sums(int gene, std::int64_t level0_quad) const {
+    const std::span<const BandSums> all = source_.band_sums_of_all_genes(0, level0_quad);
+    return all.empty() ? source_.band_sums(gene, 0, {level0_quad, 1})[0] : all[gene];
+  }
+
   // The gene's level-0 L1 bound on entry e of the level-0 plan and its code sum over that
   // level-0 quad.
   std::pair<std::int64_t, std::int64_t> level0_entry(int gene, std::size_t e) {
     const CoarsePlan& plan = coarse_[0];
-    const BandSums& s = source_.band_sums(gene, 0, {sparse_->quads[e], 1})[0];
+    const BandSums& s = level0_sums(gene, sparse_->quads[e]);
     const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[e]);
     std::int64_t sum = 0;
     for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[e][i], slack);
@@ -368,7 +375,7 @@ class Search {
   void prefetch_first_quads(int gene) {
     const SparsePlan& p = *sparse_;
     for (std::size_t i = 0; i < std::min(kPrefetchAhead, p.refine.size()); ++i) {
-      prefetch(source_.band_sums(gene, 0, {p.quads[p.refine[i]], 1}));
+      __builtin_prefetch(&level0_sums(gene, p.quads[p.refine[i]]));
       prefetch(source_.nonzero_support(gene, p.quads[p.refine[i]]));
     }
   }
@@ -388,7 +395,7 @@ class Search {
       const std::size_t e = refine[i];
       if (i + kPrefetchAhead < refine.size()) {
         const std::int64_t ahead = p.quads[refine[i + kPrefetchAhead]];
-        prefetch(source_.band_sums(gene, 0, {ahead, 1}));
+        __builtin_prefetch(&level0_sums(gene, ahead));
         if (p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, ahead));
       }
       const auto [level0, mass] = level0_entry(gene, e);

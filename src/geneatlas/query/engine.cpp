@@ -175,18 +175,17 @@ FinestPlan plan_finest(const ExpressionSource& source, const Query& query, Query
 }
 
 // The region by level-0 quad for level-5 L1 errors from sparse codes (docs/query.md,
-// "Sparse level 5"): over R cap Q, sum |a_q - b_q| = D(Q) + sum over the gene's non-zero
-// codes a_q in R of (|a_q - b_q| - b_q), with D(Q) the target's sum over R cap Q. Entries
-// are those of the level-0 coarse plan (the level-0 quads meeting R, ascending).
+// "Level 5 from sparse codes"): the target's codes (0 outside R), R as a bitmap, and D(Q),
+// the target's sum over R cap Q. Entries are those of the level-0 coarse plan (the level-0
+// quads meeting R, ascending).
 struct SparsePlan {
   std::vector<std::int64_t> quads;
   std::vector<std::int64_t> target_sum;
   std::vector<std::array<std::uint8_t, kFinestPerLevel0>> target;  // 0 outside R
   std::vector<std::array<std::uint64_t, kFinestPerLevel0 / 64>> in_region;
   std::vector<bool> inside;
-  // The entries whose level-0 bound is not exact, by decreasing D: refining an entry adds
-  // at most 2 min(gene's sum, D) to its bound (its level-5 error is at most the sum of the
-  // two, its bound at least their difference), so these gain most.
+  // The entries whose level-0 bound is not exact, in file order (ascending quads): the
+  // search reads them as one forward stream per gene.
   std::vector<std::size_t> refine;
 };
 

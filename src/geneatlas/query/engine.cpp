@@ -175,18 +175,17 @@ FinestPlan plan_finest(const ExpressionSource& source, const Query& query, Query
 }
 
 // The region by level-0 quad for level-5 L1 errors from sparse codes (docs/query.md,
-// "Sparse level 5"): over R cap Q, sum |a_q - b_q| = D(Q) + sum over the gene's non-zero
-// codes a_q in R of (|a_q - b_q| - b_q), with D(Q) the target's sum over R cap Q. Entries
-// are those of the level-0 coarse plan (the level-0 quads meeting R, ascending).
+// "Level 5 from sparse codes"): the target's codes (0 outside R), R as a bitmap, and D(Q),
+// the target's sum over R cap Q. Entries are those of the level-0 coarse plan (the level-0
+// quads meeting R, ascending).
 struct SparsePlan {
   std::vector<std::int64_t> quads;
   std::vector<std::int64_t> target_sum;
   std::vector<std::array<std::uint8_t, kFinestPerLevel0>> target;  // 0 outside R
   std::vector<std::array<std::uint64_t, kFinestPerLevel0 / 64>> in_region;
   std::vector<bool> inside;
-  // The entries whose level-0 bound is not exact, by decreasing D: refining an entry adds
-  // at most 2 min(gene's sum, D) to its bound (its level-5 error is at most the sum of the
-  // two, its bound at least their difference), so these gain most.
+  // The entries whose level-0 bound is not exact, in file order (ascending quads): the
+  // search reads them as one forward stream per gene.
   std::vector<std::size_t> refine;
 };
 
@@ -214,8 +213,6 @@ SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
   }
   for (std::size_t e = 0; e < plan.quads.size(); ++e)
     if (!level0.entry_exact[e]) plan.refine.push_back(e);
-  std::stable_sort(plan.refine.begin(), plan.refine.end(),
-                   [&](std::size_t a, std::size_t b) { return plan.target_sum[a] > plan.target_sum[b]; });
   return plan;
 }
 
@@ -332,28 +329,14 @@ class Search {
     return r;
   }
 
-  // sum_{q in R cap Q} |a_q - b_q| for entry e of the sparse plan, in codes.
+  // sum_{q in R cap Q} |a_q - b_q| for entry e of the sparse plan, in codes, from the
+  // gene's support and non-zero codes of that quad.
   std::int64_t sparse_entry_error(int gene, std::size_t e) {
     const SparsePlan& p = *sparse_;
+    const std::span<const std::uint64_t> support = source_.nonzero_support(gene, p.quads[e]);
     const NonzeroCodes nz = source_.nonzero_codes(gene, p.quads[e]);
-    const std::uint8_t* target = p.target[e].data();
-    std::int64_t sum = p.target_sum[e];
-    if (p.inside[e]) {
-      for (std::size_t i = 0; i < nz.codes.size(); ++i) {
-        const int b = target[nz.positions[i]];
-        sum += std::abs(int{nz.codes[i]} - b) - b;
-      }
-    } else {
-      const auto& in = p.in_region[e];
-      for (std::size_t i = 0; i < nz.codes.size(); ++i) {
-        const std::uint16_t at = nz.positions[i];
-        if (!((in[at / 64] >> (at % 64)) & 1)) continue;
-        const int b = target[at];
-        sum += std::abs(int{nz.codes[i]} - b) - b;
-      }
-    }
-    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + nz.positions.size_bytes() + nz.codes.size_bytes());
-    return sum;
+    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + support.size_bytes() + nz.codes.size_bytes());
+    return sparse_quad_error(support.data(), nz.codes.data(), p.in_region[e].data(), p.target[e].data());
   }
 
   static constexpr std::size_t kPrefetchAhead = 3;
@@ -363,21 +346,37 @@ class Search {
     const auto* p = reinterpret_cast<const char*>(data.data());
     for (std::size_t l = 0; l < kLines && l * kLine < data.size_bytes(); ++l) __builtin_prefetch(p + l * kLine);
   }
-  static void prefetch(const NonzeroCodes& nz) {
-    prefetch(nz.positions);
-    prefetch(nz.codes);
+
+  // A gene's level-0 band sums of one quad, from the quad-major summaries where the source
+  // holds them: genes are refined in id order, so neighbours share cache lines there.
+  const BandSums& level0_sums(int gene, std::int64_t level0_quad) const {
+    const std::span<const BandSums> all = source_.band_sums_of_all_genes(0, level0_quad);
+    return all.empty() ? source_.band_sums(gene, 0, {level0_quad, 1})[0] : all[gene];
   }
 
   // The gene's level-0 L1 bound on entry e of the level-0 plan and its code sum over that
   // level-0 quad.
   std::pair<std::int64_t, std::int64_t> level0_entry(int gene, std::size_t e) {
     const CoarsePlan& plan = coarse_[0];
-    const BandSums& s = source_.band_sums(gene, 0, {sparse_->quads[e], 1})[0];
+    const BandSums& s = level0_sums(gene, sparse_->quads[e]);
     const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[e]);
     std::int64_t sum = 0;
     for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[e][i], slack);
     stats_.summary_bytes_read += std::int64_t{sizeof(BandSums)};
     return {sum, std::int64_t{s.band[0]} + s.band[1] + s.band[2]};
+  }
+
+  void prefetch_quad(int gene, std::int64_t level0_quad) {
+    prefetch(source_.nonzero_support(gene, level0_quad));
+    prefetch(source_.nonzero_codes(gene, level0_quad).codes);
+  }
+
+  void prefetch_first_quads(int gene) {
+    const SparsePlan& p = *sparse_;
+    for (std::size_t i = 0; i < std::min(kPrefetchAhead, p.refine.size()); ++i) {
+      __builtin_prefetch(&level0_sums(gene, p.quads[p.refine[i]]));
+      prefetch(source_.nonzero_support(gene, p.quads[p.refine[i]]));
+    }
   }
 
   // The level-5 L1 error from sparse codes, refining quad by quad from the gene's level-0
@@ -390,15 +389,12 @@ class Search {
     auto bound = static_cast<std::int64_t>(level0_bound);
     const std::vector<std::size_t>& refine = p.refine;
     support_bound_.assign(refine.size(), 0);
-    for (std::size_t i = 0; i < std::min(kPrefetchAhead, refine.size()); ++i) {
-      prefetch(source_.band_sums(gene, 0, {p.quads[refine[i]], 1}));
-      prefetch(source_.nonzero_support(gene, p.quads[refine[i]]));
-    }
+    prefetch_first_quads(gene);
     for (std::size_t i = 0; i < refine.size(); ++i) {
       const std::size_t e = refine[i];
       if (i + kPrefetchAhead < refine.size()) {
         const std::int64_t ahead = p.quads[refine[i + kPrefetchAhead]];
-        prefetch(source_.band_sums(gene, 0, {ahead, 1}));
+        __builtin_prefetch(&level0_sums(gene, ahead));
         if (p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, ahead));
       }
       const auto [level0, mass] = level0_entry(gene, e);
@@ -414,7 +410,10 @@ class Search {
     }
     for (std::size_t i = 0; i < refine.size(); ++i) {
       // The quads are read out of memory order: fetch the next ones' codes meanwhile.
-      if (i + kPrefetchAhead < refine.size()) prefetch(source_.nonzero_codes(gene, p.quads[refine[i + kPrefetchAhead]]));
+      if (i + kPrefetchAhead < refine.size()) {
+        prefetch(source_.nonzero_codes(gene, p.quads[refine[i + kPrefetchAhead]]).codes);
+        if (!p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, p.quads[refine[i + kPrefetchAhead]]));
+      }
       bound += sparse_entry_error(gene, refine[i]) - support_bound_[i];
       if (static_cast<double>(bound) > threshold) break;
     }
@@ -426,8 +425,15 @@ class Search {
   double finest_error(int gene) {
     if (sparse_) {
       ++stats_.genes_at_level[kFinestLevel];
+      const std::vector<std::int64_t>& quads = sparse_->quads;
       std::int64_t sum = 0;
-      for (std::size_t e = 0; e < sparse_->quads.size(); ++e) sum += sparse_entry_error(gene, e);
+      for (std::size_t e = 0; e < quads.size(); ++e) {
+        // Fetch ahead in the order of the scan, into the next gene's first quads.
+        const std::size_t ahead = e + kPrefetchAhead;
+        if (ahead < quads.size()) prefetch_quad(gene, quads[ahead]);
+        else if (gene + 1 < source_.num_genes() && ahead - quads.size() < quads.size()) prefetch_quad(gene + 1, quads[ahead - quads.size()]);
+        sum += sparse_entry_error(gene, e);
+      }
       return static_cast<double>(sum);
     }
     ++stats_.genes_at_level[kFinestLevel];

@@ -211,6 +211,7 @@ TEST(MaskedSum, MatchesAPlainLoopOverTheSetBits) {
     for (int q = 0; q < kFinestPerLevel0; ++q)
       if ((support[q / 64] >> (q % 64)) & 1) expected += target[q];
     EXPECT_EQ(masked_sum(support.data(), target.data()), expected);
+    EXPECT_EQ(masked_sum_portable(support.data(), target.data()), expected);
   }
 }
 
@@ -236,6 +237,10 @@ TEST(SparseQuadError, EqualsTheDenseErrorOverTheRegion) {
     for (int q = 0; q < kFinestPerLevel0; ++q)
       if ((region[q / 64] >> (q % 64)) & 1) expected += std::abs(int{a[q]} - int{target[q]});
     EXPECT_EQ(sparse_quad_error(sparse.support_of(0).data(), sparse.of(0).codes.data(), region.data(), target.data()),
+              expected)
+        << trial;
+    EXPECT_EQ(sparse_quad_error_portable(sparse.support_of(0).data(), sparse.of(0).codes.data(), region.data(),
+                                         target.data()),
               expected)
         << trial;
   }

@@ -54,6 +54,10 @@ std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target
   static const bool avx512 = __builtin_cpu_supports("avx512bw");
   if (avx512) return masked_sum_avx512(support, target);
 #endif
+  return masked_sum_portable(support, target);
+}
+
+std::int64_t masked_sum_portable(const std::uint64_t* support, const std::uint8_t* target) {
   std::int64_t sum = 0;
   for (int w = 0; w < kSupportWords; ++w)
     for (std::uint64_t bits = support[w]; bits != 0; bits &= bits - 1) sum += target[64 * w + __builtin_ctzll(bits)];
@@ -94,6 +98,11 @@ std::int64_t sparse_quad_error(const std::uint64_t* support, const std::uint8_t*
   static const bool vbmi2 = __builtin_cpu_supports("avx512vbmi2") && __builtin_cpu_supports("avx512bw");
   if (vbmi2) return sparse_quad_error_avx512(support, codes, region, target);
 #endif
+  return sparse_quad_error_portable(support, codes, region, target);
+}
+
+std::int64_t sparse_quad_error_portable(const std::uint64_t* support, const std::uint8_t* codes,
+                                        const std::uint64_t* region, const std::uint8_t* target) {
   std::int64_t sum = 0;
   for (int w = 0; w < kSupportWords; ++w) {
     const std::uint64_t bits = support[w];

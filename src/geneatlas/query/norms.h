@@ -40,6 +40,12 @@ std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target
 std::int64_t sparse_quad_error(const std::uint64_t* support, const std::uint8_t* codes, const std::uint64_t* region,
                                const std::uint8_t* target);
 
+// The portable loops the two functions above fall back to on CPUs without AVX-512; public
+// so that tests check them on every machine.
+std::int64_t masked_sum_portable(const std::uint64_t* support, const std::uint8_t* target);
+std::int64_t sparse_quad_error_portable(const std::uint64_t* support, const std::uint8_t* codes,
+                                        const std::uint64_t* region, const std::uint8_t* target);
+
 // Counts in the order high, medium, low, none (the CountSums order).
 using Counts4 = std::array<double, 4>;
 Counts4 as_counts(const QuadCounts& c);

@@ -5,6 +5,9 @@
 // analysis, one core), flagged images with their reasons, and how many bad-mode phantoms
 // (`phantom --bad`) are flagged.
 // Usage: fit_phantom_report [count=100] [bad_count=20] [pixel_size_um=3.3] [first_seed=1]
+//        [deformation_weight=default] [internal_weight=0] [level=3]
+// (the last three tune FitOptions; internal_weight > 0 also makes the image module find
+// internal edges, as `geneatlas fit --internal-weight` does)
 // (a larger pixel size gives smaller images; the canvas keeps its physical size).
 #include <algorithm>
 #include <chrono>
@@ -119,7 +122,8 @@ bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth
 
 class Runner {
  public:
-  explicit Runner(double pixel_size_um) : pixel_size_um_(pixel_size_um) {
+  Runner(double pixel_size_um, fit::FitOptions fit_options)
+      : pixel_size_um_(pixel_size_um), fit_options_(fit_options) {
     for (const atlas::Atlas& a : atlas::default_atlas_set()) section_numbers_.push_back(a.section);
   }
 
@@ -140,7 +144,7 @@ class Runner {
     // As cmd_fit.cpp: analysis, fit image, fit, then the image's quality issues flag it.
     image::AnalysisOptions analysis_options;
     analysis_options.pixel_size_um = pixel_size_um_;
-    analysis_options.find_internal_edges = false;
+    analysis_options.find_internal_edges = fit_options_.internal_weight > 0;
     const image::ImageAnalysis analysis = image::analyze_image(p.image, analysis_options);
     const fit::FitImage input = fit::fit_image(analysis);
     Outcome outcome;
@@ -179,13 +183,14 @@ class Runner {
     auto it = sections_.find(number);
     if (it == sections_.end()) {
       const atlas::Atlas& a = atlas::default_section(number);
-      it = sections_.emplace(number, std::make_unique<Section>(Section{phantom::PhantomGenerator(a), fit::Fitter(a)}))
+      it = sections_.emplace(number, std::make_unique<Section>(Section{phantom::PhantomGenerator(a), fit::Fitter(a, fit_options_)}))
                .first;
     }
     return *it->second;
   }
 
   double pixel_size_um_;
+  fit::FitOptions fit_options_;
   std::vector<int> section_numbers_;
   std::map<int, std::unique_ptr<Section>> sections_;
 };
@@ -222,8 +227,12 @@ int main(int argc, char** argv) {
   // Normal phantom i (0-based) has seed first_seed + i and section (seed - 1) mod 11 + 1;
   // other seeds give a separate set for tuning.
   const int first_seed = argc > 4 ? std::stoi(argv[4]) : 1;
+  fit::FitOptions fit_options;
+  if (argc > 5) fit_options.deformation_weight = std::stod(argv[5]);
+  if (argc > 6) fit_options.internal_weight = std::stod(argv[6]);
+  if (argc > 7) fit_options.level = std::stoi(argv[7]);
   cv::setNumThreads(1);  // one core, as the speed goal says
-  Runner runner(pixel_size_um);
+  Runner runner(pixel_size_um, fit_options);
   const std::vector<int>& sections = runner.section_numbers();
 
   std::vector<double> errors, errors_affine, dice, fit_ms, unflagged_errors, unflagged_dice;
@@ -291,6 +300,8 @@ int main(int argc, char** argv) {
   if (!silent_causes.empty()) std::printf("unflagged images with a wrong candidate or Dice < 0.9, by cause:\n");
   for (const auto& [cause, n] : silent_causes) std::printf("  %3d x %s\n", n, cause.c_str());
   std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);
+  std::printf("fit options: deformation_weight %g, internal_weight %g, level %d\n", fit_options.deformation_weight,
+              fit_options.internal_weight, fit_options.level);
   std::printf("(report ran %.1f min)\n", minutes);
   return 0;
 }

@@ -27,7 +27,7 @@ struct FitOptions {
   // sum of the correspondence weights, l = sqrt(tissue area) in pixels and N0 the number
   // of level-0 quads, so the balance depends neither on the image resolution, nor on how
   // densely the boundary is sampled, nor on the atlas's resolution.
-  double deformation_weight = 3e-4;
+  double deformation_weight = 1e-4;
   // A weak pull of every level-0 vertex toward its affinely aligned position, in the same
   // units (per vertex, averaged), that only removes the null space of tangential slides.
   double anchor_weight = 1e-6;

@@ -8,12 +8,16 @@
 // - per mesh level 0..5, the median over quads with >= 5 true cells of the relative
 //   count error sum_l |est_l - true_l| / true_total (l = high, medium, low, none), and the
 //   same per expression level over quads with >= 5 true cells of that level;
-// - per region, the relative error of the total cell count and of the expressing cells.
+// - per region, the relative error of the total cell count and of the expressing cells;
+// - the floor of any "none" estimate from density x area: the truth's own non-expressing
+//   cells against the ideal estimate (each region's true density x the true tissue area of
+//   the true quad - the true expressing cells), per level over quads with >= 5 true none.
 // Prints images per minute and database bytes per gene image.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -23,6 +27,8 @@
 
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/image/analysis.h"
+#include "geneatlas/image/cells.h"
 #include "geneatlas/phantom/phantom.h"
 #include "geneatlas/store/ingest.h"
 #include "geneatlas/store/processor.h"
@@ -81,6 +87,53 @@ void compare(const CountGrid& estimate, const std::vector<std::array<int, 4>>& t
   }
 }
 
+// What the ideal "none" estimator needs of one phantom: the tissue area of each true
+// level-5 quad (the phantom's mask) and its true counts.
+struct NoneTruth {
+  std::vector<double> tissue_area_um2;
+  std::vector<std::array<int, 4>> counts;
+};
+
+NoneTruth none_truth(const phantom::Phantom& p, const subdiv::Hierarchy& hierarchy) {
+  const Positions m0 = viz::to_pixels(p.truth.m0_deformed_um, p.truth.pixel_map);
+  const Positions fine = hierarchy.positions(m0, kFineLevel);
+  // The phantom's pixel (i, j) is centred at (i + 0.5, j + 0.5), the counter's at (i, j).
+  const image::CellCounter tissue(p.mask, {}, p.truth.pixel_size_um, 0);
+  NoneTruth out{std::vector<double>(p.truth.quad_counts.size()), p.truth.quad_counts};
+  for (std::size_t q = 0; q < out.counts.size(); ++q) {
+    const auto corners = hierarchy.quad_corners(fine, kFineLevel, static_cast<int>(q));
+    Positions polygon(4, 2);
+    for (int i = 0; i < 4; ++i) polygon.row(i) = (corners[i] - Vec2(0.5, 0.5)).transpose();
+    out.tissue_area_um2[q] = tissue.tissue_area_um2(polygon);
+  }
+  return out;
+}
+
+// Median relative error of the ideal none estimate per level, over quads with >= 5 true
+// none cells. `density_of_region(region)` in cells per µm².
+std::array<double, kFineLevel + 1> ideal_none_error(const std::vector<NoneTruth>& truths, const atlas::Atlas& section,
+                                                    const std::function<double(int)>& density_of_region) {
+  std::array<std::vector<double>, kFineLevel + 1> errors;
+  const int per_level0 = 1 << (2 * kFineLevel);
+  for (const NoneTruth& t : truths) {
+    for (int level = 0; level <= kFineLevel; ++level) {
+      const int shift = 2 * (kFineLevel - level);  // quad-tree order: the ancestor is q >> shift
+      std::vector<double> estimate(t.counts.size() >> shift), truth(t.counts.size() >> shift);
+      for (std::size_t q = 0; q < t.counts.size(); ++q) {
+        const auto& c = t.counts[q];
+        const double expected = density_of_region(section.mesh.quad_regions[q / per_level0]) * t.tissue_area_um2[q];
+        estimate[q >> shift] += std::max(0.0, expected - c[0] - c[1] - c[2]);
+        truth[q >> shift] += c[3];
+      }
+      for (std::size_t q = 0; q < truth.size(); ++q)
+        if (truth[q] >= 5) errors[level].push_back(std::abs(estimate[q] - truth[q]) / truth[q]);
+    }
+  }
+  std::array<double, kFineLevel + 1> medians{};
+  for (int level = 0; level <= kFineLevel; ++level) medians[level] = median(errors[level]);
+  return medians;
+}
+
 int run(int argc, char** argv) {
   std::string atlas_file, db_file = (std::filesystem::temp_directory_path() / "geneatlas_accuracy.db").string();
   int section_number = 0, images = 8;
@@ -105,6 +158,9 @@ int run(int argc, char** argv) {
   std::filesystem::remove(db_file);
   std::vector<IngestJob> jobs;
   std::map<std::string, phantom::PhantomTruth> truths;
+  std::vector<NoneTruth> none_truths;
+  std::array<double, 3> tissue_px{};  // phantom tissue, found but not tissue, tissue not found
+  const subdiv::Hierarchy hierarchy(section.mesh, kFineLevel);
   const auto generate_start = std::chrono::steady_clock::now();
   for (int i = 0; i < images; ++i) {
     phantom::PhantomOptions options;
@@ -117,6 +173,16 @@ int run(int argc, char** argv) {
     const auto file = dir / (gene + ".png");
     cv::imwrite(file.string(), p.image);
     if (i == 0) std::fprintf(stderr, "images %d x %d pixels\n", p.image.cols, p.image.rows);
+    none_truths.push_back(none_truth(p, hierarchy));
+    {
+      // The none estimate is density x the analysis's tissue area: how that tissue
+      // compares with the phantom's (the analysis's pixel (i, j) is the phantom's).
+      const cv::Mat tissue = image::analyze_image(p.image).segmentation.tissue;
+      const cv::Mat truth_mask = p.mask > 0, found = tissue > 0;
+      tissue_px[0] += cv::countNonZero(truth_mask);
+      tissue_px[1] += cv::countNonZero(found & ~truth_mask);
+      tissue_px[2] += cv::countNonZero(truth_mask & ~found);
+    }
     truths[gene] = std::move(p.truth);
     jobs.push_back({file, gene, section.section});
   }
@@ -136,7 +202,6 @@ int run(int argc, char** argv) {
   // (median over vertices) of the true one, separating fit failures from the rest.
   Errors errors, fit_only, well_fitted;
   std::vector<double> fit_offsets_um;
-  const subdiv::Hierarchy hierarchy(section.mesh, kFineLevel);
   for (const ImageRecord& r : db.images()) {
     if (r.status == ImageStatus::failed) continue;
     const phantom::PhantomTruth& truth = truths.at(r.gene);
@@ -152,7 +217,7 @@ int run(int argc, char** argv) {
     for (int v = 0; v < fitted.rows(); ++v) offsets.push_back((fitted.row(v) - true_m0.row(v)).norm() * truth.pixel_size_um);
     fit_offsets_um.push_back(median(offsets));
     if (fit_offsets_um.back() <= 20) compare(db.image_counts(r.id, kFineLevel), truth.quad_counts, section, well_fitted);
-    QuadCounting located = count_cells(hierarchy.level(kFineLevel), hierarchy.positions(fitted, kFineLevel), cells,
+    QuadCounting located = count_cells(hierarchy.level(kFineLevel), kFineLevel, hierarchy.positions(fitted, kFineLevel), cells,
                                        [](const std::array<Vec2, 4>&) { return 0.0; }, 0);
     located.counts.level = kFineLevel;
     compare(located.counts, truth.quad_counts, section, fit_only);
@@ -168,6 +233,31 @@ int run(int argc, char** argv) {
       std::printf("\n");
     }
   }
+  // Each region's true density: its true cells over its true tissue area, all images.
+  std::map<int, std::pair<double, double>> region_cells_area;
+  const int per_level0 = 1 << (2 * kFineLevel);
+  for (const NoneTruth& t : none_truths)
+    for (std::size_t q = 0; q < t.counts.size(); ++q) {
+      auto& [cells, area] = region_cells_area[section.mesh.quad_regions[q / per_level0]];
+      cells += t.counts[q][0] + t.counts[q][1] + t.counts[q][2] + t.counts[q][3];
+      area += t.tissue_area_um2[q];
+    }
+  const auto region_density = [&](int region) {
+    const auto& [cells, area] = region_cells_area.at(region);
+    return area > 0 ? cells / area : 0.0;
+  };
+  const double uniform_density = image::CellOptions{}.density_per_mm2 * 1e-6;
+  const auto floor_regional = ideal_none_error(none_truths, section, region_density);
+  const auto floor_uniform = ideal_none_error(none_truths, section, [&](int) { return uniform_density; });
+  std::printf("\nideal none estimate (true expressing cells, true quads, true tissue area) vs the true none,\n"
+              "median over quads with >= 5 true none cells: the floor of any density x area estimate\n");
+  std::printf("level  each region's true density  uniform %.0f / mm2\n", uniform_density * 1e6);
+  for (int level = 0; level <= kFineLevel; ++level)
+    std::printf("%5d  %25.1f%%  %17.1f%%\n", level, 100 * floor_regional[level], 100 * floor_uniform[level]);
+
+  std::printf("\nanalysis tissue vs the phantom's: %+.1f%% extra, %.1f%% missed (of the true tissue area)\n",
+              100 * tissue_px[1] / tissue_px[0], 100 * tissue_px[2] / tissue_px[0]);
+
   std::printf("\nfitted M0 vertex offset from the truth (median per image, µm):");
   int good = 0;
   for (double o : fit_offsets_um) {
@@ -180,7 +270,7 @@ int run(int argc, char** argv) {
     std::printf("  %s %.0f / %.0f", level_name(static_cast<ExpressionLevel>(l)), errors.level_totals[l].first,
                 errors.level_totals[l].second);
   std::printf("\n");
-  std::printf("\nper-region totals (all images): cells est/true, expressing est/true\n");
+  std::printf("\nper-region totals (all images): cells est/true, expressing est/true; all true cells in the fitted mesh\n");
   double worst_all = 0, worst_expressing = 0;
   for (const auto& [region, cells] : errors.region_cells) {
     const auto& expressing = errors.region_expressing.at(region);
@@ -189,8 +279,10 @@ int run(int argc, char** argv) {
     std::string acronym;
     for (const auto& r : section.regions)
       if (r.id == region) acronym = r.acronym;
-    std::printf("  %-10s %9.0f / %9.0f (%+5.1f%%)   %8.0f / %8.0f (%+5.1f%%)\n", acronym.c_str(), cells.first, cells.second,
-                100 * e_all, expressing.first, expressing.second, 100 * e_expr);
+    const auto& located = fit_only.region_cells.at(region);
+    const double e_fit = located.second > 0 ? located.first / located.second - 1 : 0;
+    std::printf("  %-10s %9.0f / %9.0f (%+5.1f%%)   %8.0f / %8.0f (%+5.1f%%)   %+5.1f%%\n", acronym.c_str(), cells.first,
+                cells.second, 100 * e_all, expressing.first, expressing.second, 100 * e_expr, 100 * e_fit);
     if (cells.second >= 1000) worst_all = std::max(worst_all, std::abs(e_all));
     if (expressing.second >= 1000) worst_expressing = std::max(worst_expressing, std::abs(e_expr));
   }

@@ -41,9 +41,24 @@ struct SectionModel {
   subdiv::Hierarchy fine;  // levels 0..5, for the level-5 quads
 };
 
+// Rounding each quad's none estimate to the nearest integer biases every sum when
+// neighbouring quads expect about the same fraction (2.4 cells each round to 2: -17% at
+// every coarser level). Ordered dithering instead: quad q rounds x to floor(x + t(q)), the
+// threshold t(q) in (0, 1) being its quad-tree index's low 2 x kFineLevel bits reversed,
+// so the thresholds of any 4^k aligned quads (one coarser quad) are evenly spaced and the
+// rounded counts keep its sum. Each quad's count depends on that quad alone (a re-count
+// after a moved vertex changes only the quads that moved).
+double dither_threshold(int quad) {
+  constexpr int kBits = 2 * kFineLevel;
+  unsigned reversed = 0;
+  for (int b = 0; b < kBits; ++b) reversed |= ((static_cast<unsigned>(quad) >> b) & 1u) << (kBits - 1 - b);
+  return (reversed + 0.5) / (1u << kBits);
+}
+
 }  // namespace
 
-QuadCounting count_cells(const subdiv::Level& fine, const Positions& fine_positions, std::span<const LocatedCell> cells,
+QuadCounting count_cells(const subdiv::Level& fine, int fine_level, const Positions& fine_positions,
+                         std::span<const LocatedCell> cells,
                          const std::function<double(const std::array<Vec2, 4>&)>& tissue_area_um2,
                          double density_per_mm2) {
   QuadCounting out;
@@ -57,12 +72,35 @@ QuadCounting count_cells(const subdiv::Level& fine, const Positions& fine_positi
     }
     ++out.counts.quads[q][static_cast<int>(cell.level)];
   }
+  // deficits[k][q]: expected cells minus expressing cells in level-k quad q (quad-tree
+  // order: the children of q are 4q..4q+3).
+  std::vector<std::vector<double>> deficits(fine_level + 1);
+  deficits[fine_level].resize(fine.num_quads());
   for (int q = 0; q < fine.num_quads(); ++q) {
-    CellCounts& c = out.counts.quads[q];
-    const double expected = density_per_mm2 * 1e-6 * tissue_area_um2(locator.corners(q));
-    const double none = std::max(0.0, expected - double(c[0]) - c[1] - c[2]);
-    c[3] += static_cast<std::uint32_t>(std::lround(none));
+    const CellCounts& c = out.counts.quads[q];
+    deficits[fine_level][q] = density_per_mm2 * 1e-6 * tissue_area_um2(locator.corners(q)) - c[0] - c[1] - c[2];
   }
+  for (int k = fine_level - 1; k >= 0; --k) {
+    deficits[k].assign(deficits[k + 1].size() / 4, 0.0);
+    for (std::size_t q = 0; q < deficits[k + 1].size(); ++q) deficits[k][q / 4] += deficits[k + 1][q];
+  }
+  // Top-down: a level-0 quad has max(0, deficit) none cells, split among its children in
+  // proportion to their positive deficits, and so on to level `fine_level`.
+  std::vector<double> none(deficits[0].size());
+  for (std::size_t q = 0; q < none.size(); ++q) none[q] = std::max(0.0, deficits[0][q]);
+  for (int k = 1; k <= fine_level; ++k) {
+    std::vector<double> children(deficits[k].size());
+    for (std::size_t parent = 0; parent < none.size(); ++parent) {
+      double room = 0;
+      for (std::size_t q = 4 * parent; q < 4 * parent + 4; ++q) room += std::max(0.0, deficits[k][q]);
+      if (room > 0)
+        for (std::size_t q = 4 * parent; q < 4 * parent + 4; ++q)
+          children[q] = none[parent] * std::max(0.0, deficits[k][q]) / room;
+    }
+    none = std::move(children);
+  }
+  for (int q = 0; q < fine.num_quads(); ++q)
+    out.counts.quads[q][3] = static_cast<std::uint32_t>(std::floor(none[q] + dither_threshold(q)));
   return out;
 }
 
@@ -79,7 +117,7 @@ QuadCounting count_analysis(const image::ImageAnalysis& analysis, const subdiv::
     for (int i = 0; i < 4; ++i) polygon.row(i) = (corners[i] - kImageToFitFrame).transpose();
     return tissue.tissue_area_um2(polygon);
   };
-  QuadCounting counted = count_cells(fine.level(kFineLevel), fine.positions(vertices, kFineLevel), cells, tissue_area,
+  QuadCounting counted = count_cells(fine.level(kFineLevel), kFineLevel, fine.positions(vertices, kFineLevel), cells, tissue_area,
                                      options.cells.density_per_mm2);
   counted.counts.level = kFineLevel;
   return counted;

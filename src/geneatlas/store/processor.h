@@ -38,10 +38,21 @@ struct QuadCounting {
   int cells_outside = 0;  // cells in no quad (outside the fitted brain)
 };
 
-// Counts `cells` into the quads of `fine` (positions `fine_positions`, same frame as the
-// cells). none of quad q = round(max(0, density * tissue_area_um2(corners of q) - its
-// expressing cells)), density in cells per mm².
-QuadCounting count_cells(const subdiv::Level& fine, const Positions& fine_positions, std::span<const LocatedCell> cells,
+// Counts `cells` into the quads of `fine` (level `fine_level`, quad-tree order; positions
+// `fine_positions`, same frame as the cells) and estimates the non-expressing ones from
+// the tissue area, density in cells per mm²: a quad's deficit is density x
+// tissue_area_um2(its corners) - its expressing cells, a coarser quad's the sum of its
+// children's. Each level-0 quad gets max(0, its deficit) none cells, split among its
+// children in proportion to their positive deficits, recursively: a quad where more
+// expressing cells were found than expected (noise, mostly) takes the excess from its
+// neighbours instead of inflating the total (flooring each fine quad at 0 overcounted
+// strongly expressing regions by ~10%). So no quad's none exceeds max(0, its deficit) and
+// a coarse quad whose descendants all have positive deficits keeps the plain estimate.
+// Rounded by ordered dithering in quad-tree order: each quad within one cell of its
+// estimate, and an aligned block of equal estimates (a coarser quad) keeps their sum to
+// within one cell.
+QuadCounting count_cells(const subdiv::Level& fine, int fine_level, const Positions& fine_positions,
+                         std::span<const LocatedCell> cells,
                          const std::function<double(const std::array<Vec2, 4>&)>& tissue_area_um2,
                          double density_per_mm2);
 

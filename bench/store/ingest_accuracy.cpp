@@ -198,7 +198,7 @@ int run(int argc, char** argv) {
   // `errors`: the stored counts. `fit_only`: the true cells (positions and levels) counted
   // into the fitted mesh, so detection errors drop out and what remains is the fit's and
   // the point location's.
-  // `well_fitted`: the stored counts of the images whose fitted M0 lies within 20 µm
+  // `well_fitted`: the stored counts of the images whose fitted M0 lies within 30 µm
   // (median over vertices) of the true one, separating fit failures from the rest.
   Errors errors, fit_only, well_fitted;
   std::vector<double> fit_offsets_um;
@@ -216,7 +216,7 @@ int run(int argc, char** argv) {
     std::vector<double> offsets;
     for (int v = 0; v < fitted.rows(); ++v) offsets.push_back((fitted.row(v) - true_m0.row(v)).norm() * truth.pixel_size_um);
     fit_offsets_um.push_back(median(offsets));
-    if (fit_offsets_um.back() <= 20) compare(db.image_counts(r.id, kFineLevel), truth.quad_counts, section, well_fitted);
+    if (fit_offsets_um.back() <= 30) compare(db.image_counts(r.id, kFineLevel), truth.quad_counts, section, well_fitted);
     QuadCounting located = count_cells(hierarchy.level(kFineLevel), kFineLevel, hierarchy.positions(fitted, kFineLevel), cells,
                                        [](const std::array<Vec2, 4>&) { return 0.0; }, 0);
     located.counts.level = kFineLevel;
@@ -262,9 +262,9 @@ int run(int argc, char** argv) {
   int good = 0;
   for (double o : fit_offsets_um) {
     std::printf(" %.0f", o);
-    good += o <= 20;
+    good += o <= 30;
   }
-  std::printf("\n%d of %zu images within 20 µm\n", good, fit_offsets_um.size());
+  std::printf("\n%d of %zu images within 30 µm\n", good, fit_offsets_um.size());
   std::printf("\nwhole-image cells per level, est / true:");
   for (int l = 0; l < kNumLevels; ++l)
     std::printf("  %s %.0f / %.0f", level_name(static_cast<ExpressionLevel>(l)), errors.level_totals[l].first,

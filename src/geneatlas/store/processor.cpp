@@ -100,7 +100,7 @@ QuadCounting count_cells(const subdiv::Level& fine, int fine_level, const Positi
     none = std::move(children);
   }
   for (int q = 0; q < fine.num_quads(); ++q)
-    out.counts.quads[q][3] = static_cast<std::uint32_t>(std::floor(none[q] + dither_threshold(q)));
+    out.counts.quads[q][3] += static_cast<std::uint32_t>(std::floor(none[q] + dither_threshold(q)));
   return out;
 }
 

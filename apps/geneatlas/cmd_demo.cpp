@@ -75,7 +75,7 @@ std::string gene_name(std::uint64_t seed) { return fmt::format("gene{:04d}", see
 // 1, 2, ... up to `genes`.
 struct LibraryGenes {
   std::vector<std::uint64_t> seeds;
-  std::string cortex_reference;  // empty when no laminar gene was found
+  std::vector<std::string> cortex_references;  // the laminar genes in the library, in order
 };
 LibraryGenes library_genes(const phantom::PhantomGenerator& generator, int genes) {
   const phantom::AnatomyFacts& facts = generator.facts();
@@ -103,8 +103,8 @@ LibraryGenes library_genes(const phantom::PhantomGenerator& generator, int genes
   out.seeds.resize(std::min<std::size_t>(out.seeds.size(), genes));
   for (std::uint64_t seed = 1; static_cast<int>(out.seeds.size()) < genes; ++seed)
     if (std::find(out.seeds.begin(), out.seeds.end(), seed) == out.seeds.end()) out.seeds.push_back(seed);
-  if (!laminar.empty() && std::find(out.seeds.begin(), out.seeds.end(), laminar.front()) != out.seeds.end())
-    out.cortex_reference = gene_name(laminar.front());
+  for (auto seed : laminar)
+    if (std::find(out.seeds.begin(), out.seeds.end(), seed) != out.seeds.end()) out.cortex_references.push_back(gene_name(seed));
   return out;
 }
 
@@ -351,11 +351,17 @@ void run_demo(const DemoArgs& args) {
     answers.back().seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
   }
   {
-    // The planted laminar gene, unless its image was flagged (flagged images are not used).
-    const auto planted = genes.cortex_reference.empty() ? std::nullopt : db.find_gene(genes.cortex_reference);
-    const std::string reference = planted && db.chosen_image(planted->id, main_section.section)
-                                      ? genes.cortex_reference
-                                      : cortex_reference_gene(db, main_section);
+    // The first planted laminar gene whose image is not flagged (flagged images are not
+    // used); without one, the gene most expressed over the isocortex.
+    std::string reference;
+    for (const std::string& gene : genes.cortex_references) {
+      const auto planted = db.find_gene(gene);
+      if (planted && db.chosen_image(planted->id, main_section.section)) {
+        reference = gene;
+        break;
+      }
+    }
+    if (reference.empty()) reference = cortex_reference_gene(db, main_section);
     query::Query q;
     q.section = main_section.section;
     q.regions = {"Isocortex"};

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <vector>
 
 #include <Eigen/Geometry>
 #include <fmt/format.h>
@@ -153,21 +154,34 @@ TEST_F(RecountTest, MovedVertexMovesCellsAsBruteForceFinds) {
   EXPECT_GT(differ_from_before, 10) << "the move must carry cells across quad edges";
   EXPECT_GT(changed, 0);
 
-  // Quads whose corners did not move keep every count, "none" included.
+  // Quads whose corners did not move keep their expressing cells; their "none" (split
+  // from each level-0 quad's estimate, processor.h) changes only inside a level-0 quad
+  // where some quad moved.
   const subdiv::Hierarchy h(section.mesh, kFineLevel);
   const Positions p_old = h.positions(fit_vertices(before.fit, "before"), kFineLevel);
   const Positions p_new = h.positions(vertices, kFineLevel);
-  int still = 0, still_changed = 0;
+  const int per_level0 = 1 << (2 * kFineLevel);
+  std::vector<std::uint8_t> level0_moved(counts.num_quads() / per_level0, 0), quad_still(counts.num_quads(), 0);
   for (int q = 0; q < counts.num_quads(); ++q) {
     const auto a = h.quad_corners(p_old, kFineLevel, q), b = h.quad_corners(p_new, kFineLevel, q);
     bool same = true;
     for (int k = 0; k < 4; ++k) same = same && (a[k] - b[k]).norm() < 1e-9;
-    if (!same) continue;
+    quad_still[q] = same;
+    if (!same) level0_moved[q / per_level0] = 1;
+  }
+  int still = 0, still_changed = 0, untouched = 0, untouched_changed = 0;
+  for (int q = 0; q < counts.num_quads(); ++q) {
+    if (!quad_still[q]) continue;
     ++still;
-    still_changed += counts.quads[q] != old_counts.quads[q];
+    for (int l = 0; l < 3; ++l) still_changed += counts.quads[q][l] != old_counts.quads[q][l];
+    if (level0_moved[q / per_level0]) continue;
+    ++untouched;
+    untouched_changed += counts.quads[q] != old_counts.quads[q];
   }
   EXPECT_EQ(still_changed, 0);
+  EXPECT_EQ(untouched_changed, 0);
   EXPECT_GT(still, counts.num_quads() / 2);
+  EXPECT_GT(untouched, counts.num_quads() / 2);
 }
 
 TEST_F(RecountTest, FailureStoresNothing) {

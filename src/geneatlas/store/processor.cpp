@@ -46,8 +46,7 @@ struct SectionModel {
 // every coarser level). Ordered dithering instead: quad q rounds x to floor(x + t(q)), the
 // threshold t(q) in (0, 1) being its quad-tree index's low 2 x kFineLevel bits reversed,
 // so the thresholds of any 4^k aligned quads (one coarser quad) are evenly spaced and the
-// rounded counts keep its sum. Each quad's count depends on that quad alone (a re-count
-// after a moved vertex changes only the quads that moved).
+// rounded counts keep its sum.
 double dither_threshold(int quad) {
   constexpr int kBits = 2 * kFineLevel;
   unsigned reversed = 0;

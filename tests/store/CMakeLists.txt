@@ -26,11 +26,15 @@ add_test(NAME cli_ingest_refuses_an_unknown_section
                  --manifest ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
 set_tests_properties(cli_ingest_refuses_an_unknown_section PROPERTIES PASS_REGULAR_EXPRESSION "unknown section 99")
 
-# The README's first command, small: phantoms, ingest, both queries, the report.
+# The README's first command, small: phantoms, ingest, both queries, the report. It starts
+# from an empty folder: the demo resumes an existing database (images are skipped by content
+# hash), so one left by an older build would keep that build's fits and counts.
+add_test(NAME cli_demo_small_fresh_folder COMMAND ${CMAKE_COMMAND} -E rm -rf ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
+set_tests_properties(cli_demo_small_fresh_folder PROPERTIES FIXTURES_SETUP demo_folder)
 add_test(NAME cli_demo_small
          COMMAND geneatlas demo --genes 6 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
 set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300
-                     FIXTURES_SETUP demo_database)
+                     FIXTURES_SETUP demo_database FIXTURES_REQUIRED demo_folder)
 
 # Re-counting after a corrected fit, on a copy of the small demo database.
 add_executable(store_recount_test recount_test.cpp)

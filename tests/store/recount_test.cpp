@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -127,12 +128,16 @@ TEST_F(RecountTest, MovedVertexMovesCellsAsBruteForceFinds) {
   const atlas::Atlas section = db.section_atlas(*before.section);
   const CountGrid old_counts = db.image_counts(before.id, kFineLevel);
   Positions vertices = fit_vertices(before.fit, "test");
-  // Move the level-0 vertex nearest the mesh's centroid 25 pixels right and down: far
-  // from the outline, so the mesh stays unfolded.
+  // Move the level-0 vertex nearest the mesh's centroid right and down by a fifth of its
+  // distance to the nearest other vertex: far from the outline and small enough that no
+  // quad folds over another (a point in two quads would be counted twice by the brute force).
   const Eigen::RowVector2d centre = vertices.colwise().mean();
   Eigen::Index moved = 0;
   (vertices.rowwise() - centre).rowwise().squaredNorm().minCoeff(&moved);
-  vertices.row(moved) += Eigen::RowVector2d(25, 25);
+  Eigen::VectorXd distance = (vertices.rowwise() - vertices.row(moved)).rowwise().norm();
+  distance(moved) = std::numeric_limits<double>::infinity();
+  const double step = 0.2 * distance.minCoeff() / std::sqrt(2.0);
+  vertices.row(moved) += Eigen::RowVector2d(step, step);
 
   recount_image(db, before.id, vertices);
   const CountGrid counts = db.image_counts(before.id, kFineLevel);

@@ -5,11 +5,13 @@
 // with the new coarse data, not that of the sources pooled before the save.
 #include "geneatlas/server/http_server.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <map>
 #include <set>
 #include <thread>
+#include <vector>
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -172,11 +174,11 @@ std::map<int, std::set<int>> interior_rings(const mesh::QuadMesh& mesh) {
 
 TEST_F(DemoServer, MultiResolutionQueryAfterASavedFitPrunesWithTheNewCounts) {
   // Target none over one level-0 quad: a gene's error there is its expression there. Find
-  // the quad and used image where that gene's expression is highest above the lowest
-  // gene's; shrinking the quad's 1-ring to 3% empties the quad of the image's cells,
-  // so the gene must rank first, while its pooled coarse data still bounds it above the
-  // runner-up (target none: the level-0 band sums are the exact error).
-  const int top = 1;
+  // the quad and used image where that gene's expression is highest above the next
+  // expressing gene's; shrinking the quad's 1-ring to 3% empties the quad of the image's
+  // cells, so the gene must join the genes without expression there at the top, while its
+  // pooled coarse data still bounds it above the k-th (target none: the level-0 band sums
+  // are the exact error). k = the genes without expression there + 1.
   std::map<std::string, json> used;
   for (const json& image : get("/api/images?section=6"))
     if (image["used"]) used[image["gene"].get<std::string>()] = image;
@@ -184,43 +186,75 @@ TEST_F(DemoServer, MultiResolutionQueryAfterASavedFitPrunesWithTheNewCounts) {
   // Chosen from the level-0 averages, then checked with the queries' own errors.
   std::map<std::string, json> averages;
   for (const auto& [gene, image] : used) averages[gene] = get(fmt::format("/api/genes/{}/expression?section=6&level=0", gene))["average"];
-  int best_quad = -1;
-  std::string best_gene;
-  double best_margin = 0;
+  struct Candidate {
+    double margin;
+    int quad, top;
+    std::string gene;
+  };
+  std::vector<Candidate> candidates;
   const auto rings = interior_rings(mesh_);
   for (const auto& [quad, ring] : rings) {
-    double lowest = 3, highest = 0;
-    std::string highest_gene;
-    for (const auto& [gene, average] : averages) {
-      const double a = average[quad].is_number() ? average[quad].get<double>() : 0;
-      lowest = std::min(lowest, a);
-      if (a > highest) highest = a, highest_gene = gene;
-    }
-    if (lowest > 0 && highest - lowest > best_margin) best_margin = highest - lowest, best_quad = quad, best_gene = highest_gene;
+    std::vector<std::pair<double, std::string>> by_average;
+    for (const auto& [gene, average] : averages)
+      by_average.emplace_back(average[quad].is_number() ? average[quad].get<double>() : 0, gene);
+    std::sort(by_average.rbegin(), by_average.rend());
+    const auto unexpressed = std::count_if(by_average.begin(), by_average.end(), [](const auto& a) { return a.first <= 0; });
+    const auto expressing = static_cast<std::ptrdiff_t>(by_average.size()) - unexpressed;
+    if (expressing < 2) continue;  // another expressing gene must rank below the emptied one
+    candidates.push_back({by_average[0].first - by_average[expressing - 1].first, quad, static_cast<int>(unexpressed) + 1,
+                          by_average[0].second});
   }
-  ASSERT_GE(best_quad, 0) << rings.size() << " interior quads, none with every gene expressed";
+  std::sort(candidates.begin(), candidates.end(), [](const Candidate& x, const Candidate& y) { return x.margin > y.margin; });
+  // The first candidate whose shrunk 1-ring turns no level-0 quad over (the save refuses folds).
+  const auto shrunk = [&](const Candidate& c, json points) {
+    double cx = 0, cy = 0;
+    for (int v : mesh_.quads[c.quad]) cx += points[2 * v].get<double>() / 4, cy += points[2 * v + 1].get<double>() / 4;
+    constexpr double kScale = 0.03;
+    for (int v : rings.at(c.quad)) {
+      points[2 * v] = cx + kScale * (points[2 * v].get<double>() - cx);
+      points[2 * v + 1] = cy + kScale * (points[2 * v + 1].get<double>() - cy);
+    }
+    return points;
+  };
+  const auto signed_area = [&](const json& points, int q) {
+    double area = 0;
+    for (int i = 0; i < 4; ++i) {
+      const int u = mesh_.quads[q][i], v = mesh_.quads[q][(i + 1) % 4];
+      area += points[2 * u].get<double>() * points[2 * v + 1].get<double>() - points[2 * v].get<double>() * points[2 * u + 1].get<double>();
+    }
+    return area;
+  };
+  const Candidate* chosen = nullptr;
+  json points;
+  for (const Candidate& c : candidates) {
+    const json original = get(fmt::format("/api/images/{}/fit", used.at(c.gene)["id"].get<int>()))["control_points"];
+    const json moved = shrunk(c, original);
+    bool folds = false;
+    for (int q = 0; q < mesh_.num_quads() && !folds; ++q) folds = signed_area(original, q) * signed_area(moved, q) <= 0;
+    if (!folds) {
+      chosen = &c, points = moved;
+      break;
+    }
+  }
+  ASSERT_NE(chosen, nullptr) << candidates.size() << " interior quads with two expressing genes, each shrink folds";
+  const int best_quad = chosen->quad, top = chosen->top;
+  const std::string best_gene = chosen->gene;
   const json before = ranking(best_quad, "none", 1000, true);
   ASSERT_EQ(before.size(), used.size());
   ASSERT_EQ(before.back()["gene"], best_gene);
-  ASSERT_GT(before[0]["error"].get<double>(), 0) << "another gene could tie with the emptied quad";
-  ASSERT_GT(before.back()["error"].get<double>(), before[0]["error"].get<double>()) << "a stale bound would not prune";
-  EXPECT_NE(ranking(best_quad, "none", top, false)[0]["gene"], best_gene);  // warms the pool of sources
+  ASSERT_GT(before[top - 1]["error"].get<double>(), 0) << "another expressing gene could tie with the emptied quad";
+  ASSERT_GT(before.back()["error"].get<double>(), before[top - 1]["error"].get<double>()) << "a stale bound would not prune";
+  const json warm = ranking(best_quad, "none", top, false);  // warms the pool of sources
+  EXPECT_TRUE(std::none_of(warm.begin(), warm.end(), [&](const json& r) { return r["gene"] == best_gene; }));
 
   const json image = used.at(best_gene);
-  json points = get(fmt::format("/api/images/{}/fit", image["id"].get<int>()))["control_points"];
-  double cx = 0, cy = 0;
-  for (int v : mesh_.quads[best_quad]) cx += points[2 * v].get<double>() / 4, cy += points[2 * v + 1].get<double>() / 4;
-  constexpr double kScale = 0.03;
-  for (int v : rings.at(best_quad)) {
-    points[2 * v] = cx + kScale * (points[2 * v].get<double>() - cx);
-    points[2 * v + 1] = cy + kScale * (points[2 * v + 1].get<double>() - cy);
-  }
   const json saved = save(image, points);
   ASSERT_EQ(saved["used"], true) << "the shrunk quad must not change the outline, nor the image chosen";
 
   const json exhaustive = ranking(best_quad, "none", top, true);
-  ASSERT_EQ(exhaustive.size(), 1u);
-  EXPECT_EQ(exhaustive[0]["gene"], best_gene) << "the shrunk quad holds almost no cells of " << best_gene;
+  ASSERT_EQ(exhaustive.size(), static_cast<std::size_t>(top));
+  EXPECT_TRUE(std::any_of(exhaustive.begin(), exhaustive.end(), [&](const json& r) { return r["gene"] == best_gene; }))
+      << "the shrunk quad holds almost no cells of " << best_gene;
   EXPECT_EQ(ranking(best_quad, "none", top, false), exhaustive) << "the multi-resolution search used stale bounds";
 
   // A source opened afresh reads no stale stored summary: the re-count dropped the image's.

@@ -23,7 +23,8 @@ set_tests_properties(server_serve_cli_test PROPERTIES TIMEOUT 60)
 
 # The page in a real browser (Debian's chromium driven by playwright-core from npm);
 # playwright-core is installed by the test itself (npm ci from the committed lock file);
-# skipped (exit 77) when chromium is missing or that install fails.
+# skipped (exit 77) when chromium is missing or that install fails. Both browser tests
+# install into the same node_modules, so they never run at once (RESOURCE_LOCK).
 add_executable(serve_fake serve_fake.cpp)
 target_link_libraries(serve_fake PRIVATE geneatlas_server_test_atlas)
 find_program(NODE_EXECUTABLE node)
@@ -32,7 +33,7 @@ if(NODE_EXECUTABLE)
            COMMAND ${NODE_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/page_test.mjs
                    --server $<TARGET_FILE:serve_fake>
                    --out ${CMAKE_CURRENT_BINARY_DIR}/browser_artifacts)
-  set_tests_properties(server_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180)
+  set_tests_properties(server_browser_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 RESOURCE_LOCK browser_node_modules)
   # The issue's walk-through on the small demo database (CTest fixture from tests/store).
   if(TARGET geneatlas_store AND TARGET geneatlas_query)
     add_test(NAME server_browser_demo_test
@@ -40,6 +41,6 @@ if(NODE_EXECUTABLE)
                      --geneatlas $<TARGET_FILE:geneatlas> --db ${PROJECT_BINARY_DIR}/tests/store/demo_small/demo.db
                      --out ${CMAKE_CURRENT_BINARY_DIR}/browser_demo_artifacts)
     set_tests_properties(server_browser_demo_test PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180
-                         FIXTURES_REQUIRED demo_database)
+                         FIXTURES_REQUIRED demo_database RESOURCE_LOCK browser_node_modules)
   endif()
 endif()

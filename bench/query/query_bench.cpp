@@ -57,7 +57,7 @@ std::unique_ptr<PackedFileSource> open_or_generate(const SyntheticSection& secti
   for (int g = 0; g < genes; ++g) names.push_back(synthetic_gene_name(g));
   const auto start = Clock::now();
   {
-    PackedFileWriter writer(file, atlas.mesh.num_quads(), names, {0, 1, 2}, with_counts);
+    PackedFileWriter writer(file, atlas, names, {0, 1, 2}, with_counts);
     std::vector<QuadCounts> finest;
     for (int g = 0; g < genes; ++g) {
       synthetic_gene(section, g, finest);
@@ -212,7 +212,7 @@ int main(int argc, char** argv) {
     auto lib = std::make_unique<Library>();
     lib->genes = genes;
     lib->with_counts = genes <= 1000;  // counts take 8 bytes per level-5 quad
-    lib->file = data / fmt::format("synthetic_v3_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
+    lib->file = data / fmt::format("synthetic_v4_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
     lib->source = open_or_generate(section, lib->file, genes, lib->with_counts);
     fmt::print(stderr, "opened {}: RSS {} (anonymous {})\n", lib->file.string(), proc_status("VmRSS:"), proc_status("RssAnon:"));
     libraries.push_back(std::move(lib));

@@ -252,6 +252,30 @@ class PerGeneOnly final : public ExpressionSource {
   const ExpressionSource& s_;
 };
 
+// The same data claiming to store each gene's level-0 quads in reverse order, so the engine
+// visits them in that order.
+class ReverseStorageOrder final : public ExpressionSource {
+ public:
+  explicit ReverseStorageOrder(const ExpressionSource& s) : s_(s) {}
+  const atlas::Atlas& atlas() const override { return s_.atlas(); }
+  int num_genes() const override { return s_.num_genes(); }
+  const std::string& gene_name(int g) const override { return s_.gene_name(g); }
+  std::span<const int> summary_levels() const override { return s_.summary_levels(); }
+  std::span<const BandSums> band_sums(int g, int l, QuadRange r) const override { return s_.band_sums(g, l, r); }
+  std::span<const CountSums> count_sums(int g, int l, QuadRange r) const override { return s_.count_sums(g, l, r); }
+  std::span<const std::uint8_t> finest_codes(int g, QuadRange r) const override { return s_.finest_codes(g, r); }
+  std::span<const QuadCounts> finest_counts(int g, QuadRange r) const override { return s_.finest_counts(g, r); }
+  std::span<const BandSums> band_sums_of_all_genes(int l, std::int64_t q) const override { return s_.band_sums_of_all_genes(l, q); }
+  std::span<const CountSums> count_sums_of_all_genes(int l, std::int64_t q) const override { return s_.count_sums_of_all_genes(l, q); }
+  bool has_nonzero_codes() const override { return s_.has_nonzero_codes(); }
+  NonzeroCodes nonzero_codes(int g, std::int64_t q) const override { return s_.nonzero_codes(g, q); }
+  std::span<const std::uint64_t> nonzero_support(int g, std::int64_t q) const override { return s_.nonzero_support(g, q); }
+  std::int64_t level0_storage_rank(std::int64_t q) const override { return num_level0_quads() - 1 - q; }
+
+ private:
+  const ExpressionSource& s_;
+};
+
 TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
   std::mt19937 rng(2026);
   const Level levels[] = {Level::none, Level::low, Level::medium, Level::high};
@@ -268,6 +292,7 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
       if (rng() % 2) summary_levels.push_back(level);
     const InMemorySource source(atlas, genes, summary_levels);
     const PerGeneOnly per_gene(source);
+    const ReverseStorageOrder reversed(source);
     for (int trial = 0; trial < 100; ++trial) {
       Query q;
       q.norm = rng() % 2 ? Norm::l1 : Norm::chi2;
@@ -319,6 +344,12 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
         const QueryResult gene_by_gene = run_query(per_gene, q);
         ASSERT_EQ(answer(gene_by_gene), answer(full)) << "dataset " << dataset << " trial " << trial;
         EXPECT_EQ(gene_by_gene.stats.genes_at_level[0], multi.stats.genes_at_level[0]);
+      }
+      if (trial % 4 == 1) {
+        ASSERT_EQ(answer(run_query(reversed, q)), answer(full)) << "dataset " << dataset << " trial " << trial;
+        q.exhaustive = true;
+        ASSERT_EQ(answer(run_query(reversed, q)), answer(full)) << "dataset " << dataset << " trial " << trial;
+        q.exhaustive = false;
       }
       ++compared;
       nonempty += multi.stats.genes_at_level[5] < full.stats.genes_at_level[5];

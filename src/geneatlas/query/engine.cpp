@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <limits>
+#include <numeric>
 #include <optional>
 #include <tuple>
 
@@ -184,12 +185,12 @@ struct SparsePlan {
   std::vector<std::array<std::uint8_t, kFinestPerLevel0>> target;  // 0 outside R
   std::vector<std::array<std::uint64_t, kFinestPerLevel0 / 64>> in_region;
   std::vector<bool> inside;
-  // The entries whose level-0 bound is not exact, in file order (ascending quads): the
-  // search reads them as one forward stream per gene.
-  std::vector<std::size_t> refine;
+  // Every entry, and the entries whose level-0 bound is not exact, in the source's storage
+  // order: the engines read them as one forward stream per gene.
+  std::vector<std::size_t> scan, refine;
 };
 
-SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
+SparsePlan plan_sparse(const ExpressionSource& source, const FinestPlan& finest, const CoarsePlan& level0) {
   SparsePlan plan;
   std::size_t at = 0;
   for (const QuadRange& r : finest.runs)
@@ -211,7 +212,12 @@ SparsePlan plan_sparse(const FinestPlan& finest, const CoarsePlan& level0) {
     for (std::uint64_t w : plan.in_region[e]) all = all && w == ~std::uint64_t{0};
     plan.inside.push_back(all);
   }
-  for (std::size_t e = 0; e < plan.quads.size(); ++e)
+  plan.scan.resize(plan.quads.size());
+  std::iota(plan.scan.begin(), plan.scan.end(), std::size_t{0});
+  std::sort(plan.scan.begin(), plan.scan.end(), [&](std::size_t a, std::size_t b) {
+    return source.level0_storage_rank(plan.quads[a]) < source.level0_storage_rank(plan.quads[b]);
+  });
+  for (std::size_t e : plan.scan)
     if (!level0.entry_exact[e]) plan.refine.push_back(e);
   return plan;
 }
@@ -225,7 +231,7 @@ class Search {
     coarse_.resize(levels.size());
     for (std::size_t i = levels.size(); i-- > 0;)
       coarse_[i] = i + 1 == levels.size() ? plan_from_finest(finest_, levels[i]) : coarsen(coarse_[i + 1], levels[i]);
-    if (query_.norm == Norm::l1 && source_.has_nonzero_codes()) sparse_ = plan_sparse(finest_, coarse_[0]);
+    if (query_.norm == Norm::l1 && source_.has_nonzero_codes()) sparse_ = plan_sparse(source_, finest_, coarse_[0]);
   }
 
   QueryResult exhaustive() {
@@ -426,13 +432,14 @@ class Search {
     if (sparse_) {
       ++stats_.genes_at_level[kFinestLevel];
       const std::vector<std::int64_t>& quads = sparse_->quads;
+      const std::vector<std::size_t>& scan = sparse_->scan;
       std::int64_t sum = 0;
-      for (std::size_t e = 0; e < quads.size(); ++e) {
+      for (std::size_t i = 0; i < scan.size(); ++i) {
         // Fetch ahead in the order of the scan, into the next gene's first quads.
-        const std::size_t ahead = e + kPrefetchAhead;
-        if (ahead < quads.size()) prefetch_quad(gene, quads[ahead]);
-        else if (gene + 1 < source_.num_genes() && ahead - quads.size() < quads.size()) prefetch_quad(gene + 1, quads[ahead - quads.size()]);
-        sum += sparse_entry_error(gene, e);
+        const std::size_t ahead = i + kPrefetchAhead;
+        if (ahead < scan.size()) prefetch_quad(gene, quads[scan[ahead]]);
+        else if (gene + 1 < source_.num_genes() && ahead - scan.size() < scan.size()) prefetch_quad(gene + 1, quads[scan[ahead - scan.size()]]);
+        sum += sparse_entry_error(gene, scan[i]);
       }
       return static_cast<double>(sum);
     }

@@ -14,19 +14,21 @@
 
 #include "geneatlas/core/error.h"
 #include "geneatlas/query/memory_source.h"
+#include "geneatlas/query/region.h"
 
 namespace geneatlas::query {
 namespace {
 
-constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '3'};
-constexpr std::uint32_t kVersion = 3;
+constexpr char kMagic[8] = {'G', 'A', 'Q', 'P', 'A', 'C', 'K', '4'};
+constexpr std::uint32_t kVersion = 4;
 constexpr std::uint32_t kWithCounts = 1;
 
 struct Header {
   char magic[8];
   std::uint32_t version, flags, num_level0_quads, num_genes, level_mask, reserved;
   std::uint64_t names_offset, names_bytes, data_offset, gene_bytes, sparse_offset, sparse_bytes;
-  std::uint64_t unused[6];
+  std::uint64_t order_offset;
+  std::uint64_t unused[5];
 };
 static_assert(sizeof(Header) == 128);
 
@@ -84,12 +86,29 @@ void write_vector(int fd, const std::vector<T>& v, std::uint64_t offset, const s
   write_all(fd, v.data(), v.size() * sizeof(T), offset, file);
 }
 
+// `in` (level-0 quads in quad order) with its level-0 quads in the order `order`
+// (storage position -> quad).
+void to_storage_order(const SparseCodes& in, std::span<const std::int32_t> order, SparseCodes& out) {
+  out.offsets.assign(order.size() + 1, 0);
+  out.positions.clear();
+  out.codes.clear();
+  out.support.resize(in.support.size());
+  for (std::size_t at = 0; at < order.size(); ++at) {
+    const NonzeroCodes nz = in.of(order[at]);
+    out.positions.insert(out.positions.end(), nz.positions.begin(), nz.positions.end());
+    out.codes.insert(out.codes.end(), nz.codes.begin(), nz.codes.end());
+    out.offsets[at + 1] = static_cast<std::uint32_t>(out.codes.size());
+    const std::span<const std::uint64_t> support = in.support_of(order[at]);
+    std::copy(support.begin(), support.end(), out.support.begin() + static_cast<std::ptrdiff_t>(at * kSupportWords));
+  }
+}
+
 }  // namespace
 
-PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, int num_level0_quads,
+PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atlas::Atlas& atlas,
                                    std::vector<std::string> gene_names,
                                    std::vector<int> summary_levels, bool with_counts)
-    : file_(file), num_level0_quads_(num_level0_quads),
+    : file_(file), num_level0_quads_(atlas.mesh.num_quads()), order_(region_grouped_order(atlas)),
       summary_levels_(std::move(summary_levels)), with_counts_(with_counts) {
   check_summary_levels(summary_levels_, file.string());
   for (std::size_t i = 0; i < gene_names.size(); ++i) {
@@ -101,17 +120,18 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, int num_le
   }
   std::string names;
   for (const std::string& name : gene_names) names += name + '\n';
-  const Layout l = layout(num_level0_quads, summary_levels_, with_counts_);
+  const Layout l = layout(num_level0_quads_, summary_levels_, with_counts_);
   Header h{};
   std::memcpy(h.magic, kMagic, sizeof kMagic);
   h.version = kVersion;
   h.flags = with_counts_ ? kWithCounts : 0;
-  h.num_level0_quads = static_cast<std::uint32_t>(num_level0_quads);
+  h.num_level0_quads = static_cast<std::uint32_t>(num_level0_quads_);
   h.num_genes = static_cast<std::uint32_t>(gene_names.size());
   h.level_mask = level_mask(summary_levels_);
   h.names_offset = sizeof(Header);
   h.names_bytes = names.size();
-  h.data_offset = round_up(h.names_offset + h.names_bytes, 4096);
+  h.order_offset = round_up(h.names_offset + h.names_bytes, 8);
+  h.data_offset = round_up(h.order_offset + order_.size() * sizeof(std::int32_t), 4096);
   h.gene_bytes = l.gene_bytes;
   h.sparse_offset = h.data_offset + h.num_genes * h.gene_bytes;
   data_offset_ = h.data_offset;
@@ -123,6 +143,7 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, int num_le
   if (fd_ < 0) throw Error(fmt::format("{}: cannot create: {}", file.string(), std::strerror(errno)));
   write_all(fd_, &h, sizeof h, 0, file_);
   write_all(fd_, names.data(), names.size(), h.names_offset, file_);
+  write_vector(fd_, order_, h.order_offset, file_);
   if (::ftruncate(fd_, static_cast<off_t>(file_bytes())) != 0)
     throw Error(fmt::format("{}: cannot size the file: {}", file.string(), std::strerror(errno)));
 }
@@ -164,14 +185,15 @@ void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
     if (with_counts_) write_vector(fd_, s.counts[level], base + l.count_offset[level], file_);
   }
   sparse_codes(s.codes, sparse_);
+  to_storage_order(sparse_, order_, stored_);
   const std::uint64_t position = sparse_bytes_;
   write_all(fd_, &position, sizeof position, base + l.sparse_index, file_);
-  write_vector(fd_, sparse_.offsets, base + l.sparse_index + sizeof position, file_);
-  const std::uint64_t support_bytes = sparse_.support.size() * sizeof(std::uint64_t);
-  write_vector(fd_, sparse_.support, sparse_offset_ + position, file_);
-  write_vector(fd_, sparse_.positions, sparse_offset_ + position + support_bytes, file_);
-  write_vector(fd_, sparse_.codes, sparse_offset_ + position + support_bytes + sparse_.positions.size() * sizeof(std::uint16_t), file_);
-  sparse_bytes_ = round_up(position + support_bytes + sparse_.codes.size() * 3, 8);
+  write_vector(fd_, stored_.offsets, base + l.sparse_index + sizeof position, file_);
+  const std::uint64_t support_bytes = stored_.support.size() * sizeof(std::uint64_t);
+  write_vector(fd_, stored_.support, sparse_offset_ + position, file_);
+  write_vector(fd_, stored_.positions, sparse_offset_ + position + support_bytes, file_);
+  write_vector(fd_, stored_.codes, sparse_offset_ + position + support_bytes + stored_.positions.size() * sizeof(std::uint16_t), file_);
+  sparse_bytes_ = round_up(position + support_bytes + stored_.codes.size() * 3, 8);
   if (with_counts_) write_all(fd_, finest.data(), finest.size_bytes(), base + l.counts, file_);
 }
 
@@ -216,6 +238,16 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
     at = static_cast<std::uint64_t>(end - names) + 1;
   }
   if (names_.size() != h.num_genes) fail("gene name count differs from the header");
+  if (h.order_offset % 4 != 0 || h.order_offset + h.num_level0_quads * sizeof(std::int32_t) > h.data_offset)
+    fail("truncated or inconsistent layout");
+  rank_.assign(h.num_level0_quads, -1);
+  for (std::uint32_t at = 0; at < h.num_level0_quads; ++at) {
+    std::int32_t quad = 0;
+    std::memcpy(&quad, map_ + h.order_offset + at * sizeof quad, sizeof quad);
+    if (quad < 0 || quad >= static_cast<std::int32_t>(h.num_level0_quads) || rank_[quad] >= 0)
+      fail("the storage order is not a permutation of the level-0 quads");
+    rank_[quad] = static_cast<std::int32_t>(at);
+  }
   data_offset_ = h.data_offset;
   gene_bytes_ = h.gene_bytes;
   band_offset_ = l.band_offset;
@@ -265,7 +297,8 @@ NonzeroCodes PackedFileSource::nonzero_codes(int gene, std::int64_t level0_quad)
   const SparseIndex index = sparse_index(gene);
   const auto* offsets = reinterpret_cast<const std::uint32_t*>(index.offsets);
   const std::uint32_t total = offsets[atlas_.mesh.num_quads()];
-  const std::uint32_t first = offsets[level0_quad], count = offsets[level0_quad + 1] - first;
+  const std::int32_t at = rank_[level0_quad];
+  const std::uint32_t first = offsets[at], count = offsets[at + 1] - first;
   const std::byte* data = sparse_ + *reinterpret_cast<const std::uint64_t*>(index.position) +
                           atlas_.mesh.num_quads() * std::size_t{kSupportWords} * sizeof(std::uint64_t);
   const auto* positions = reinterpret_cast<const std::uint16_t*>(data);
@@ -276,7 +309,7 @@ NonzeroCodes PackedFileSource::nonzero_codes(int gene, std::int64_t level0_quad)
 std::span<const std::uint64_t> PackedFileSource::nonzero_support(int gene, std::int64_t level0_quad) const {
   const auto* support = reinterpret_cast<const std::uint64_t*>(
       sparse_ + *reinterpret_cast<const std::uint64_t*>(sparse_index(gene).position));
-  return {support + level0_quad * kSupportWords, static_cast<std::size_t>(kSupportWords)};
+  return {support + std::int64_t{rank_[level0_quad]} * kSupportWords, static_cast<std::size_t>(kSupportWords)};
 }
 
 std::span<const std::uint8_t> PackedFileSource::finest_codes(int gene, QuadRange r) const {

@@ -2,14 +2,21 @@
 // A packed, memory-mapped file of one section's expression data, so that a database larger
 // than RAM can be queried: the engine touches only the pages it reads (summaries, and
 // level-5 data of candidate genes). Layout (all little-endian, docs/query.md):
-//   header (64 bytes): magic "GAQPACK1", u32 version = 1, u32 flags (1 = with counts),
+//   header (128 bytes): magic "GAQPACK4", u32 version = 4, u32 flags (1 = with counts),
 //     u32 level-0 quads, u32 genes, u32 summary level mask, u32 0, u64 names offset,
-//     u64 names bytes, u64 data offset, u64 bytes per gene
+//     u64 names bytes, u64 data offset, u64 bytes per gene, u64 sparse offset,
+//     u64 sparse bytes, u64 storage order offset, then zeros
 //   gene names, each ended by '\n', ascending
-//   per gene, at data offset + gene * bytes per gene: band sums (3 x u32 per quad) of each
-//     summary level ascending; with counts, count sums (4 x u32 per quad) of each summary
-//     level; level-5 codes (1 byte per quad), padded to 8 bytes; with counts, level-5
-//     counts (4 x u16 per quad, high medium low none).
+//   the storage order: u32 per level-0 quad, the quad stored at each position
+//     (region_grouped_order: each region's quads consecutive)
+//   per gene, at data offset + gene * bytes per gene (64-byte aligned): band sums
+//     (3 x u32 per quad) of each summary level ascending; with counts, count sums
+//     (4 x u32 per quad) of each summary level; the sparse index (u64 position of the
+//     gene's sparse block, u32 offset of each level-0 quad's codes, in storage order, and
+//     the total); with counts, level-5 counts (4 x u16 per quad, high medium low none)
+//   the sparse blocks, at sparse offset + position: the support bitmaps of the level-0
+//     quads (128 bytes each), the u16 positions and the u8 codes of the non-zero level-5
+//     codes, all in storage order
 #include <array>
 #include <cstddef>
 #include <filesystem>
@@ -22,9 +29,10 @@ namespace geneatlas::query {
 
 class PackedFileWriter {
  public:
-  // `gene_names` ascending and unique; `summary_levels` ascending, from 0, below 5.
-  // Throws geneatlas::Error when the file cannot be created or the arguments are invalid.
-  PackedFileWriter(const std::filesystem::path& file, int num_level0_quads,
+  // For the level-0 mesh of `atlas`; `gene_names` ascending and unique; `summary_levels`
+  // ascending, from 0, below 5. Throws geneatlas::Error when the file cannot be created or
+  // the arguments are invalid.
+  PackedFileWriter(const std::filesystem::path& file, const atlas::Atlas& atlas,
                    std::vector<std::string> gene_names, std::vector<int> summary_levels,
                    bool with_counts);
   ~PackedFileWriter();
@@ -42,12 +50,13 @@ class PackedFileWriter {
   std::filesystem::path file_;
   int fd_ = -1;
   int num_level0_quads_;
+  std::vector<std::int32_t> order_;  // storage position -> level-0 quad
   std::vector<int> summary_levels_;
   bool with_counts_;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0, sparse_offset_ = 0, sparse_bytes_ = 0;
   std::array<std::byte, 128> header_{};
   GeneSummaries summaries_;  // reused from gene to gene
-  SparseCodes sparse_;
+  SparseCodes sparse_, stored_;  // quad order, storage order
 };
 
 class PackedFileSource final : public ExpressionSource {
@@ -77,6 +86,7 @@ class PackedFileSource final : public ExpressionSource {
   bool has_nonzero_codes() const override { return true; }
   NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override;
   std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const override;
+  std::int64_t level0_storage_rank(std::int64_t level0_quad) const override { return rank_[level0_quad]; }
 
  private:
   const std::byte* gene_data(int gene) const { return map_ + data_offset_ + gene * gene_bytes_; }
@@ -93,6 +103,7 @@ class PackedFileSource final : public ExpressionSource {
   std::size_t map_bytes_ = 0;
   std::vector<std::string> names_;
   std::vector<int> summary_levels_;
+  std::vector<std::int32_t> rank_;  // level-0 quad -> storage position
   QuadMajorLevel0 level0_;
   bool with_counts_ = false;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <numeric>
 
 #include <fmt/format.h>
 
@@ -124,6 +125,14 @@ Runs resolve_region(const atlas::Atlas& atlas, std::span<const std::string> name
     throw Error(fmt::format("{}: the painted quads lie outside the named regions",
                             section_label(atlas)));
   return both;
+}
+
+std::vector<std::int32_t> region_grouped_order(const atlas::Atlas& atlas) {
+  const std::vector<int>& region = atlas.mesh.quad_regions;
+  std::vector<std::int32_t> order(region.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::int32_t a, std::int32_t b) { return region[a] < region[b]; });
+  return order;
 }
 
 }  // namespace geneatlas::query

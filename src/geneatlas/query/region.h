@@ -29,4 +29,8 @@ std::vector<int> regions_named(const atlas::Atlas& atlas, const std::string& nam
 Runs resolve_region(const atlas::Atlas& atlas, std::span<const std::string> names,
                     std::span<const QuadSet> painted);
 
+// The level-0 quads ordered by region (ascending region id), then by quad: a storage order in
+// which every atlas region is one run of consecutive quads.
+std::vector<std::int32_t> region_grouped_order(const atlas::Atlas& atlas);
+
 }  // namespace geneatlas::query

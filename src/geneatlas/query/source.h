@@ -133,6 +133,12 @@ class ExpressionSource {
   // The same quad's support (kSupportWords words, SparseCodes::support), without the codes.
   virtual std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const;
 
+  // Optional: where the source keeps level-0 quad `level0_quad` among a gene's level-0 quads
+  // (0 .. num_level0_quads() - 1, a permutation). The search reads a gene's quads in this
+  // order, so a source that keeps each region's quads together (region_grouped_order) is read
+  // as one forward stream per gene. Default: quad order.
+  virtual std::int64_t level0_storage_rank(std::int64_t level0_quad) const { return level0_quad; }
+
   int num_level0_quads() const { return atlas().mesh.num_quads(); }
   // Id of the gene named `name` (exact, case-sensitive), or -1. Binary search on the order.
   int find_gene(const std::string& name) const;

@@ -188,6 +188,10 @@ struct SparsePlan {
   // Every entry, and the entries whose level-0 bound is not exact, in the source's storage
   // order: the engines read them as one forward stream per gene.
   std::vector<std::size_t> scan, refine;
+  // Where the source holds them so: every gene's supports and level-0 band sums of the entry
+  // at fixed strides (else null, and the engine asks the source gene by gene).
+  std::vector<StridedSupports> supports;
+  std::vector<const BandSums*> level0_sums;
 };
 
 SparsePlan plan_sparse(const ExpressionSource& source, const FinestPlan& finest, const CoarsePlan& level0) {
@@ -219,6 +223,16 @@ SparsePlan plan_sparse(const ExpressionSource& source, const FinestPlan& finest,
   });
   for (std::size_t e : plan.scan)
     if (!level0.entry_exact[e]) plan.refine.push_back(e);
+  // The quads where the target has the most mass first: their bounds tend to gain the most,
+  // so a gene's bound passes the threshold after fewer quads. A gene's quads of one region
+  // are one block of memory in a region-grouped source, read in any order within it.
+  std::stable_sort(plan.refine.begin(), plan.refine.end(),
+                   [&](std::size_t a, std::size_t b) { return plan.target_sum[a] > plan.target_sum[b]; });
+  for (const std::int64_t q : plan.quads) {
+    plan.supports.push_back(source.strided_supports(q));
+    const std::span<const BandSums> all = source.band_sums_of_all_genes(0, q);
+    plan.level0_sums.push_back(all.empty() ? nullptr : all.data());
+  }
   return plan;
 }
 
@@ -273,12 +287,19 @@ class Search {
     std::sort(seeds.begin(), seeds.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
     TopK best(k);
     for (const auto& [bound, gene] : seeds) best.add(refine(gene, bound, kInfinity), gene);
+    std::vector<int> candidates;
     for (int gene = 0, s = 0; gene < genes; ++gene) {
       if (s < static_cast<int>(seeds.size()) && seeds[s].second == gene) {
         ++s;
         continue;
       }
-      if (gene == finest_.target_gene || first[gene] > best.threshold()) continue;
+      if (gene != finest_.target_gene && first[gene] <= best.threshold()) candidates.push_back(gene);
+    }
+    for (std::size_t i = 0; i < candidates.size(); ++i) {
+      const int gene = candidates[i];
+      if (first[gene] > best.threshold()) continue;
+      // Fetch the next candidate's first quads while this one is refined.
+      if (sparse_ && i + 1 < candidates.size()) prefetch_first_quads(candidates[i + 1]);
       const double error = refine(gene, first[gene], best.threshold());
       if (error <= best.threshold()) best.add(error, gene);
     }
@@ -339,13 +360,13 @@ class Search {
   // gene's support and non-zero codes of that quad.
   std::int64_t sparse_entry_error(int gene, std::size_t e) {
     const SparsePlan& p = *sparse_;
-    const std::span<const std::uint64_t> support = source_.nonzero_support(gene, p.quads[e]);
     const NonzeroCodes nz = source_.nonzero_codes(gene, p.quads[e]);
-    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + support.size_bytes() + nz.codes.size_bytes());
-    return sparse_quad_error(support.data(), nz.codes.data(), p.in_region[e].data(), p.target[e].data());
+    stats_.finest_bytes_read += static_cast<std::int64_t>(sizeof(std::uint32_t) + kSupportBytes + nz.codes.size_bytes());
+    return sparse_quad_error(support(gene, e), nz.codes.data(), p.in_region[e].data(), p.target[e].data());
   }
 
-  static constexpr std::size_t kPrefetchAhead = 3;
+  static constexpr std::size_t kPrefetchAhead = 16;
+  static constexpr std::int64_t kSupportBytes = kSupportWords * sizeof(std::uint64_t);
   template <class T>
   static void prefetch(std::span<const T> data) {
     constexpr std::size_t kLine = 64, kLines = 16;
@@ -353,18 +374,36 @@ class Search {
     for (std::size_t l = 0; l < kLines && l * kLine < data.size_bytes(); ++l) __builtin_prefetch(p + l * kLine);
   }
 
-  // A gene's level-0 band sums of one quad, from the quad-major summaries where the source
+  // The gene's support of entry e (kSupportWords words), at a fixed stride where the source
+  // holds the supports so.
+  const std::uint64_t* support(int gene, std::size_t e) const {
+    const StridedSupports& s = sparse_->supports[e];
+    return s.first ? s.first + gene * s.gene_stride_words : source_.nonzero_support(gene, sparse_->quads[e]).data();
+  }
+  void prefetch_support(int gene, std::size_t e) const {
+    const auto* p = reinterpret_cast<const char*>(support(gene, e));
+    static_assert(kSupportBytes == 128);
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+  }
+
+  void prefetch_quad(int gene, std::size_t e) {
+    prefetch_support(gene, e);
+    prefetch(source_.nonzero_codes(gene, sparse_->quads[e]).codes);
+  }
+
+  // A gene's level-0 band sums of entry e, from the quad-major summaries where the source
   // holds them: genes are refined in id order, so neighbours share cache lines there.
-  const BandSums& level0_sums(int gene, std::int64_t level0_quad) const {
-    const std::span<const BandSums> all = source_.band_sums_of_all_genes(0, level0_quad);
-    return all.empty() ? source_.band_sums(gene, 0, {level0_quad, 1})[0] : all[gene];
+  const BandSums& level0_sums(int gene, std::size_t e) const {
+    const BandSums* all = sparse_->level0_sums[e];
+    return all ? all[gene] : source_.band_sums(gene, 0, {sparse_->quads[e], 1})[0];
   }
 
   // The gene's level-0 L1 bound on entry e of the level-0 plan and its code sum over that
   // level-0 quad.
   std::pair<std::int64_t, std::int64_t> level0_entry(int gene, std::size_t e) {
     const CoarsePlan& plan = coarse_[0];
-    const BandSums& s = level0_sums(gene, sparse_->quads[e]);
+    const BandSums& s = level0_sums(gene, e);
     const std::int64_t slack = std::int64_t{kCodesPerLevel} * (plan.full() - plan.in[e]);
     std::int64_t sum = 0;
     for (int i = 0; i < kBands; ++i) sum += band_lower_bound(s.band[i], plan.target_bands[e][i], slack);
@@ -372,16 +411,11 @@ class Search {
     return {sum, std::int64_t{s.band[0]} + s.band[1] + s.band[2]};
   }
 
-  void prefetch_quad(int gene, std::int64_t level0_quad) {
-    prefetch(source_.nonzero_support(gene, level0_quad));
-    prefetch(source_.nonzero_codes(gene, level0_quad).codes);
-  }
-
   void prefetch_first_quads(int gene) {
     const SparsePlan& p = *sparse_;
     for (std::size_t i = 0; i < std::min(kPrefetchAhead, p.refine.size()); ++i) {
-      __builtin_prefetch(&level0_sums(gene, p.quads[p.refine[i]]));
-      prefetch(source_.nonzero_support(gene, p.quads[p.refine[i]]));
+      __builtin_prefetch(&level0_sums(gene, p.refine[i]));
+      prefetch_support(gene, p.refine[i]);
     }
   }
 
@@ -399,26 +433,27 @@ class Search {
     for (std::size_t i = 0; i < refine.size(); ++i) {
       const std::size_t e = refine[i];
       if (i + kPrefetchAhead < refine.size()) {
-        const std::int64_t ahead = p.quads[refine[i + kPrefetchAhead]];
+        const std::size_t ahead = refine[i + kPrefetchAhead];
         __builtin_prefetch(&level0_sums(gene, ahead));
-        if (p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, ahead));
+        if (p.inside[ahead]) prefetch_support(gene, ahead);
       }
       const auto [level0, mass] = level0_entry(gene, e);
       std::int64_t b = level0;
       if (p.inside[e]) {
-        const std::int64_t overlap = masked_sum(source_.nonzero_support(gene, p.quads[e]).data(), p.target[e].data());
+        const std::int64_t overlap = masked_sum(support(gene, e), p.target[e].data());
         b = std::max(b, p.target_sum[e] - overlap + std::abs(mass - overlap));
-        stats_.finest_bytes_read += kSupportWords * std::int64_t{sizeof(std::uint64_t)};
+        stats_.finest_bytes_read += kSupportBytes;
       }
       support_bound_[i] = b;
       bound += b - level0;
       if (static_cast<double>(bound) > threshold) return static_cast<double>(bound);
     }
     for (std::size_t i = 0; i < refine.size(); ++i) {
-      // The quads are read out of memory order: fetch the next ones' codes meanwhile.
+      // Fetch the next quads' codes (and supports not read above) meanwhile.
       if (i + kPrefetchAhead < refine.size()) {
-        prefetch(source_.nonzero_codes(gene, p.quads[refine[i + kPrefetchAhead]]).codes);
-        if (!p.inside[refine[i + kPrefetchAhead]]) prefetch(source_.nonzero_support(gene, p.quads[refine[i + kPrefetchAhead]]));
+        const std::size_t ahead = refine[i + kPrefetchAhead];
+        prefetch(source_.nonzero_codes(gene, p.quads[ahead]).codes);
+        if (!p.inside[ahead]) prefetch_support(gene, ahead);
       }
       bound += sparse_entry_error(gene, refine[i]) - support_bound_[i];
       if (static_cast<double>(bound) > threshold) break;
@@ -431,14 +466,13 @@ class Search {
   double finest_error(int gene) {
     if (sparse_) {
       ++stats_.genes_at_level[kFinestLevel];
-      const std::vector<std::int64_t>& quads = sparse_->quads;
       const std::vector<std::size_t>& scan = sparse_->scan;
       std::int64_t sum = 0;
       for (std::size_t i = 0; i < scan.size(); ++i) {
         // Fetch ahead in the order of the scan, into the next gene's first quads.
         const std::size_t ahead = i + kPrefetchAhead;
-        if (ahead < scan.size()) prefetch_quad(gene, quads[scan[ahead]]);
-        else if (gene + 1 < source_.num_genes() && ahead - scan.size() < scan.size()) prefetch_quad(gene + 1, quads[scan[ahead - scan.size()]]);
+        if (ahead < scan.size()) prefetch_quad(gene, scan[ahead]);
+        else if (gene + 1 < source_.num_genes() && ahead - scan.size() < scan.size()) prefetch_quad(gene + 1, scan[ahead - scan.size()]);
         sum += sparse_entry_error(gene, scan[i]);
       }
       return static_cast<double>(sum);

@@ -42,7 +42,7 @@ InMemorySource::InMemorySource(atlas::Atlas atlas, std::vector<GeneCounts> genes
     sparse_codes(s.codes, nonzero);
     genes_.push_back({std::move(g.name), std::move(g.finest), std::move(s), std::move(nonzero)});
   }
-  level0_.build(*this, true);
+  build_quad_major_level0(true);
 }
 
 std::span<const BandSums> InMemorySource::band_sums(int gene, int level, QuadRange r) const {

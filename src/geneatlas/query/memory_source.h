@@ -15,7 +15,7 @@ struct GeneCounts {
   std::vector<QuadCounts> finest;  // one entry per level-5 quad, quad-tree order
 };
 
-class InMemorySource final : public ExpressionSource {
+class InMemorySource final : public QuadMajorSource {
  public:
   // Computes the summaries at `summary_levels` (ascending, containing 0, each < 5).
   // Throws geneatlas::Error when a gene's data has the wrong size or a name repeats.
@@ -30,12 +30,6 @@ class InMemorySource final : public ExpressionSource {
   std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
   std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
   std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
-  std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const override {
-    return level == 0 ? level0_.bands(quad) : std::span<const BandSums>{};
-  }
-  std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
-    return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
-  }
   bool has_nonzero_codes() const override { return true; }
   NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override {
     return genes_[gene].nonzero.of(level0_quad);
@@ -54,7 +48,6 @@ class InMemorySource final : public ExpressionSource {
   atlas::Atlas atlas_;
   std::vector<Gene> genes_;
   std::vector<int> summary_levels_;
-  QuadMajorLevel0 level0_;
 };
 
 // Sections by number, each with its own source.

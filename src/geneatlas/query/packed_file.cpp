@@ -27,12 +27,15 @@ struct Header {
   char magic[8];
   std::uint32_t version, flags, num_level0_quads, num_genes, level_mask, reserved;
   std::uint64_t names_offset, names_bytes, data_offset, gene_bytes, sparse_offset, sparse_bytes;
-  std::uint64_t order_offset;
-  std::uint64_t unused[5];
+  std::uint64_t order_offset, supports_offset;
+  std::uint64_t unused[4];
 };
 static_assert(sizeof(Header) == 128);
 
 constexpr std::uint64_t round_up(std::uint64_t v, std::uint64_t to) { return (v + to - 1) / to * to; }
+
+constexpr std::uint64_t kSupportBytes = kSupportWords * sizeof(std::uint64_t);
+constexpr std::uint64_t support_bytes_per_gene(std::uint64_t num_level0_quads) { return num_level0_quads * kSupportBytes; }
 
 // Offsets inside one gene's block.
 struct Layout {
@@ -111,6 +114,10 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atla
     : file_(file), num_level0_quads_(atlas.mesh.num_quads()), order_(region_grouped_order(atlas)),
       summary_levels_(std::move(summary_levels)), with_counts_(with_counts) {
   check_summary_levels(summary_levels_, file.string());
+  for (std::size_t at = 0; at < order_.size(); ++at) {
+    const bool same_region = at > 0 && atlas.mesh.quad_regions[order_[at]] == atlas.mesh.quad_regions[order_[at - 1]];
+    group_first_.push_back(same_region ? group_first_.back() : static_cast<std::int32_t>(at));
+  }
   for (std::size_t i = 0; i < gene_names.size(); ++i) {
     if (gene_names[i].empty() || gene_names[i].find('\n') != std::string::npos)
       throw Error(fmt::format("{}: gene name {} is empty or has a line break", file.string(), i));
@@ -131,9 +138,11 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atla
   h.names_offset = sizeof(Header);
   h.names_bytes = names.size();
   h.order_offset = round_up(h.names_offset + h.names_bytes, 8);
-  h.data_offset = round_up(h.order_offset + order_.size() * sizeof(std::int32_t), 4096);
+  h.data_offset = round_up(h.order_offset + 2 * order_.size() * sizeof(std::int32_t), 4096);
   h.gene_bytes = l.gene_bytes;
-  h.sparse_offset = h.data_offset + h.num_genes * h.gene_bytes;
+  h.supports_offset = h.data_offset + h.num_genes * h.gene_bytes;
+  h.sparse_offset = h.supports_offset + h.num_genes * support_bytes_per_gene(h.num_level0_quads);
+  supports_offset_ = h.supports_offset;
   data_offset_ = h.data_offset;
   gene_bytes_ = h.gene_bytes;
   num_genes_ = h.num_genes;
@@ -144,6 +153,7 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atla
   write_all(fd_, &h, sizeof h, 0, file_);
   write_all(fd_, names.data(), names.size(), h.names_offset, file_);
   write_vector(fd_, order_, h.order_offset, file_);
+  write_vector(fd_, group_first_, h.order_offset + order_.size() * sizeof(std::int32_t), file_);
   if (::ftruncate(fd_, static_cast<off_t>(file_bytes())) != 0)
     throw Error(fmt::format("{}: cannot size the file: {}", file.string(), std::strerror(errno)));
 }
@@ -189,11 +199,17 @@ void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
   const std::uint64_t position = sparse_bytes_;
   write_all(fd_, &position, sizeof position, base + l.sparse_index, file_);
   write_vector(fd_, stored_.offsets, base + l.sparse_index + sizeof position, file_);
-  const std::uint64_t support_bytes = stored_.support.size() * sizeof(std::uint64_t);
-  write_vector(fd_, stored_.support, sparse_offset_ + position, file_);
-  write_vector(fd_, stored_.positions, sparse_offset_ + position + support_bytes, file_);
-  write_vector(fd_, stored_.codes, sparse_offset_ + position + support_bytes + stored_.positions.size() * sizeof(std::uint16_t), file_);
-  sparse_bytes_ = round_up(position + support_bytes + stored_.codes.size() * 3, 8);
+  for (std::size_t first = 0; first < order_.size();) {  // each region's supports
+    std::size_t end = first + 1;
+    while (end < order_.size() && group_first_[end] == static_cast<std::int32_t>(first)) ++end;
+    const std::uint64_t quad = first * num_genes_ + static_cast<std::uint64_t>(gene) * (end - first);
+    write_all(fd_, stored_.support.data() + first * kSupportWords, (end - first) * kSupportBytes,
+              supports_offset_ + quad * kSupportBytes, file_);
+    first = end;
+  }
+  write_vector(fd_, stored_.positions, sparse_offset_ + position, file_);
+  write_vector(fd_, stored_.codes, sparse_offset_ + position + stored_.positions.size() * sizeof(std::uint16_t), file_);
+  sparse_bytes_ = round_up(position + stored_.codes.size() * 3, 8);
   if (with_counts_) write_all(fd_, finest.data(), finest.size_bytes(), base + l.counts, file_);
 }
 
@@ -228,7 +244,9 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   with_counts_ = (h.flags & kWithCounts) != 0;
   const Layout l = layout(static_cast<int>(h.num_level0_quads), summary_levels_, with_counts_);
   if (l.gene_bytes != h.gene_bytes || h.names_offset + h.names_bytes > map_bytes_ ||
-      h.sparse_offset != h.data_offset + h.num_genes * h.gene_bytes || h.sparse_offset + h.sparse_bytes > map_bytes_)
+      h.supports_offset != h.data_offset + h.num_genes * h.gene_bytes ||
+      h.sparse_offset != h.supports_offset + h.num_genes * support_bytes_per_gene(h.num_level0_quads) ||
+      h.sparse_offset + h.sparse_bytes > map_bytes_)
     fail("truncated or inconsistent layout");
   const auto* names = reinterpret_cast<const char*>(map_ + h.names_offset);
   for (std::uint64_t at = 0; at < h.names_bytes;) {
@@ -240,13 +258,28 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   if (names_.size() != h.num_genes) fail("gene name count differs from the header");
   if (h.order_offset % 4 != 0 || h.order_offset + h.num_level0_quads * sizeof(std::int32_t) > h.data_offset)
     fail("truncated or inconsistent layout");
-  rank_.assign(h.num_level0_quads, -1);
-  for (std::uint32_t at = 0; at < h.num_level0_quads; ++at) {
-    std::int32_t quad = 0;
-    std::memcpy(&quad, map_ + h.order_offset + at * sizeof quad, sizeof quad);
-    if (quad < 0 || quad >= static_cast<std::int32_t>(h.num_level0_quads) || rank_[quad] >= 0)
-      fail("the storage order is not a permutation of the level-0 quads");
-    rank_[quad] = static_cast<std::int32_t>(at);
+  const auto n0 = static_cast<std::int32_t>(h.num_level0_quads);
+  std::vector<std::int32_t> order(n0), group_first(n0);
+  std::memcpy(order.data(), map_ + h.order_offset, n0 * sizeof(std::int32_t));
+  std::memcpy(group_first.data(), map_ + h.order_offset + n0 * sizeof(std::int32_t), n0 * sizeof(std::int32_t));
+  rank_.assign(n0, -1);
+  for (std::int32_t at = 0; at < n0; ++at) {
+    const std::int32_t quad = order[at];
+    if (quad < 0 || quad >= n0 || rank_[quad] >= 0) fail("the storage order is not a permutation of the level-0 quads");
+    rank_[quad] = at;
+    if (group_first[at] != at && (at == 0 || group_first[at] != group_first[at - 1]))
+      fail("the storage order's regions are not runs of positions");
+  }
+  // Region-major supports: those of quad q of gene g are number
+  // support_block_[q] + g * support_stride_[q] (in 128-byte supports) of the supports area.
+  support_block_.resize(n0);
+  support_stride_.resize(n0);
+  for (std::int32_t at = 0, end = 0; at < n0; at = end) {
+    while (end < n0 && group_first[end] == at) ++end;
+    for (std::int32_t p = at; p < end; ++p) {
+      support_block_[order[p]] = std::uint64_t{static_cast<std::uint32_t>(at)} * h.num_genes + (p - at);
+      support_stride_[order[p]] = static_cast<std::uint32_t>(end - at);
+    }
   }
   data_offset_ = h.data_offset;
   gene_bytes_ = h.gene_bytes;
@@ -254,8 +287,8 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   count_offset_ = l.count_offset;
   sparse_index_offset_ = l.sparse_index;
   counts_offset_ = l.counts;
+  supports_ = reinterpret_cast<const std::uint64_t*>(map_ + h.supports_offset);
   sparse_ = map_ + h.sparse_offset;
-  const std::uint64_t n0 = h.num_level0_quads;
   for (std::uint32_t g = 0; g < h.num_genes; ++g) {
     const SparseIndex index = sparse_index(static_cast<int>(g));
     std::uint64_t position = 0;
@@ -263,11 +296,10 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
     std::uint32_t first = 0, last = 0;
     std::memcpy(&first, index.offsets, sizeof first);
     std::memcpy(&last, index.offsets + n0 * sizeof(std::uint32_t), sizeof last);
-    if (first != 0 || position % 8 != 0 ||
-        position + n0 * kSupportWords * sizeof(std::uint64_t) + std::uint64_t{last} * 3 > h.sparse_bytes)
+    if (first != 0 || position % 8 != 0 || position + std::uint64_t{last} * 3 > h.sparse_bytes)
       fail(fmt::format("gene {}: sparse level-5 codes outside the file", g));
   }
-  level0_.build(*this, with_counts_);
+  build_quad_major_level0(with_counts_);
 }
 
 PackedFileSource::~PackedFileSource() { ::munmap(const_cast<std::byte*>(map_), map_bytes_); }
@@ -299,17 +331,19 @@ NonzeroCodes PackedFileSource::nonzero_codes(int gene, std::int64_t level0_quad)
   const std::uint32_t total = offsets[atlas_.mesh.num_quads()];
   const std::int32_t at = rank_[level0_quad];
   const std::uint32_t first = offsets[at], count = offsets[at + 1] - first;
-  const std::byte* data = sparse_ + *reinterpret_cast<const std::uint64_t*>(index.position) +
-                          atlas_.mesh.num_quads() * std::size_t{kSupportWords} * sizeof(std::uint64_t);
+  const std::byte* data = sparse_ + *reinterpret_cast<const std::uint64_t*>(index.position);
   const auto* positions = reinterpret_cast<const std::uint16_t*>(data);
   const auto* codes = reinterpret_cast<const std::uint8_t*>(data + total * sizeof(std::uint16_t));
   return {{positions + first, count}, {codes + first, count}};
 }
 
+StridedSupports PackedFileSource::strided_supports(std::int64_t level0_quad) const {
+  return {supports_ + support_block_[level0_quad] * kSupportWords, std::int64_t{support_stride_[level0_quad]} * kSupportWords};
+}
+
 std::span<const std::uint64_t> PackedFileSource::nonzero_support(int gene, std::int64_t level0_quad) const {
-  const auto* support = reinterpret_cast<const std::uint64_t*>(
-      sparse_ + *reinterpret_cast<const std::uint64_t*>(sparse_index(gene).position));
-  return {support + std::int64_t{rank_[level0_quad]} * kSupportWords, static_cast<std::size_t>(kSupportWords)};
+  const StridedSupports all = strided_supports(level0_quad);
+  return {all.first + gene * all.gene_stride_words, static_cast<std::size_t>(kSupportWords)};
 }
 
 std::span<const std::uint8_t> PackedFileSource::finest_codes(int gene, QuadRange r) const {

@@ -5,18 +5,20 @@
 //   header (128 bytes): magic "GAQPACK4", u32 version = 4, u32 flags (1 = with counts),
 //     u32 level-0 quads, u32 genes, u32 summary level mask, u32 0, u64 names offset,
 //     u64 names bytes, u64 data offset, u64 bytes per gene, u64 sparse offset,
-//     u64 sparse bytes, u64 storage order offset, then zeros
+//     u64 sparse bytes, u64 storage order offset, u64 supports offset, then zeros
 //   gene names, each ended by '\n', ascending
-//   the storage order: u32 per level-0 quad, the quad stored at each position
-//     (region_grouped_order: each region's quads consecutive)
+//   the storage order (region_grouped_order): u32 per position, the level-0 quad stored
+//     there; then u32 per position, the first position of its region (regions are runs)
 //   per gene, at data offset + gene * bytes per gene (64-byte aligned): band sums
 //     (3 x u32 per quad) of each summary level ascending; with counts, count sums
 //     (4 x u32 per quad) of each summary level; the sparse index (u64 position of the
-//     gene's sparse block, u32 offset of each level-0 quad's codes, in storage order, and
-//     the total); with counts, level-5 counts (4 x u16 per quad, high medium low none)
-//   the sparse blocks, at sparse offset + position: the support bitmaps of the level-0
-//     quads (128 bytes each), the u16 positions and the u8 codes of the non-zero level-5
-//     codes, all in storage order
+//     gene's codes, u32 offset of each level-0 quad's codes, in storage order, and the
+//     total); with counts, level-5 counts (4 x u16 per quad, high medium low none)
+//   the supports (one bit per level-5 quad, set where the code is non-zero; 128 bytes per
+//     level-0 quad), region-major: for each region, for each gene, its quads of the region
+//     in storage order, so the search's candidates are one forward stream of the file
+//   the codes, at sparse offset + position: each gene's u16 positions and u8 codes of its
+//     non-zero level-5 codes, in storage order
 #include <array>
 #include <cstddef>
 #include <filesystem>
@@ -50,16 +52,18 @@ class PackedFileWriter {
   std::filesystem::path file_;
   int fd_ = -1;
   int num_level0_quads_;
-  std::vector<std::int32_t> order_;  // storage position -> level-0 quad
+  std::vector<std::int32_t> order_;        // storage position -> level-0 quad
+  std::vector<std::int32_t> group_first_;  // storage position -> first position of its region
   std::vector<int> summary_levels_;
   bool with_counts_;
-  std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0, sparse_offset_ = 0, sparse_bytes_ = 0;
+  std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0, supports_offset_ = 0, sparse_offset_ = 0,
+                sparse_bytes_ = 0;
   std::array<std::byte, 128> header_{};
   GeneSummaries summaries_;  // reused from gene to gene
   SparseCodes sparse_, stored_;  // quad order, storage order
 };
 
-class PackedFileSource final : public ExpressionSource {
+class PackedFileSource final : public QuadMajorSource {
  public:
   // Maps `file`; throws geneatlas::Error when it is not a packed expression file, is
   // truncated, or has a level-0 quad count other than the atlas's. Without counts in the
@@ -77,15 +81,10 @@ class PackedFileSource final : public ExpressionSource {
   std::span<const CountSums> count_sums(int gene, int level, QuadRange range) const override;
   std::span<const std::uint8_t> finest_codes(int gene, QuadRange range) const override;
   std::span<const QuadCounts> finest_counts(int gene, QuadRange range) const override;
-  std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const override {
-    return level == 0 ? level0_.bands(quad) : std::span<const BandSums>{};
-  }
-  std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
-    return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
-  }
   bool has_nonzero_codes() const override { return true; }
   NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const override;
   std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const override;
+  StridedSupports strided_supports(std::int64_t level0_quad) const override;
   std::int64_t level0_storage_rank(std::int64_t level0_quad) const override { return rank_[level0_quad]; }
 
  private:
@@ -104,11 +103,13 @@ class PackedFileSource final : public ExpressionSource {
   std::vector<std::string> names_;
   std::vector<int> summary_levels_;
   std::vector<std::int32_t> rank_;  // level-0 quad -> storage position
-  QuadMajorLevel0 level0_;
+  std::vector<std::uint64_t> support_block_;   // see nonzero_support
+  std::vector<std::uint32_t> support_stride_;
   bool with_counts_ = false;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0;
   std::vector<std::uint64_t> band_offset_, count_offset_;  // per level 0..4, in a gene block
   std::uint64_t sparse_index_offset_ = 0, counts_offset_ = 0;
+  const std::uint64_t* supports_ = nullptr;
   const std::byte* sparse_ = nullptr;
   mutable std::vector<std::uint8_t> codes_buffer_;  // finest_codes decodes into it
 };

@@ -91,6 +91,12 @@ struct SparseCodes {
 };
 void sparse_codes(std::span<const std::uint8_t> finest_codes, SparseCodes& out);
 
+// The supports of one level-0 quad of every gene, at a fixed stride.
+struct StridedSupports {
+  const std::uint64_t* first = nullptr;
+  std::int64_t gene_stride_words = 0;
+};
+
 // A run of quads [first, first + count) at one level.
 struct QuadRange {
   std::int64_t first = 0;
@@ -122,7 +128,8 @@ class ExpressionSource {
 
   // Optional, for the first pass over all genes: the level-`level` band (count) sums of
   // every gene at one quad, indexed by gene id, where the source holds that level in memory
-  // quad by quad; an empty span where it does not (the engine then reads gene by gene).
+  // quad by quad (valid as long as the source); an empty span where it does not (the engine
+  // then reads gene by gene).
   virtual std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const;
   virtual std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const;
   // Optional: a gene's level-5 codes of one level-0 quad without the zeros (same values as
@@ -132,6 +139,10 @@ class ExpressionSource {
   virtual NonzeroCodes nonzero_codes(int gene, std::int64_t level0_quad) const;
   // The same quad's support (kSupportWords words, SparseCodes::support), without the codes.
   virtual std::span<const std::uint64_t> nonzero_support(int gene, std::int64_t level0_quad) const;
+  // Optional: where the source holds the supports of one level-0 quad of every gene at a
+  // fixed stride (valid as long as the source): gene g's is at first + g * gene_stride_words.
+  // Default: none (first = nullptr); the engine then calls nonzero_support.
+  virtual StridedSupports strided_supports(std::int64_t /*level0_quad*/) const { return {}; }
 
   // Optional: where the source keeps level-0 quad `level0_quad` among a gene's level-0 quads
   // (0 .. num_level0_quads() - 1, a permutation). The search reads a gene's quads in this
@@ -165,6 +176,25 @@ class QuadMajorLevel0 {
   std::size_t genes_ = 0;
   std::vector<BandSums> bands_;
   std::vector<CountSums> counts_;
+};
+
+// A source that holds its level-0 summaries quad-major in memory and answers the engine's
+// first pass from them. An implementation calls build_quad_major_level0() once its per-gene
+// accessors work.
+class QuadMajorSource : public ExpressionSource {
+ public:
+  std::span<const BandSums> band_sums_of_all_genes(int level, std::int64_t quad) const override {
+    return level == 0 ? level0_.bands(quad) : std::span<const BandSums>{};
+  }
+  std::span<const CountSums> count_sums_of_all_genes(int level, std::int64_t quad) const override {
+    return level == 0 ? level0_.counts(quad) : std::span<const CountSums>{};
+  }
+
+ protected:
+  void build_quad_major_level0(bool with_counts) { level0_.build(*this, with_counts); }
+
+ private:
+  QuadMajorLevel0 level0_;
 };
 
 // Summaries of one gene computed from its level-5 data, for implementations and tests:

@@ -203,15 +203,25 @@ namespace {
 TEST(MaskedSum, MatchesAPlainLoopOverTheSetBits) {
   std::mt19937 rng(5);
   std::array<std::uint8_t, kFinestPerLevel0> target{};
-  std::array<std::uint64_t, kSupportWords> support{};
+  constexpr int kGenes = 7;  // supports summed against one target at once (masked_sums)
+  std::array<std::array<std::uint64_t, kSupportWords>, kGenes> supports{};
   for (int trial = 0; trial < 200; ++trial) {
     for (auto& t : target) t = static_cast<std::uint8_t>(rng());
-    for (auto& w : support) w = trial == 0 ? ~std::uint64_t{0} : trial == 1 ? 0 : (std::uint64_t{rng()} << 32 | rng()) & (std::uint64_t{rng()} << 32 | rng());
-    std::int64_t expected = 0;
-    for (int q = 0; q < kFinestPerLevel0; ++q)
-      if ((support[q / 64] >> (q % 64)) & 1) expected += target[q];
-    EXPECT_EQ(masked_sum(support.data(), target.data()), expected);
-    EXPECT_EQ(masked_sum_portable(support.data(), target.data()), expected);
+    std::array<const std::uint64_t*, kGenes> pointers{};
+    std::array<std::int64_t, kGenes> expected{}, together{};
+    for (int g = 0; g < kGenes; ++g) {
+      std::array<std::uint64_t, kSupportWords>& support = supports[g];
+      for (auto& w : support)
+        w = trial == 0 ? ~std::uint64_t{0} : trial == 1 ? 0 : (std::uint64_t{rng()} << 32 | rng()) & (std::uint64_t{rng()} << 32 | rng());
+      for (int q = 0; q < kFinestPerLevel0; ++q)
+        if ((support[q / 64] >> (q % 64)) & 1) expected[g] += target[q];
+      EXPECT_EQ(masked_sum(support.data(), target.data()), expected[g]);
+      EXPECT_EQ(masked_sum_portable(support.data(), target.data()), expected[g]);
+      pointers[g] = support.data();
+    }
+    const int n = trial % (kGenes + 1);
+    masked_sums(pointers.data(), n, target.data(), together.data());
+    for (int g = 0; g < n; ++g) EXPECT_EQ(together[g], expected[g]);
   }
 }
 

@@ -295,7 +295,10 @@ class Search {
       }
       if (gene != finest_.target_gene && first[gene] <= best.threshold()) candidates.push_back(gene);
     }
-    for (std::size_t i = 0; i < candidates.size(); ++i) {
+    // A gene target's candidates go straight to level 5: in batches.
+    const bool batched = sparse_ && coarse_.size() == 1 && !final_at_summary_;
+    for (std::size_t i = 0; batched && i < candidates.size();) i = refine_batch(candidates, i, first, best);
+    for (std::size_t i = 0; !batched && i < candidates.size(); ++i) {
       const int gene = candidates[i];
       if (first[gene] > best.threshold()) continue;
       // Fetch the next candidate's first quads while this one is refined.
@@ -448,6 +451,14 @@ class Search {
       bound += b - level0;
       if (static_cast<double>(bound) > threshold) return static_cast<double>(bound);
     }
+    return level5_pass(gene, bound, support_bound_.data(), threshold);
+  }
+
+  // The rest of sparse_error: from a bound that adds up the quads' bounds `quad_bounds`
+  // (in the order of the plan's refine list), each quad's level-5 error in its place.
+  double level5_pass(int gene, std::int64_t bound, const std::int64_t* quad_bounds, double threshold) {
+    const SparsePlan& p = *sparse_;
+    const std::vector<std::size_t>& refine = p.refine;
     for (std::size_t i = 0; i < refine.size(); ++i) {
       // Fetch the next quads' codes (and supports not read above) meanwhile.
       if (i + kPrefetchAhead < refine.size()) {
@@ -455,10 +466,67 @@ class Search {
         prefetch(source_.nonzero_codes(gene, p.quads[ahead]).codes);
         if (!p.inside[ahead]) prefetch_support(gene, ahead);
       }
-      bound += sparse_entry_error(gene, refine[i]) - support_bound_[i];
+      bound += sparse_entry_error(gene, refine[i]) - quad_bounds[i];
       if (static_cast<double>(bound) > threshold) break;
     }
     return static_cast<double>(bound);
+  }
+
+  // Refines the candidates from candidates[next] on whose level-0 bound does not exceed the
+  // threshold, up to kBatch of them, together: quad by quad, each quad's support bound for
+  // every gene of the batch still at or below the threshold, so that the quad's target is
+  // loaded once for all (masked_sums); then the level-5 pass of those left. The same bounds
+  // in the same order as sparse_error, for a gene target (no finer summary levels). Returns
+  // the index of the first candidate not taken.
+  std::size_t refine_batch(const std::vector<int>& candidates, std::size_t next, const std::vector<double>& first,
+                           TopK& best) {
+    const SparsePlan& p = *sparse_;
+    const std::vector<std::size_t>& refine = p.refine;
+    const double threshold = best.threshold();
+    batch_.clear();
+    for (; next < candidates.size() && batch_.size() < kBatch; ++next)
+      if (first[candidates[next]] <= threshold) batch_.push_back(candidates[next]);
+    const std::size_t n = batch_.size(), m = refine.size();
+    batch_bound_.resize(n);
+    batch_quad_bounds_.assign(n * m, 0);
+    active_.resize(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      ++stats_.genes_at_level[kFinestLevel];
+      batch_bound_[j] = static_cast<std::int64_t>(first[batch_[j]]);
+      active_[j] = j;
+    }
+    for (std::size_t r = 0; r < m && !active_.empty(); ++r) {
+      const std::size_t e = refine[r];
+      if (r + 1 < m)
+        for (std::size_t j : active_) {
+          __builtin_prefetch(&level0_sums(batch_[j], refine[r + 1]));
+          if (p.inside[refine[r + 1]]) prefetch_support(batch_[j], refine[r + 1]);
+        }
+      if (p.inside[e]) {
+        batch_supports_.clear();
+        for (std::size_t j : active_) batch_supports_.push_back(support(batch_[j], e));
+        batch_overlaps_.resize(active_.size());
+        masked_sums(batch_supports_.data(), active_.size(), p.target[e].data(), batch_overlaps_.data());
+        stats_.finest_bytes_read += kSupportBytes * static_cast<std::int64_t>(active_.size());
+      }
+      std::size_t kept = 0;
+      for (std::size_t k = 0; k < active_.size(); ++k) {
+        const std::size_t j = active_[k];
+        const auto [level0, mass] = level0_entry(batch_[j], e);
+        std::int64_t b = level0;
+        if (p.inside[e])
+          b = std::max(b, p.target_sum[e] - batch_overlaps_[k] + std::abs(mass - batch_overlaps_[k]));
+        batch_quad_bounds_[j * m + r] = b;
+        batch_bound_[j] += b - level0;
+        if (static_cast<double>(batch_bound_[j]) <= threshold) active_[kept++] = j;
+      }
+      active_.resize(kept);
+    }
+    for (std::size_t j : active_) {
+      const double error = level5_pass(batch_[j], batch_bound_[j], &batch_quad_bounds_[j * m], best.threshold());
+      if (error <= best.threshold()) best.add(error, batch_[j]);
+    }
+    return next;
   }
 
   // The level-5 error: L1 in codes (an integer), or chi-squared. The one definition both
@@ -586,6 +654,11 @@ class Search {
   std::optional<SparsePlan> sparse_;
   bool final_at_summary_ = false;
   std::vector<std::int64_t> support_bound_;  // sparse_error's per-quad bounds
+  static constexpr std::size_t kBatch = 32;  // refine_batch's genes and its buffers:
+  std::vector<int> batch_;
+  std::vector<std::int64_t> batch_bound_, batch_quad_bounds_, batch_overlaps_;
+  std::vector<std::size_t> active_;
+  std::vector<const std::uint64_t*> batch_supports_;
 };
 
 }  // namespace

@@ -57,6 +57,33 @@ std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target
   return masked_sum_portable(support, target);
 }
 
+namespace {
+
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx512f,avx512bw"))) void masked_sums_avx512(const std::uint64_t* const* supports, std::size_t n,
+                                                                   const std::uint8_t* target, std::int64_t* out) {
+  __m512i t[kSupportWords];
+  for (int w = 0; w < kSupportWords; ++w) t[w] = _mm512_loadu_si512(target + 64 * w);
+  for (std::size_t j = 0; j < n; ++j) {
+    const std::uint64_t* support = supports[j];
+    __m512i acc = _mm512_setzero_si512();
+    for (int w = 0; w < kSupportWords; ++w)
+      acc = _mm512_add_epi64(acc, _mm512_sad_epu8(_mm512_maskz_mov_epi8(support[w], t[w]), _mm512_setzero_si512()));
+    out[j] = _mm512_reduce_add_epi64(acc);
+  }
+}
+#endif
+
+}  // namespace
+
+void masked_sums(const std::uint64_t* const* supports, std::size_t n, const std::uint8_t* target, std::int64_t* out) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  static const bool avx512 = __builtin_cpu_supports("avx512bw");
+  if (avx512) return masked_sums_avx512(supports, n, target, out);
+#endif
+  for (std::size_t j = 0; j < n; ++j) out[j] = masked_sum_portable(supports[j], target);
+}
+
 std::int64_t masked_sum_portable(const std::uint64_t* support, const std::uint8_t* target) {
   std::int64_t sum = 0;
   for (int w = 0; w < kSupportWords; ++w)

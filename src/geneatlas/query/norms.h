@@ -33,6 +33,10 @@ void add_band_lower_bounds(const std::uint32_t* sums, std::size_t genes, const s
 // sum over the non-zero quads of a gene in one level-0 quad (SparseCodes::support).
 std::int64_t masked_sum(const std::uint64_t* support, const std::uint8_t* target);
 
+// out[j] = masked_sum(supports[j], target) for j < n: one target against many genes' supports
+// (the target is loaded once; AVX-512: held in registers).
+void masked_sums(const std::uint64_t* const* supports, std::size_t n, const std::uint8_t* target, std::int64_t* out);
+
 // sum over the level-5 quads q of one level-0 quad with bit q of `region` set of |a_q - t_q|,
 // where a_q is the gene's code (`codes` holds its non-zero codes in the order of the set bits
 // of `support`, SparseCodes) and t_q = target[q]: the level-5 L1 error of the quad in codes.

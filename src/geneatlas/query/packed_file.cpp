@@ -114,10 +114,6 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atla
     : file_(file), num_level0_quads_(atlas.mesh.num_quads()), order_(region_grouped_order(atlas)),
       summary_levels_(std::move(summary_levels)), with_counts_(with_counts) {
   check_summary_levels(summary_levels_, file.string());
-  for (std::size_t at = 0; at < order_.size(); ++at) {
-    const bool same_region = at > 0 && atlas.mesh.quad_regions[order_[at]] == atlas.mesh.quad_regions[order_[at - 1]];
-    group_first_.push_back(same_region ? group_first_.back() : static_cast<std::int32_t>(at));
-  }
   for (std::size_t i = 0; i < gene_names.size(); ++i) {
     if (gene_names[i].empty() || gene_names[i].find('\n') != std::string::npos)
       throw Error(fmt::format("{}: gene name {} is empty or has a line break", file.string(), i));
@@ -138,7 +134,7 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atla
   h.names_offset = sizeof(Header);
   h.names_bytes = names.size();
   h.order_offset = round_up(h.names_offset + h.names_bytes, 8);
-  h.data_offset = round_up(h.order_offset + 2 * order_.size() * sizeof(std::int32_t), 4096);
+  h.data_offset = round_up(h.order_offset + order_.size() * sizeof(std::int32_t), 4096);
   h.gene_bytes = l.gene_bytes;
   h.supports_offset = h.data_offset + h.num_genes * h.gene_bytes;
   h.sparse_offset = h.supports_offset + h.num_genes * support_bytes_per_gene(h.num_level0_quads);
@@ -153,7 +149,6 @@ PackedFileWriter::PackedFileWriter(const std::filesystem::path& file, const atla
   write_all(fd_, &h, sizeof h, 0, file_);
   write_all(fd_, names.data(), names.size(), h.names_offset, file_);
   write_vector(fd_, order_, h.order_offset, file_);
-  write_vector(fd_, group_first_, h.order_offset + order_.size() * sizeof(std::int32_t), file_);
   if (::ftruncate(fd_, static_cast<off_t>(file_bytes())) != 0)
     throw Error(fmt::format("{}: cannot size the file: {}", file.string(), std::strerror(errno)));
 }
@@ -199,14 +194,9 @@ void PackedFileWriter::write(int gene, std::span<const QuadCounts> finest) {
   const std::uint64_t position = sparse_bytes_;
   write_all(fd_, &position, sizeof position, base + l.sparse_index, file_);
   write_vector(fd_, stored_.offsets, base + l.sparse_index + sizeof position, file_);
-  for (std::size_t first = 0; first < order_.size();) {  // each region's supports
-    std::size_t end = first + 1;
-    while (end < order_.size() && group_first_[end] == static_cast<std::int32_t>(first)) ++end;
-    const std::uint64_t quad = first * num_genes_ + static_cast<std::uint64_t>(gene) * (end - first);
-    write_all(fd_, stored_.support.data() + first * kSupportWords, (end - first) * kSupportBytes,
-              supports_offset_ + quad * kSupportBytes, file_);
-    first = end;
-  }
+  for (std::size_t at = 0; at < order_.size(); ++at)  // quad-major: after the other genes' of this quad
+    write_all(fd_, stored_.support.data() + at * kSupportWords, kSupportBytes,
+              supports_offset_ + (at * num_genes_ + static_cast<std::uint64_t>(gene)) * kSupportBytes, file_);
   write_vector(fd_, stored_.positions, sparse_offset_ + position, file_);
   write_vector(fd_, stored_.codes, sparse_offset_ + position + stored_.positions.size() * sizeof(std::uint16_t), file_);
   sparse_bytes_ = round_up(position + stored_.codes.size() * 3, 8);
@@ -259,27 +249,13 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
   if (h.order_offset % 4 != 0 || h.order_offset + h.num_level0_quads * sizeof(std::int32_t) > h.data_offset)
     fail("truncated or inconsistent layout");
   const auto n0 = static_cast<std::int32_t>(h.num_level0_quads);
-  std::vector<std::int32_t> order(n0), group_first(n0);
+  std::vector<std::int32_t> order(n0);
   std::memcpy(order.data(), map_ + h.order_offset, n0 * sizeof(std::int32_t));
-  std::memcpy(group_first.data(), map_ + h.order_offset + n0 * sizeof(std::int32_t), n0 * sizeof(std::int32_t));
   rank_.assign(n0, -1);
   for (std::int32_t at = 0; at < n0; ++at) {
     const std::int32_t quad = order[at];
     if (quad < 0 || quad >= n0 || rank_[quad] >= 0) fail("the storage order is not a permutation of the level-0 quads");
     rank_[quad] = at;
-    if (group_first[at] != at && (at == 0 || group_first[at] != group_first[at - 1]))
-      fail("the storage order's regions are not runs of positions");
-  }
-  // Region-major supports: those of quad q of gene g are number
-  // support_block_[q] + g * support_stride_[q] (in 128-byte supports) of the supports area.
-  support_block_.resize(n0);
-  support_stride_.resize(n0);
-  for (std::int32_t at = 0, end = 0; at < n0; at = end) {
-    while (end < n0 && group_first[end] == at) ++end;
-    for (std::int32_t p = at; p < end; ++p) {
-      support_block_[order[p]] = std::uint64_t{static_cast<std::uint32_t>(at)} * h.num_genes + (p - at);
-      support_stride_[order[p]] = static_cast<std::uint32_t>(end - at);
-    }
   }
   data_offset_ = h.data_offset;
   gene_bytes_ = h.gene_bytes;
@@ -338,7 +314,7 @@ NonzeroCodes PackedFileSource::nonzero_codes(int gene, std::int64_t level0_quad)
 }
 
 StridedSupports PackedFileSource::strided_supports(std::int64_t level0_quad) const {
-  return {supports_ + support_block_[level0_quad] * kSupportWords, std::int64_t{support_stride_[level0_quad]} * kSupportWords};
+  return {supports_ + std::int64_t{rank_[level0_quad]} * num_genes() * kSupportWords, kSupportWords};
 }
 
 std::span<const std::uint64_t> PackedFileSource::nonzero_support(int gene, std::int64_t level0_quad) const {

@@ -7,16 +7,15 @@
 //     u64 names bytes, u64 data offset, u64 bytes per gene, u64 sparse offset,
 //     u64 sparse bytes, u64 storage order offset, u64 supports offset, then zeros
 //   gene names, each ended by '\n', ascending
-//   the storage order (region_grouped_order): u32 per position, the level-0 quad stored
-//     there; then u32 per position, the first position of its region (regions are runs)
+//   the storage order (region_grouped_order): u32 per position, the level-0 quad stored there
 //   per gene, at data offset + gene * bytes per gene (64-byte aligned): band sums
 //     (3 x u32 per quad) of each summary level ascending; with counts, count sums
 //     (4 x u32 per quad) of each summary level; the sparse index (u64 position of the
 //     gene's codes, u32 offset of each level-0 quad's codes, in storage order, and the
 //     total); with counts, level-5 counts (4 x u16 per quad, high medium low none)
 //   the supports (one bit per level-5 quad, set where the code is non-zero; 128 bytes per
-//     level-0 quad), region-major: for each region, for each gene, its quads of the region
-//     in storage order, so the search's candidates are one forward stream of the file
+//     level-0 quad), quad-major: for each level-0 quad in storage order, every gene's, so
+//     that the search, refining genes in id order a quad at a time, reads forward streams
 //   the codes, at sparse offset + position: each gene's u16 positions and u8 codes of its
 //     non-zero level-5 codes, in storage order
 #include <array>
@@ -52,8 +51,7 @@ class PackedFileWriter {
   std::filesystem::path file_;
   int fd_ = -1;
   int num_level0_quads_;
-  std::vector<std::int32_t> order_;        // storage position -> level-0 quad
-  std::vector<std::int32_t> group_first_;  // storage position -> first position of its region
+  std::vector<std::int32_t> order_;  // storage position -> level-0 quad
   std::vector<int> summary_levels_;
   bool with_counts_;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0, num_genes_ = 0, supports_offset_ = 0, sparse_offset_ = 0,
@@ -103,8 +101,6 @@ class PackedFileSource final : public QuadMajorSource {
   std::vector<std::string> names_;
   std::vector<int> summary_levels_;
   std::vector<std::int32_t> rank_;  // level-0 quad -> storage position
-  std::vector<std::uint64_t> support_block_;   // see nonzero_support
-  std::vector<std::uint32_t> support_stride_;
   bool with_counts_ = false;
   std::uint64_t data_offset_ = 0, gene_bytes_ = 0;
   std::vector<std::uint64_t> band_offset_, count_offset_;  // per level 0..4, in a gene block

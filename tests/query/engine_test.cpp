@@ -276,6 +276,72 @@ class ReverseStorageOrder final : public ExpressionSource {
   const ExpressionSource& s_;
 };
 
+// The same data with every gene's supports of one level-0 quad in a row (as the packed file
+// keeps them), so the engine refines a gene target's candidates in batches.
+class StridedSupportsCopy final : public ExpressionSource {
+ public:
+  explicit StridedSupportsCopy(const ExpressionSource& s) : s_(s) {
+    const int n0 = s.num_level0_quads(), genes = s.num_genes();
+    supports_.resize(std::size_t(n0) * genes * kSupportWords);
+    for (int q = 0; q < n0; ++q)
+      for (int g = 0; g < genes; ++g) {
+        const auto support = s.nonzero_support(g, q);
+        std::copy(support.begin(), support.end(), supports_.begin() + (std::size_t(q) * genes + g) * kSupportWords);
+      }
+  }
+  const atlas::Atlas& atlas() const override { return s_.atlas(); }
+  int num_genes() const override { return s_.num_genes(); }
+  const std::string& gene_name(int g) const override { return s_.gene_name(g); }
+  std::span<const int> summary_levels() const override { return s_.summary_levels(); }
+  std::span<const BandSums> band_sums(int g, int l, QuadRange r) const override { return s_.band_sums(g, l, r); }
+  std::span<const CountSums> count_sums(int g, int l, QuadRange r) const override { return s_.count_sums(g, l, r); }
+  std::span<const std::uint8_t> finest_codes(int g, QuadRange r) const override { return s_.finest_codes(g, r); }
+  std::span<const QuadCounts> finest_counts(int g, QuadRange r) const override { return s_.finest_counts(g, r); }
+  std::span<const BandSums> band_sums_of_all_genes(int l, std::int64_t q) const override { return s_.band_sums_of_all_genes(l, q); }
+  std::span<const CountSums> count_sums_of_all_genes(int l, std::int64_t q) const override { return s_.count_sums_of_all_genes(l, q); }
+  bool has_nonzero_codes() const override { return true; }
+  NonzeroCodes nonzero_codes(int g, std::int64_t q) const override { return s_.nonzero_codes(g, q); }
+  std::span<const std::uint64_t> nonzero_support(int g, std::int64_t q) const override {
+    return std::span(supports_).subspan((std::size_t(q) * num_genes() + g) * kSupportWords, kSupportWords);
+  }
+  StridedSupports strided_supports(std::int64_t q) const override {
+    return {supports_.data() + std::size_t(q) * num_genes() * kSupportWords, kSupportWords};
+  }
+
+ private:
+  const ExpressionSource& s_;
+  std::vector<std::uint64_t> supports_;
+};
+
+// More genes than one batch, so that several batches run and the threshold falls between them.
+TEST(RunQuery, GeneTargetsRefinedInBatchesEqualTheFullScan) {
+  std::mt19937 rng(77);
+  const atlas::Atlas atlas = test::strip_atlas({0, 1, 0});
+  const std::vector<GeneCounts> genes = test::adversarial_genes(3, 150, rng);
+  const InMemorySource source(atlas, genes, {0});
+  const StridedSupportsCopy strided(source);
+  int pruned = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    Query q;
+    q.top_k = std::uniform_int_distribution<int>(1, 40)(rng);
+    if (trial % 3 != 2) q.regions.push_back(trial % 3 == 0 ? "R0" : "R1");
+    if (trial % 3 != 0) q.painted.push_back(random_set(rng, 3));
+    q.target = GeneTarget{genes[rng() % genes.size()].name};
+    q.exhaustive = true;
+    QueryResult full;
+    try {
+      full = run_query(source, q);
+    } catch (const Error&) {  // a painted set outside the named region
+      continue;
+    }
+    q.exhaustive = false;
+    const QueryResult batched = run_query(strided, q);
+    ASSERT_EQ(answer(batched), answer(full)) << "trial " << trial;
+    pruned += batched.stats.genes_at_level[5] < full.stats.genes_at_level[5];
+  }
+  EXPECT_GT(pruned, 50);
+}
+
 TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
   std::mt19937 rng(2026);
   const Level levels[] = {Level::none, Level::low, Level::medium, Level::high};
@@ -293,6 +359,7 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
     const InMemorySource source(atlas, genes, summary_levels);
     const PerGeneOnly per_gene(source);
     const ReverseStorageOrder reversed(source);
+    const StridedSupportsCopy strided(source);
     for (int trial = 0; trial < 100; ++trial) {
       Query q;
       q.norm = rng() % 2 ? Norm::l1 : Norm::chi2;
@@ -344,6 +411,9 @@ TEST(RunQuery, MultiresolutionEqualsFullScanAndReferenceOnRandomQueries) {
         const QueryResult gene_by_gene = run_query(per_gene, q);
         ASSERT_EQ(answer(gene_by_gene), answer(full)) << "dataset " << dataset << " trial " << trial;
         EXPECT_EQ(gene_by_gene.stats.genes_at_level[0], multi.stats.genes_at_level[0]);
+      }
+      if (trial % 4 == 2 || std::holds_alternative<GeneTarget>(q.target)) {
+        ASSERT_EQ(answer(run_query(strided, q)), answer(full)) << "dataset " << dataset << " trial " << trial;
       }
       if (trial % 4 == 1) {
         ASSERT_EQ(answer(run_query(reversed, q)), answer(full)) << "dataset " << dataset << " trial " << trial;

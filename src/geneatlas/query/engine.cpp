@@ -295,8 +295,11 @@ class Search {
       }
       if (gene != finest_.target_gene && first[gene] <= best.threshold()) candidates.push_back(gene);
     }
-    // A gene target's candidates go straight to level 5: in batches.
-    const bool batched = sparse_ && coarse_.size() == 1 && !final_at_summary_;
+    // A gene target's candidates go straight to level 5: in batches, where the source holds
+    // the supports at fixed strides (refine_batch keeps pointers to many genes' at once).
+    const bool batched = sparse_ && coarse_.size() == 1 && !final_at_summary_ &&
+                         std::all_of(sparse_->supports.begin(), sparse_->supports.end(),
+                                     [](const StridedSupports& s) { return s.first != nullptr; });
     for (std::size_t i = 0; batched && i < candidates.size();) i = refine_batch(candidates, i, first, best);
     for (std::size_t i = 0; !batched && i < candidates.size(); ++i) {
       const int gene = candidates[i];

@@ -498,12 +498,17 @@ class Search {
       batch_bound_[j] = static_cast<std::int64_t>(first[batch_[j]]);
       active_[j] = j;
     }
-    for (std::size_t r = 0; r < m && !active_.empty(); ++r) {
-      const std::size_t e = refine[r];
-      if (r + 1 < m)
+    if (quad_order_.size() != m) {
+      quad_order_.resize(m);
+      std::iota(quad_order_.begin(), quad_order_.end(), std::size_t{0});
+      quad_gain_.assign(m, 0);
+    }
+    for (std::size_t step = 0; step < m && !active_.empty(); ++step) {
+      const std::size_t r = quad_order_[step], e = refine[r];
+      if (step + 1 < m)
         for (std::size_t j : active_) {
-          __builtin_prefetch(&level0_sums(batch_[j], refine[r + 1]));
-          if (p.inside[refine[r + 1]]) prefetch_support(batch_[j], refine[r + 1]);
+          __builtin_prefetch(&level0_sums(batch_[j], refine[quad_order_[step + 1]]));
+          if (p.inside[refine[quad_order_[step + 1]]]) prefetch_support(batch_[j], refine[quad_order_[step + 1]]);
         }
       if (p.inside[e]) {
         batch_supports_.clear();
@@ -521,6 +526,7 @@ class Search {
           b = std::max(b, p.target_sum[e] - batch_overlaps_[k] + std::abs(mass - batch_overlaps_[k]));
         batch_quad_bounds_[j * m + r] = b;
         batch_bound_[j] += b - level0;
+        quad_gain_[r] += b - level0;
         if (static_cast<double>(batch_bound_[j]) <= threshold) active_[kept++] = j;
       }
       active_.resize(kept);
@@ -529,6 +535,11 @@ class Search {
       const double error = level5_pass(batch_[j], batch_bound_[j], &batch_quad_bounds_[j * m], best.threshold());
       if (error <= best.threshold()) best.add(error, batch_[j]);
     }
+    // The quads whose support bounds have added the most so far go first in later batches:
+    // the genes then pass the threshold after fewer quads. Any order gives the same bounds.
+    if (++batches_ % kReorderEvery == 0)
+      std::stable_sort(quad_order_.begin(), quad_order_.end(),
+                       [&](std::size_t a, std::size_t b) { return quad_gain_[a] > quad_gain_[b]; });
     return next;
   }
 
@@ -662,6 +673,10 @@ class Search {
   std::vector<std::int64_t> batch_bound_, batch_quad_bounds_, batch_overlaps_;
   std::vector<std::size_t> active_;
   std::vector<const std::uint64_t*> batch_supports_;
+  std::vector<std::size_t> quad_order_;  // refine_batch's order of the refine list
+  std::vector<std::int64_t> quad_gain_;  // what each quad's support bound has added in all
+  static constexpr int kReorderEvery = 16;  // batches
+  int batches_ = 0;
 };
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
+#include <utility>
 
 namespace geneatlas::image::test {
 namespace {
@@ -59,13 +60,11 @@ BoundaryScore score_boundary_on_mask(const BoundaryPoints& points, const cv::Mat
   cv::Sobel(smooth, gx, CV_32F, 1, 0);
   cv::Sobel(smooth, gy, CV_32F, 0, 1);
 
-  BoundaryScore score;
-  std::vector<double> errors;
+  std::vector<double> distances, errors;
   for (int k = 0; k < points.size(); ++k) {
     const Vec2 p = points.points.row(k).transpose();
     const double d = boundary_distance(p + Vec2(0.5, 0.5), true_filled, far_distance);
-    score.mean_distance_px += d;
-    score.max_distance_px = std::max(score.max_distance_px, d);
+    distances.push_back(d);
     // Image-frame integer (x, y) is the centre of phantom pixel (x, y).
     const int x = std::clamp(static_cast<int>(std::lround(p.x())), 0, smooth.cols - 1);
     const int y = std::clamp(static_cast<int>(std::lround(p.y())), 0, smooth.rows - 1);
@@ -78,12 +77,7 @@ BoundaryScore score_boundary_on_mask(const BoundaryPoints& points, const cv::Mat
         std::clamp(outward.normalized().dot(points.normals.row(k).transpose()), -1.0, 1.0);
     errors.push_back(std::acos(cosine) * 180 / std::numbers::pi);
   }
-  if (errors.empty()) return score;
-  score.mean_distance_px /= errors.size();
-  score.max_normal_error_deg = *std::max_element(errors.begin(), errors.end());
-  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
-  score.median_normal_error_deg = errors[errors.size() / 2];
-  return score;
+  return summarize_boundary(distances, std::move(errors));
 }
 
 }  // namespace

@@ -4,12 +4,31 @@
 #include <cmath>
 #include <numbers>
 #include <tuple>
+#include <utility>
+
+#include "geneatlas/core/error.h"
 
 namespace geneatlas::image::test {
 
-BoundaryScore score_boundary(const BoundaryPoints& points, const std::vector<Ellipse>& outlines) {
+BoundaryScore summarize_boundary(const std::vector<double>& distances_px,
+                                 std::vector<double> normal_errors_deg) {
+  GENEATLAS_ASSERT(distances_px.size() == normal_errors_deg.size(), "one normal error per point");
   BoundaryScore score;
-  std::vector<double> errors;
+  if (distances_px.empty()) return score;
+  for (const double d : distances_px) {
+    score.mean_distance_px += d;
+    score.max_distance_px = std::max(score.max_distance_px, d);
+  }
+  score.mean_distance_px /= distances_px.size();
+  auto& errors = normal_errors_deg;
+  score.max_normal_error_deg = *std::max_element(errors.begin(), errors.end());
+  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+  score.median_normal_error_deg = errors[errors.size() / 2];
+  return score;
+}
+
+BoundaryScore score_boundary(const BoundaryPoints& points, const std::vector<Ellipse>& outlines) {
+  std::vector<double> distances, errors;
   for (int i = 0; i < points.size(); ++i) {
     const Vec2 p = points.points.row(i).transpose();
     const Ellipse* nearest = nullptr;
@@ -19,18 +38,12 @@ BoundaryScore score_boundary(const BoundaryPoints& points, const std::vector<Ell
         distance = d;
         nearest = &e;
       }
-    score.mean_distance_px += distance;
-    score.max_distance_px = std::max(score.max_distance_px, distance);
+    distances.push_back(distance);
     const double cosine =
         std::clamp(nearest->normal_near(p).dot(points.normals.row(i).transpose()), -1.0, 1.0);
     errors.push_back(std::acos(cosine) * 180 / std::numbers::pi);
   }
-  if (errors.empty()) return score;
-  score.mean_distance_px /= errors.size();
-  score.max_normal_error_deg = *std::max_element(errors.begin(), errors.end());
-  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
-  score.median_normal_error_deg = errors[errors.size() / 2];
-  return score;
+  return summarize_boundary(distances, std::move(errors));
 }
 
 CellScore score_cells(const std::vector<Cell>& detected, const std::vector<TrueCell>& truth,

@@ -15,6 +15,11 @@ struct BoundaryScore {
   double max_normal_error_deg = 0;
 };
 
+// The score of boundary points from each point's distance to the true outline and the angle
+// between its normal and the true outward normal (both in point order, the same length).
+BoundaryScore summarize_boundary(const std::vector<double>& distances_px,
+                                 std::vector<double> normal_errors_deg);
+
 // Distances of the points to the nearest true outline (pieces only: holes are not outer
 // boundary) and the angles between the normals and that outline's outward normal.
 BoundaryScore score_boundary(const BoundaryPoints& points, const std::vector<Ellipse>& outlines);

@@ -1,5 +1,7 @@
 // Draws an atlas mesh (from GET /api/sections/S/mesh) on a canvas and finds the quad under
 // a pointer. Atlas coordinates are micrometres with y up; the canvas has y down.
+import { drawCurves, tracePath } from './draw.js';
+
 export const LEVEL_GREY = { high: '#111111', medium: '#666666', low: '#bbbbbb', none: '#ffffff' };
 
 // Maps atlas (x, y up) to canvas pixels (y down), fitting `bounds` with a margin.
@@ -18,27 +20,7 @@ export function frameFor(vertices, width, height, margin = 12) {
 
 function quadPath(ctx, mesh, frame, q) {
   const v = mesh.vertices, c = mesh.quads;
-  ctx.beginPath();
-  for (let i = 0; i < 4; ++i) {
-    const id = c[4 * q + i];
-    const [x, y] = frame.toPixel(v[2 * id], v[2 * id + 1]);
-    if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
-  }
-  ctx.closePath();
-}
-
-export function drawCurves(ctx, curves, toPixel, width = 2, colour = '#1a1a1a') {
-  ctx.lineWidth = width;
-  ctx.strokeStyle = colour;
-  for (const points of curves) {
-    ctx.beginPath();
-    for (let i = 0; i < points.length; i += 2) {
-      const [x, y] = toPixel(points[i], points[i + 1]);
-      if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
-    }
-    if (points.closed) ctx.closePath();
-    ctx.stroke();
-  }
+  tracePath(ctx, 4, (i) => frame.toPixel(v[2 * c[4 * q + i]], v[2 * c[4 * q + i] + 1]), true);
 }
 
 // Draws per-quad average expression (0 none .. 3 high; null: no cells) in greys.

@@ -3,6 +3,7 @@
 // the stencils of GET /api/sections/S/curve_stencils applied to the control points, the
 // same linear map the server's subdivision uses, so the preview is exact at that level.
 // Control points are image pixels, y down.
+import { drawCurves } from './draw.js';
 
 export function curvesFromStencils(stencils, control) {
   return stencils.curves.map((curve) => {
@@ -101,18 +102,7 @@ export class FitEditor {
     const { ctx } = this;
     ctx.clearRect(0, 0, this.canvas.width, this.canvas.height);
     if (!this.editable) return;
-    const toPixel = (x, y) => this.toCanvas(x, y);
-    ctx.lineWidth = 2;
-    ctx.strokeStyle = '#00e0ff';
-    for (const points of this.curves()) {
-      ctx.beginPath();
-      for (let i = 0; i < points.length; i += 2) {
-        const [x, y] = toPixel(points[i], points[i + 1]);
-        if (i === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
-      }
-      if (points.closed) ctx.closePath();
-      ctx.stroke();
-    }
+    drawCurves(ctx, this.curves(), (x, y) => this.toCanvas(x, y), 2, '#00e0ff');
     ctx.fillStyle = '#ffcc00';
     for (let i = 0; i < this.control.length / 2; ++i) {
       const [x, y] = this.pointPixel(i);

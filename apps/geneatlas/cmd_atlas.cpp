@@ -17,8 +17,33 @@
 namespace geneatlas::cli {
 namespace {
 
+// --volume and --ontology, which `atlas build` and `atlas report` both take.
+struct VolumeArgs {
+  std::string volume, ontology;
+
+  void add_to(CLI::App& cmd, const std::string& volume_help, const std::string& ontology_help) {
+    cmd.add_option("--volume", volume, volume_help)->check(CLI::ExistingFile);
+    cmd.add_option("--ontology", ontology, ontology_help)->check(CLI::ExistingFile);
+  }
+
+  // Throws when --volume comes without --ontology.
+  void check() const {
+    if (!volume.empty() && ontology.empty()) throw Error("--volume needs --ontology");
+  }
+};
+
+struct VolumeInput {
+  builder::LabelVolume volume;
+  builder::Ontology ontology;
+};
+
+VolumeInput load_volume(const VolumeArgs& args) {
+  return {builder::read_nrrd(args.volume), builder::Ontology::load(args.ontology)};
+}
+
 struct BuildArgs {
-  std::string volume, ontology, label_image, out, name;
+  VolumeArgs source;
+  std::string label_image, out, name;
   std::vector<std::string> groups;
   std::vector<std::string> wide_only{"fiber tracts"};
   int min_width_px = 13;
@@ -37,8 +62,7 @@ cv::Mat read_label_png(const std::string& file) {
 void add_build_command(CLI::App& atlas_cmd) {
   auto* cmd = atlas_cmd.add_subcommand("build", "Build an atlas section from a label volume plane or a label image");
   static BuildArgs args;
-  cmd->add_option("--volume", args.volume, "Label volume (NRRD, ontology ids), e.g. annotation_25.nrrd")->check(CLI::ExistingFile);
-  cmd->add_option("--ontology", args.ontology, "Allen structures.json")->check(CLI::ExistingFile);
+  args.source.add_to(*cmd, "Label volume (NRRD, ontology ids), e.g. annotation_25.nrrd", "Allen structures.json");
   cmd->add_option("--x", args.x, "Sagittal plane: first-axis index of the volume");
   cmd->add_option("--label-image", args.label_image, "8/16-bit PNG of labels (ontology ids with --ontology, else region ids)")
       ->check(CLI::ExistingFile);
@@ -62,23 +86,22 @@ void add_build_command(CLI::App& atlas_cmd) {
     std::erase(args.wide_only, std::string());
     builder::BuildResult result;
     nlohmann::json provenance;
-    if (!args.volume.empty()) {
-      if (args.ontology.empty()) throw Error("--volume needs --ontology");
+    if (!args.source.volume.empty()) {
+      args.source.check();
       if (args.x < 0) throw Error("--volume needs --x INDEX (the sagittal plane)");
-      const builder::LabelVolume volume = builder::read_nrrd(args.volume);
+      const auto [volume, ontology] = load_volume(args.source);
       options.pixel_um = volume.spacing_um[1];
-      const builder::Ontology ontology = builder::Ontology::load(args.ontology);
       result = builder::build_atlas_from_ontology(builder::sagittal_slice(volume, args.x),
                                                   builder::make_grouping(ontology, args.groups, args.wide_only, args.min_width_px), options);
-      provenance = {{"volume", std::filesystem::path(args.volume).filename().string()},
+      provenance = {{"volume", std::filesystem::path(args.source.volume).filename().string()},
                     {"x_index", args.x},
                     {"x_um", args.x * volume.spacing_um[0]},
                     {"image_rows", volume.sizes[2]},
                     {"image_cols", volume.sizes[1]}};
     } else if (!args.label_image.empty()) {
       const cv::Mat labels = read_label_png(args.label_image);
-      if (!args.ontology.empty()) {
-        const builder::Ontology ontology = builder::Ontology::load(args.ontology);
+      if (!args.source.ontology.empty()) {
+        const builder::Ontology ontology = builder::Ontology::load(args.source.ontology);
         result = builder::build_atlas_from_ontology(labels, builder::make_grouping(ontology, args.groups, args.wide_only, args.min_width_px), options);
       } else {
         std::vector<atlas::Region> regions;
@@ -96,7 +119,7 @@ void add_build_command(CLI::App& atlas_cmd) {
     a.section = args.section;
     a.name = args.name.empty() ? (args.section > 0 ? fmt::format("CCFv3 sagittal section {}", args.section) : "atlas") : args.name;
     a.metadata["source"] = provenance;
-    if (!args.volume.empty()) {
+    if (!args.source.volume.empty()) {
       a.attribution =
           "Derived from the Allen Mouse Brain Common Coordinate Framework v3 (2017), Allen Institute for Brain "
           "Science (Wang et al., Cell 2020), used with attribution under the Allen Institute's terms of use.";
@@ -111,25 +134,26 @@ void add_build_command(CLI::App& atlas_cmd) {
 }
 
 struct ReportArgs {
-  std::string volume, ontology, atlas;
+  VolumeArgs source;
+  std::string atlas;
   bool json = false;
 };
 
 // The figures of one section: recomputed against the volume when one is given, else
 // those recorded in the atlas file when it was built.
-nlohmann::json section_figures(const atlas::Atlas& a, const builder::LabelVolume* volume, const builder::Ontology* ontology) {
+nlohmann::json section_figures(const atlas::Atlas& a, const VolumeInput* input) {
   nlohmann::json quality = a.metadata.value("quality", nlohmann::json::object());
   const nlohmann::json source = a.metadata.value("source", nlohmann::json::object());
-  if (volume) {
+  if (input) {
     if (!source.contains("x_index"))
       throw Error(fmt::format("atlas section {} records no source plane (metadata.source.x_index)", a.section));
     std::vector<std::string> groups;
     std::vector<std::string> wide;
     for (const auto& g : a.metadata.value("groups", nlohmann::json::array())) groups.push_back(g.get<std::string>());
     for (const auto& g : a.metadata.value("wide_only_groups", nlohmann::json::array())) wide.push_back(g.get<std::string>());
-    const builder::Grouping grouping = builder::make_grouping(*ontology, groups, wide, a.metadata.value("wide_only_min_width_px", 5));
-    const cv::Mat target = builder::region_labels(builder::sagittal_slice(*volume, source["x_index"].get<int>()), grouping);
-    builder::Quality q = builder::measure_quality(a, target, volume->spacing_um[1]);
+    const builder::Grouping grouping = builder::make_grouping(input->ontology, groups, wide, a.metadata.value("wide_only_min_width_px", 5));
+    const cv::Mat target = builder::region_labels(builder::sagittal_slice(input->volume, source["x_index"].get<int>()), grouping);
+    builder::Quality q = builder::measure_quality(a, target, input->volume.spacing_um[1]);
     q.inverted_quads = quality.value("inverted_quads_up_to_level_6", 0);
     quality = builder::to_json(q);
   }
@@ -174,21 +198,18 @@ void print_goals(const nlohmann::json& rows) {
 void add_report_command(CLI::App& atlas_cmd) {
   auto* cmd = atlas_cmd.add_subcommand("report", "Quality table of an atlas set (default: the embedded CCFv3 sections)");
   static ReportArgs args;
-  cmd->add_option("--volume", args.volume, "Recompute against this label volume (NRRD)")->check(CLI::ExistingFile);
-  cmd->add_option("--ontology", args.ontology, "Allen structures.json (with --volume)")->check(CLI::ExistingFile);
+  args.source.add_to(*cmd, "Recompute against this label volume (NRRD)", "Allen structures.json (with --volume)");
   cmd->add_option("--atlas", args.atlas, "Atlas file or folder (default: the embedded set)");
   cmd->add_flag("--json", args.json, "Print a JSON list of objects instead of a table");
   cmd->callback([] {
-    std::optional<builder::LabelVolume> volume;
-    std::optional<builder::Ontology> ontology;
-    if (!args.volume.empty()) {
-      if (args.ontology.empty()) throw Error("--volume needs --ontology");
-      volume = builder::read_nrrd(args.volume);
-      ontology = builder::Ontology::load(args.ontology);
+    std::optional<VolumeInput> input;
+    if (!args.source.volume.empty()) {
+      args.source.check();
+      input = load_volume(args.source);
     }
     nlohmann::json rows = nlohmann::json::array();
     for (const atlas::Atlas& a : atlas::atlas_set_or_default(args.atlas))
-      rows.push_back(section_figures(a, volume ? &*volume : nullptr, ontology ? &*ontology : nullptr));
+      rows.push_back(section_figures(a, input ? &*input : nullptr));
     if (args.json) {
       std::cout << rows.dump(1) << '\n';
       return;

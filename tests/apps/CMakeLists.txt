@@ -9,3 +9,10 @@ if(TARGET geneatlas_store)
   set_tests_properties(cli_query_on_demo_database PROPERTIES FIXTURES_REQUIRED demo_database
                        PASS_REGULAR_EXPRESSION "query CLI ok")
 endif()
+# `atlas build` and `atlas report` share --volume/--ontology and its check.
+add_test(NAME cli_atlas_build_volume_needs_ontology
+         COMMAND geneatlas atlas build --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --x 1 --out unused.json)
+add_test(NAME cli_atlas_report_volume_needs_ontology
+         COMMAND geneatlas atlas report --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt)
+set_tests_properties(cli_atlas_build_volume_needs_ontology cli_atlas_report_volume_needs_ontology PROPERTIES
+                     PASS_REGULAR_EXPRESSION "--volume needs --ontology")

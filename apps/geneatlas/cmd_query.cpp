@@ -2,6 +2,7 @@
 #include <chrono>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "commands.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/query/query.h"
+#include "geneatlas/query/query_json.h"
 #include "geneatlas/query/store_source.h"
 
 namespace geneatlas::cli {
@@ -26,53 +28,23 @@ nlohmann::json read_json_file(const std::string& path) {
   }
 }
 
-int json_int(const nlohmann::json& object, const char* key, const std::string& where) {
-  const auto it = object.find(key);
-  if (it == object.end() || !it->is_number_integer())
-    throw Error(fmt::format("{}: \"{}\" must be an integer", where, key));
-  return it->get<int>();
-}
-
-const nlohmann::json& json_list(const nlohmann::json& object, const char* key, const std::string& where) {
-  const auto it = object.find(key);
-  if (it == object.end() || !it->is_array()) throw Error(fmt::format("{}: \"{}\" must be a list", where, key));
-  return *it;
-}
-
-// {"level": 3, "quads": [130, 131]} — the HTTP API's "region_paint" object.
-query::QuadSet read_region_paint(const std::string& path) {
+// A paint file holds one object of the HTTP API's query body (docs/http_api.md), read by
+// the same parser: `name` is its name there, errors name the file and the field.
+template <typename Paint>
+Paint read_paint_file(const std::string& path, const std::string& name,
+                      Paint (*from_json)(const nlohmann::json&, const std::string&, const std::optional<query::PaintBounds>&)) {
   const nlohmann::json json = read_json_file(path);
-  if (!json.is_object()) throw Error(fmt::format("{}: a paint file must be a JSON object", path));
-  query::QuadSet set{json_int(json, "level", path), {}};
-  for (const auto& q : json_list(json, "quads", path)) {
-    if (!q.is_number_integer()) throw Error(fmt::format("{}: \"quads\" must hold quad ids", path));
-    set.quads.push_back(q.get<std::int64_t>());
+  try {
+    return from_json(json, name, std::nullopt);
+  } catch (const Error& e) {
+    throw Error(fmt::format("{}: {}", path, e.what()));
   }
-  return set;
-}
-
-// {"level": 3, "quads": [[130, "high"], ...], "background": "none"} — the HTTP API's
-// "target": {"paint": ...} object.
-query::PaintedTarget read_target_paint(const std::string& path) {
-  const nlohmann::json json = read_json_file(path);
-  if (!json.is_object()) throw Error(fmt::format("{}: a paint file must be a JSON object", path));
-  const int level = json_int(json, "level", path);
-  query::PaintedTarget target;
-  if (auto it = json.find("background"); it != json.end()) {
-    if (!it->is_string()) throw Error(fmt::format("{}: \"background\" must be a level name", path));
-    target.background = query::parse_level(it->get<std::string>());
-  }
-  for (const auto& entry : json_list(json, "quads", path)) {
-    if (!entry.is_array() || entry.size() != 2 || !entry[0].is_number_integer() || !entry[1].is_string())
-      throw Error(fmt::format("{}: each \"quads\" entry must be [quad id, level name]", path));
-    target.strokes.push_back({{level, {entry[0].get<std::int64_t>()}}, query::parse_level(entry[1].get<std::string>())});
-  }
-  return target;
 }
 
 query::Target parse_target(const std::string& text) {
   if (text.rfind("gene:", 0) == 0) return query::GeneTarget{text.substr(5)};
-  if (text.rfind("paint:", 0) == 0) return read_target_paint(text.substr(6));
+  if (text.rfind("paint:", 0) == 0)
+    return read_paint_file(text.substr(6), "target.paint", query::painted_target_from_json);
   return query::UniformTarget{query::parse_level(text)};
 }
 
@@ -87,7 +59,7 @@ void run(const QueryArguments& args) {
   query::Query q;
   q.section = args.section;
   q.regions = args.regions;
-  if (!args.paint.empty()) q.painted.push_back(read_region_paint(args.paint));
+  if (!args.paint.empty()) q.painted.push_back(read_paint_file(args.paint, "region_paint", query::painted_region_from_json));
   if (q.regions.empty() && q.painted.empty()) throw Error("give a region: --region NAME or --paint FILE");
   q.target = parse_target(args.target);
   if (args.norm == "l1") q.norm = query::Norm::l1;

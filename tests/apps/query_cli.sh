@@ -34,4 +34,14 @@ pattern="no region named" expect_error query --db "$db" --section 6 --region now
 pattern="no gene named" expect_error query --db "$db" --section 6 --region TH --target gene:nope
 pattern="top k" expect_error query --db "$db" --section 6 --region TH --top 0
 pattern="section" expect_error query --db "$db" --section 99 --region TH
+# Paint files go through the HTTP API's parser (query/query_json.h): its messages, after the file.
+echo '{"level": 2, "quads": [0, 5, 0]}' > "$work/twice.json"
+echo '{"level": 2, "quads": [[0, "hot"]]}' > "$work/hot.json"
+echo '{"level": 2, "quads": [0], "colour": 1}' > "$work/key.json"
+echo '{"level": 2, "quads": [0' > "$work/broken.json"
+pattern="twice.json: region_paint.quads lists a quad twice" expect_error query --db "$db" --section 6 --paint "$work/twice.json"
+pattern='hot.json: target.paint.quads.0..1.: "hot" is not an expression level' \
+  expect_error query --db "$db" --section 6 --region TH --target "paint:$work/hot.json"
+pattern='key.json: region_paint: unknown key "colour"' expect_error query --db "$db" --section 6 --paint "$work/key.json"
+pattern="broken.json: not valid JSON" expect_error query --db "$db" --section 6 --paint "$work/broken.json"
 echo "query CLI ok"

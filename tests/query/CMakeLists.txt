@@ -6,3 +6,4 @@ geneatlas_add_test(query_region_test SOURCES region_test.cpp DEPS geneatlas_quer
 geneatlas_add_test(query_engine_test SOURCES engine_test.cpp DEPS geneatlas_query_fixtures)
 geneatlas_add_test(query_packed_file_test SOURCES packed_file_test.cpp DEPS geneatlas_query_fixtures)
 geneatlas_add_test(query_store_source_test SOURCES store_source_test.cpp DEPS geneatlas_query_fixtures)
+geneatlas_add_test(query_json_test SOURCES query_json_test.cpp DEPS geneatlas::query)

@@ -182,20 +182,21 @@ server::QueryAnswer FakeBackend::query(const server::QueryRequest& request) cons
     if (std::find(request.region_ids.begin(), request.region_ids.end(), level5_regions_[q]) != request.region_ids.end()) in_region[q] = 1;
   if (request.region_paint) {
     std::vector<std::uint8_t> painted(n, 0);
-    for (int q : request.region_paint->quads) {
-      const auto [first, last] = descendants(request.region_paint->level, q);
+    for (const std::int64_t q : request.region_paint->quads) {
+      const auto [first, last] = descendants(request.region_paint->level, static_cast<int>(q));
       std::fill(painted.begin() + first, painted.begin() + last, 1);
     }
     for (int q = 0; q < n; ++q) in_region[q] &= painted[q];
   }
-  std::vector<int> target(n, request.uniform_value);
+  std::vector<int> target(n, static_cast<int>(request.uniform_level));
   const Gene* target_gene = nullptr;
   if (request.target == server::QueryRequest::Target::paint) {
-    std::fill(target.begin(), target.end(), request.paint.background);
-    for (std::size_t i = 0; i < request.paint.quads.size(); ++i) {
-      const auto [first, last] = descendants(request.paint.level, request.paint.quads[i]);
-      std::fill(target.begin() + first, target.begin() + last, request.paint.values[i]);
-    }
+    std::fill(target.begin(), target.end(), static_cast<int>(request.paint.background));
+    for (const query::PaintStroke& stroke : request.paint.strokes)
+      for (const std::int64_t q : stroke.quads.quads) {
+        const auto [first, last] = descendants(stroke.quads.level, static_cast<int>(q));
+        std::fill(target.begin() + first, target.begin() + last, static_cast<int>(stroke.level));
+      }
   } else if (request.target == server::QueryRequest::Target::gene) {
     target_gene = &gene(request.gene);
     target.assign(target_gene->level5.begin(), target_gene->level5.end());

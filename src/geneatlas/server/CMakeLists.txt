@@ -18,17 +18,8 @@ add_custom_command(
   COMMENT "Embedding the web page"
   VERBATIM)
 
-# `serve --db` reads the store through the query engine; until both modules are in the
-# tree (they land one at a time) the server builds without them and --db says so.
-if(TARGET geneatlas_store AND TARGET geneatlas_query)
-  set(database_sources database_backend.cpp)
-  set(database_deps geneatlas::store geneatlas::query)
-else()
-  set(database_sources no_database.cpp)
-endif()
-
 geneatlas_add_module(server
-  SOURCES section_views.cpp query_request.cpp web_assets.cpp overlay.cpp http_server.cpp ${database_sources}
+  SOURCES section_views.cpp query_request.cpp web_assets.cpp overlay.cpp http_server.cpp database_backend.cpp
           ${embedded_web_source}
-  DEPS geneatlas::viz nlohmann_json::nlohmann_json fmt::fmt ${database_deps})
+  DEPS geneatlas::viz geneatlas::store geneatlas::query nlohmann_json::nlohmann_json fmt::fmt)
 target_link_libraries(geneatlas_server PRIVATE PkgConfig::HTTPLIB Threads::Threads)

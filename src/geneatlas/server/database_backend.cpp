@@ -56,12 +56,6 @@ class DatabaseBackend::SourceLease {
   std::unique_ptr<query::DatabaseSource> source_;
 };
 
-namespace {
-
-query::Level to_query_level(int value) { return static_cast<query::Level>(value); }
-
-}  // namespace
-
 DatabaseBackend::DatabaseBackend(std::filesystem::path file) : file_(std::move(file)) {
   idle_.push_back(store::Database::open(file_, store::OpenMode::read_only));
 }
@@ -231,24 +225,14 @@ QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
   query::Query q;
   q.section = request.section;
   for (int id : request.region_ids) q.regions.push_back(source->atlas().regions[source->atlas().region_index(id)].name);
-  if (request.region_paint)
-    q.painted.push_back({request.region_paint->level, {request.region_paint->quads.begin(), request.region_paint->quads.end()}});
+  if (request.region_paint) q.painted.push_back(*request.region_paint);
   switch (request.target) {
     case QueryRequest::Target::uniform:
-      q.target = query::UniformTarget{to_query_level(request.uniform_value)};
+      q.target = query::UniformTarget{request.uniform_level};
       break;
-    case QueryRequest::Target::paint: {
-      query::PaintedTarget paint;
-      paint.background = to_query_level(request.paint.background);
-      for (int value = 0; value <= 3; ++value) {
-        query::PaintStroke stroke{{request.paint.level, {}}, to_query_level(value)};
-        for (std::size_t i = 0; i < request.paint.quads.size(); ++i)
-          if (request.paint.values[i] == value) stroke.quads.quads.push_back(request.paint.quads[i]);
-        if (!stroke.quads.quads.empty()) paint.strokes.push_back(std::move(stroke));
-      }
-      q.target = std::move(paint);
+    case QueryRequest::Target::paint:
+      q.target = request.paint;
       break;
-    }
     case QueryRequest::Target::gene: {
       const store::GeneInfo g = gene(*db, request.gene);
       if (source->find_gene(g.name) < 0)

@@ -5,99 +5,26 @@
 
 #include <fmt/format.h>
 
+#include "geneatlas/query/query_json.h"
 #include "geneatlas/server/http_error.h"
 
 namespace geneatlas::server {
 namespace {
 
 using nlohmann::json;
+using namespace query::json_fields;
 
-const json& require(const json& object, const char* key, const std::string& where) {
-  const auto it = object.find(key);
-  if (it == object.end()) throw bad_request(fmt::format("{}: missing \"{}\"", where, key));
-  return *it;
-}
-
-int integer(const json& value, const std::string& where) {
-  if (!value.is_number_integer()) throw bad_request(fmt::format("{} must be an integer, not {}", where, value.dump().substr(0, 40)));
-  const auto v = value.get<std::int64_t>();
-  if (v < INT32_MIN || v > INT32_MAX) throw bad_request(fmt::format("{} = {} is out of range", where, v));
-  return static_cast<int>(v);
-}
-
-std::string string(const json& value, const std::string& where) {
-  if (!value.is_string()) throw bad_request(fmt::format("{} must be a string", where));
-  return value.get<std::string>();
-}
-
-void check_keys(const json& object, std::initializer_list<const char*> known, const std::string& where) {
-  if (!object.is_object()) throw bad_request(fmt::format("{} must be a JSON object", where));
-  for (const auto& [key, value] : object.items())
-    if (std::none_of(known.begin(), known.end(), [&](const char* k) { return key == k; }))
-      throw bad_request(fmt::format("{}: unknown key \"{}\"", where, key.substr(0, 40)));
-}
-
-int paint_level(const json& object, const SectionView& section, const std::string& where) {
-  const int level = integer(require(object, "level", where), where + ".level");
-  if (level < 0 || level > section.max_level())
-    throw bad_request(fmt::format("{}.level {} is outside [0, {}]", where, level, section.max_level()));
-  return level;
-}
-
-int quad_id(const json& value, int num_quads, const std::string& where) {
-  const int q = integer(value, where);
-  if (q < 0 || q >= num_quads) throw bad_request(fmt::format("{} = {} is not a quad id in [0, {})", where, q, num_quads));
-  return q;
-}
-
-QuadSet parse_quad_set(const json& object, const SectionView& section) {
-  const std::string where = "region_paint";
-  check_keys(object, {"level", "quads"}, where);
-  QuadSet set;
-  set.level = paint_level(object, section, where);
-  const json& quads = require(object, "quads", where);
-  if (!quads.is_array()) throw bad_request("region_paint.quads must be an array of quad ids");
-  const int n = section.num_quads(set.level);
-  if (quads.size() > static_cast<std::size_t>(n)) throw bad_request(fmt::format("region_paint has more than the {} quads of level {}", n, set.level));
-  for (std::size_t i = 0; i < quads.size(); ++i) set.quads.push_back(quad_id(quads[i], n, fmt::format("region_paint.quads[{}]", i)));
-  std::sort(set.quads.begin(), set.quads.end());
-  if (std::adjacent_find(set.quads.begin(), set.quads.end()) != set.quads.end())
-    throw bad_request("region_paint.quads lists a quad twice");
-  if (set.quads.empty()) throw bad_request("region_paint.quads is empty: paint at least one quad");
-  return set;
-}
-
-PaintedTarget parse_painted_target(const json& object, const SectionView& section) {
-  const std::string where = "target.paint";
-  check_keys(object, {"level", "quads", "background"}, where);
-  PaintedTarget paint;
-  paint.level = paint_level(object, section, where);
-  if (auto it = object.find("background"); it != object.end())
-    paint.background = expression_level_value(string(*it, where + ".background"), where + ".background");
-  const json& quads = require(object, "quads", where);
-  if (!quads.is_array()) throw bad_request("target.paint.quads must be an array of [quad, level] pairs");
-  const int n = section.num_quads(paint.level);
-  if (quads.size() > static_cast<std::size_t>(n)) throw bad_request(fmt::format("target.paint has more than the {} quads of level {}", n, paint.level));
-  std::vector<std::pair<int, int>> pairs;
-  for (std::size_t i = 0; i < quads.size(); ++i) {
-    const std::string item = fmt::format("target.paint.quads[{}]", i);
-    if (!quads[i].is_array() || quads[i].size() != 2) throw bad_request(item + " must be a [quad, level] pair");
-    pairs.emplace_back(quad_id(quads[i][0], n, item + "[0]"), expression_level_value(string(quads[i][1], item + "[1]"), item + "[1]"));
-  }
-  std::sort(pairs.begin(), pairs.end());
-  for (std::size_t i = 0; i < pairs.size(); ++i) {
-    if (i > 0 && pairs[i].first == pairs[i - 1].first) throw bad_request(fmt::format("target.paint.quads lists quad {} twice", pairs[i].first));
-    paint.quads.push_back(pairs[i].first);
-    paint.values.push_back(pairs[i].second);
-  }
-  if (paint.quads.empty()) throw bad_request("target.paint.quads is empty: paint at least one quad");
-  return paint;
+// The paint limits of a section: its quads at each level 0..max_level.
+query::PaintBounds paint_bounds(const SectionView& section) {
+  query::PaintBounds bounds;
+  for (int level = 0; level <= section.max_level(); ++level) bounds.quads_per_level.push_back(section.num_quads(level));
+  return bounds;
 }
 
 void parse_target(const json& target, const SectionView& section, QueryRequest& request) {
   if (target.is_string()) {
     request.target = QueryRequest::Target::uniform;
-    request.uniform_value = expression_level_value(target.get<std::string>(), "target");
+    request.uniform_level = query::level_from_json(target, "target");
     return;
   }
   check_keys(target, {"gene", "paint"}, "target");
@@ -109,19 +36,12 @@ void parse_target(const json& target, const SectionView& section, QueryRequest& 
     return;
   }
   request.target = QueryRequest::Target::paint;
-  request.paint = parse_painted_target(target["paint"], section);
+  request.paint = query::painted_target_from_json(target["paint"], "target.paint", paint_bounds(section));
 }
 
 }  // namespace
 
-int expression_level_value(const std::string& name, const std::string& where) {
-  static constexpr std::pair<std::string_view, int> kLevels[] = {{"high", 3}, {"medium", 2}, {"low", 1}, {"none", 0}};
-  for (const auto& [level, value] : kLevels)
-    if (name == level) return value;
-  throw bad_request(fmt::format("{}: \"{}\" is not an expression level (high, medium, low, none)", where, name.substr(0, 40)));
-}
-
-QueryRequest parse_query_request(const json& body, const SectionViews& sections, const QueryLimits& limits) {
+QueryRequest parse_query_request(const json& body, const SectionViews& sections, const QueryLimits& limits) try {
   check_keys(body, {"section", "regions", "region_paint", "target", "norm", "top", "exhaustive"}, "query");
   QueryRequest request;
   const SectionView& section = sections.at(integer(require(body, "section", "query"), "section"));
@@ -138,7 +58,8 @@ QueryRequest parse_query_request(const json& body, const SectionViews& sections,
     }
     request.region_ids.assign(ids.begin(), ids.end());
   }
-  if (auto it = body.find("region_paint"); it != body.end()) request.region_paint = parse_quad_set(*it, section);
+  if (auto it = body.find("region_paint"); it != body.end())
+    request.region_paint = query::painted_region_from_json(*it, "region_paint", paint_bounds(section));
   if (request.region_ids.empty() && !request.region_paint)
     throw bad_request("query selects no quads: give \"regions\", \"region_paint\" or both");
 
@@ -156,6 +77,10 @@ QueryRequest parse_query_request(const json& body, const SectionViews& sections,
     request.exhaustive = it->get<bool>();
   }
   return request;
+} catch (const HttpError&) {
+  throw;
+} catch (const Error& e) {
+  throw bad_request(e.what());  // a malformed field, named by the message
 }
 
 }  // namespace geneatlas::server

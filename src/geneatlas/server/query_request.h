@@ -15,32 +15,18 @@
 
 #include <nlohmann/json.hpp>
 
+#include "geneatlas/query/query.h"
 #include "geneatlas/server/section_views.h"
 
 namespace geneatlas::server {
 
-// Expression levels by name, valued as in the paper's eq. 3: high 3 .. none 0.
-int expression_level_value(const std::string& name, const std::string& where);
-
-struct QuadSet {
-  int level = 0;
-  std::vector<int> quads;  // level-`level` quad ids, sorted, unique
-};
-
-struct PaintedTarget {
-  int level = 0;
-  std::vector<int> quads;   // sorted, unique
-  std::vector<int> values;  // expression value (0..3) of each quad
-  int background = 0;       // value of the region's unpainted quads
-};
-
 struct QueryRequest {
   int section = 0;
   std::vector<int> region_ids;       // atlas region ids named in "regions"
-  std::optional<QuadSet> region_paint;
+  std::optional<query::QuadSet> region_paint;  // quads sorted, unique (query/query_json.h)
   enum class Target { uniform, paint, gene } target = Target::uniform;
-  int uniform_value = 0;              // Target::uniform
-  PaintedTarget paint;                // Target::paint
+  query::Level uniform_level = query::Level::none;  // Target::uniform
+  query::PaintedTarget paint;                        // Target::paint: one stroke per level
   std::string gene;                   // Target::gene
   std::string norm = "l1";
   int top = 10;

@@ -242,6 +242,52 @@ TEST(DatabaseBackendSave, RefusesAnImageWhoseFileChanged) {
   std::filesystem::remove_all(file.parent_path());
 }
 
+// A fit saved by another process (here: another connection writing the re-count that
+// store::recount_image writes) is noticed through the store's per-section change count:
+// the next multi-resolution query prunes with the new coarse data, not with that of the
+// sources pooled before. Target none over level-1 quad 16, where Npy is high: Npy's
+// pooled bound is far above 0, its new counts (no expression) make its error 0.
+TEST(DatabaseBackendSave, NoticesAFitSavedByAnotherConnection) {
+  const auto file = make_database(std::filesystem::temp_directory_path() / fmt::format("geneatlas_server_other_{}", ::getpid()));
+  DatabaseBackend backend(file);
+  const auto ranking = [&](int top, bool exhaustive) {
+    QueryRequest request;
+    request.section = 6;
+    request.region_paint = query::QuadSet{1, {16}};
+    request.target = QueryRequest::Target::uniform;
+    request.uniform_level = query::Level::none;
+    request.top = top;
+    request.exhaustive = exhaustive;
+    return backend.query(request).results;
+  };
+  const auto has_npy = [](const std::vector<RankedGene>& results) {
+    return std::any_of(results.begin(), results.end(), [](const RankedGene& m) { return m.gene == "Npy"; });
+  };
+  const auto before = ranking(1000, true);
+  const auto unexpressed = std::count_if(before.begin(), before.end(), [](const RankedGene& m) { return m.error == 0; });
+  const int top = static_cast<int>(unexpressed) + 1;
+  ASSERT_LT(top, static_cast<int>(before.size())) << "another gene must rank below Npy's new error";
+  ASSERT_FALSE(has_npy(ranking(top, false)));  // also fills the pool of sources
+
+  {
+    auto other = store::Database::open(file, store::OpenMode::read_write);
+    const auto images = other.images(other.find_gene("Npy")->id, 6);
+    ASSERT_EQ(images.size(), 1u);
+    store::CountGrid nothing{5, std::vector<store::CellCounts>(test::test_genes()[0].level5.size(),
+                                                                store::CellCounts{0, 0, 0, test::kTestCellsPerQuad})};
+    other.update_image_fit(images[0].id, images[0].fit, images[0].fit_error, store::ImageStatus::ok, {}, nothing);
+  }
+  const auto exhaustive = ranking(top, true);
+  EXPECT_TRUE(has_npy(exhaustive)) << "Npy's new counts hold no expression at quad 16";
+  const auto multi = ranking(top, false);
+  ASSERT_EQ(multi.size(), exhaustive.size());
+  for (std::size_t i = 0; i < multi.size(); ++i) {
+    EXPECT_EQ(multi[i].gene, exhaustive[i].gene) << "rank " << i << ": the pooled sources are stale";
+    EXPECT_EQ(multi[i].error, exhaustive[i].error) << "rank " << i;
+  }
+  std::filesystem::remove_all(file.parent_path());
+}
+
 TEST(OpenDatabase, RefusesAFileThatIsNotOne) {
   const auto file = std::filesystem::temp_directory_path() / fmt::format("geneatlas_not_a_db_{}.db", ::getpid());
   std::ofstream(file) << "hello";

@@ -108,6 +108,60 @@ TEST_F(DatabaseTest, RefusesANewerSchemaWithoutModifyingIt) {
   expect_refused(path("atlas.db"), OpenMode::read_only, "newer geneatlas");
 }
 
+// The writes a section's queries see are counted per section, in the writes' own
+// transactions, so that another connection notices them.
+TEST_F(DatabaseTest, SectionChangesCountTheWritesOfEachSectionAcrossConnections) {
+  Database writer = fresh();
+  const Database reader = Database::open(path("atlas.db"), OpenMode::read_only);
+  EXPECT_EQ(reader.section_changes(1), 0);
+  EXPECT_EQ(reader.section_changes(2), 0);
+  const std::int64_t a = writer.add_image(entry("Npy", 2, 11));
+  EXPECT_EQ(reader.section_changes(2), 1);
+  const std::int64_t b = writer.add_image(entry("Npy", 2, 12, ImageStatus::ok, 2.0));
+  EXPECT_EQ(reader.section_changes(2), 2);
+  EXPECT_EQ(reader.section_changes(1), 0);  // only the section written to
+  writer.update_image_fit(a, {{"corrected", true}}, 0.5, ImageStatus::ok, {}, *entry("Npy", 2, 13).counts);
+  EXPECT_EQ(reader.section_changes(2), 3);
+  writer.set_preferred_image(b);
+  EXPECT_EQ(reader.section_changes(2), 4);
+  ImageEntry failed = entry("Gad1", 1, 14, ImageStatus::failed);
+  failed.section.reset();
+  failed.counts.reset();
+  writer.add_image(failed);  // no section: no section changed
+  EXPECT_EQ(reader.section_changes(1), 0);
+  EXPECT_EQ(reader.section_changes(2), 4);
+  EXPECT_THROW(reader.section_changes(7), Error);
+}
+
+// A version-1 file (no sections.changes) is read as it is read-only and upgraded in place
+// by the first read-write open; its data stay and its counter starts at 0.
+TEST_F(DatabaseTest, UpgradesAVersion1File) {
+  std::int64_t id = 0;
+  {
+    Database db = fresh();
+    id = db.add_image(entry("Npy", 2, 11));
+  }
+  raw_exec(path("atlas.db"), "ALTER TABLE sections DROP COLUMN changes; PRAGMA user_version = 1;");
+  const Database old_reader = Database::open(path("atlas.db"), OpenMode::read_only);
+  EXPECT_EQ(old_reader.section_changes(2), 0);
+  EXPECT_EQ(old_reader.image(id).gene, "Npy");
+  EXPECT_THROW(old_reader.section_changes(7), Error);
+  {
+    Database writer = Database::open(path("atlas.db"), OpenMode::read_write);
+    EXPECT_EQ(writer.section_changes(2), 0);
+    writer.set_preferred_image(id);
+    EXPECT_EQ(writer.section_changes(2), 1);
+    writer.check_integrity();
+  }
+  // The reader opened before the upgrade sees the counter once the file has one.
+  EXPECT_EQ(old_reader.section_changes(2), 1);
+  const Database reader = Database::open(path("atlas.db"), OpenMode::read_only);
+  EXPECT_EQ(reader.section_changes(2), 1);
+  EXPECT_EQ(reader.image_counts(id, 5), *entry("Npy", 2, 11).counts);
+  raw_exec(path("atlas.db"), "PRAGMA wal_checkpoint(TRUNCATE); PRAGMA user_version = 0;");
+  expect_refused(path("atlas.db"), OpenMode::read_write, "older than any this build reads");
+}
+
 TEST_F(DatabaseTest, StoresCountsAtEveryLevelAndReadsRanges) {
   Database db = fresh();
   const ImageEntry e = entry("Npy", 2, 11);

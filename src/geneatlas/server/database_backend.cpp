@@ -34,15 +34,15 @@ class DatabaseBackend::Connection {
 };
 
 // A section's query source, borrowed for one query and handed back to the section's pool
-// unless the section's images changed meanwhile.
+// unless the section's data changed meanwhile.
 class DatabaseBackend::SourceLease {
  public:
-  SourceLease(const DatabaseBackend& owner, int section, SourceKey key, std::unique_ptr<query::DatabaseSource> source)
-      : owner_(owner), section_(section), key_(std::move(key)), source_(std::move(source)) {}
+  SourceLease(const DatabaseBackend& owner, int section, std::int64_t changes, std::unique_ptr<query::DatabaseSource> source)
+      : owner_(owner), section_(section), changes_(changes), source_(std::move(source)) {}
   ~SourceLease() {
     std::lock_guard lock(owner_.mutex_);
     SectionSources& pool = owner_.sources_[section_];
-    if (pool.key == key_) pool.idle.push_back(std::move(source_));
+    if (pool.changes == changes_) pool.idle.push_back(std::move(source_));
   }
   SourceLease(const SourceLease&) = delete;
   SourceLease& operator=(const SourceLease&) = delete;
@@ -52,7 +52,7 @@ class DatabaseBackend::SourceLease {
  private:
   const DatabaseBackend& owner_;
   int section_;
-  SourceKey key_;
+  std::int64_t changes_;
   std::unique_ptr<query::DatabaseSource> source_;
 };
 
@@ -191,32 +191,27 @@ ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions& control
     // (missing, changed since the ingest) or the database refusing the write.
     throw HttpError(409, e.what());
   }
-  {
-    std::lock_guard lock(mutex_);
-    ++recounts_;
-  }
   return summary(*db, db->image(id));
 }
 
 DatabaseBackend::SourceLease DatabaseBackend::query_source(store::Database& db, int section) const {
   if (!db.has_section(section)) throw not_found(fmt::format("the database has no section {}", section));
-  SourceKey key;
-  for (const store::ExpressionRef& ref : db.expressions(section)) key.image_ids.push_back(ref.image_id);
+  // Read before the source is built, so that a source is never older than its count.
+  const std::int64_t changes = db.section_changes(section);
   {
     std::lock_guard lock(mutex_);
-    key.recounts = recounts_;
     SectionSources& pool = sources_[section];
-    if (!(pool.key == key)) pool = {key, {}};
+    if (pool.changes != changes) pool = {changes, {}};
     if (!pool.idle.empty()) {
       std::unique_ptr<query::DatabaseSource> source = std::move(pool.idle.back());
       pool.idle.pop_back();
-      return SourceLease(*this, section, std::move(key), std::move(source));
+      return SourceLease(*this, section, changes, std::move(source));
     }
   }
   // Its own connection: a source reads level-5 data of its candidates while it is used.
   auto source = std::make_unique<query::DatabaseSource>(
       std::make_shared<const store::Database>(store::Database::open(file_, store::OpenMode::read_only)), section);
-  return SourceLease(*this, section, std::move(key), std::move(source));
+  return SourceLease(*this, section, changes, std::move(source));
 }
 
 QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {

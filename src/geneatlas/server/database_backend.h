@@ -6,9 +6,10 @@
 // lets them read while an ingest writes). Queries run on the query module's
 // DatabaseSource (query/store_source.h), the same source as the CLI's: one per running
 // query (a source is used by one thread at a time), kept in a pool per section and
-// replaced when the images chosen for the section change (an ingest added one, a
-// corrected fit re-counted one). Saving a corrected fit opens a read-write connection
-// for the one transaction of store::recount_image.
+// replaced when the section's data change: the store counts each write that changes them
+// (store::Database::section_changes: an ingest adding an image, a corrected fit re-counted,
+// an image preferred), whichever process made it. Saving a corrected fit opens a
+// read-write connection for the one transaction of store::recount_image.
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -52,20 +53,13 @@ class DatabaseBackend final : public ExpressionBackend {
   std::filesystem::path file_;
   mutable std::mutex mutex_;
   mutable std::vector<store::Database> idle_;  // read-only connections not in use
-  // What a section's sources were built from: the chosen images and the number of fits
-  // this backend had re-counted by then.
-  struct SourceKey {
-    std::vector<std::int64_t> image_ids;
-    std::uint64_t recounts = 0;
-    bool operator==(const SourceKey&) const = default;
-  };
+  // A section's sources, built when its change count was `changes`.
   struct SectionSources {
-    SourceKey key;
+    std::int64_t changes = -1;
     std::vector<std::unique_ptr<query::DatabaseSource>> idle;
   };
   mutable std::map<int, SectionSources> sources_;
-  std::uint64_t recounts_ = 0;  // guarded by mutex_
-  std::mutex write_mutex_;      // one corrected fit saved at a time
+  std::mutex write_mutex_;  // one corrected fit saved at a time
 };
 
 }  // namespace geneatlas::server

@@ -95,6 +95,7 @@ ImageStatus parse_status(std::string_view name) {
 struct Database::Impl {
   std::filesystem::path file;
   bool read_only = false;
+  int schema_version = kSchemaVersion;  // lower only for an older file opened read-only
   sql::Connection connection;
   std::unordered_map<std::string, std::unique_ptr<sql::Statement>> statements;
 
@@ -148,10 +149,29 @@ struct Database::Impl {
       throw Error(fmt::format("{}: made by a newer geneatlas (schema version {}; this build reads version {}); "
                               "left unchanged, use a newer geneatlas",
                               file.string(), version, kSchemaVersion));
-    if (version < kSchemaVersion)
-      throw Error(fmt::format("{}: schema version {} is older than any this build reads ({})", file.string(), version,
-                              kSchemaVersion));
+    if (version < kOldestSchemaVersion)
+      throw Error(fmt::format("{}: schema version {} is older than any this build reads ({} to {})", file.string(),
+                              version, kOldestSchemaVersion, kSchemaVersion));
     if (!read_only) connection.exec("PRAGMA journal_mode = WAL");
+    schema_version = static_cast<int>(version);
+    if (schema_version < kSchemaVersion && !read_only) upgrade();
+  }
+
+  // Brings an older file to kSchemaVersion in one transaction (docs/store.md, "Identity and
+  // versions"). Another writer may have done it meanwhile: the version is read again under
+  // the write lock.
+  void upgrade() {
+    sql::Transaction t(connection);
+    schema_version = static_cast<int>(connection.query_int("PRAGMA user_version"));
+    if (schema_version < 2) connection.exec("ALTER TABLE sections ADD COLUMN changes INTEGER NOT NULL DEFAULT 0");
+    connection.exec(fmt::format("PRAGMA user_version = {}", kSchemaVersion));
+    t.commit();
+    schema_version = kSchemaVersion;
+  }
+
+  // In the transaction of every write that changes what the section's queries read.
+  void count_section_change(int section) {
+    prepare("UPDATE sections SET changes = changes + 1 WHERE number = ?1")->bind(1, section).run();
   }
 
   std::int64_t gene_id(std::string_view name) {
@@ -297,6 +317,24 @@ atlas::Atlas Database::section_atlas(int number) const {
                                 fmt::format("{} section {}", impl_->file.string(), number));
 }
 
+std::int64_t Database::section_changes(int number) const {
+  if (impl_->schema_version < 2) {
+    // A version-1 file opened read-only: no counter until a writer upgrades the file.
+    impl_->schema_version = static_cast<int>(impl_->connection.query_int("PRAGMA user_version"));
+    if (impl_->schema_version < 2) {
+      section(number);  // throws for an unknown section
+      return 0;
+    }
+  }
+  {
+    auto s = impl_->prepare("SELECT changes FROM sections WHERE number = ?1");
+    s->bind(1, number);
+    if (s->step()) return s->int64(0);
+  }
+  section(number);  // throws, naming the known sections
+  GENEATLAS_ASSERT(false, "section lost between two reads");
+}
+
 std::vector<atlas::Region> Database::regions(int section_number) const {
   section(section_number);
   auto s = impl_->prepare(
@@ -388,6 +426,7 @@ std::int64_t Database::add_image(const ImageEntry& e) {
       .run();
   const std::int64_t id = impl_->connection.last_insert_rowid();
   if (e.counts) impl_->insert_counts(id, *e.counts);
+  if (e.section) impl_->count_section_change(*e.section);
   t.commit();
   return id;
 }
@@ -409,6 +448,7 @@ void Database::update_image_fit(std::int64_t image_id, const nlohmann::json& fit
       ->bind(1, image_id).bind(2, json_text(fit)).bind(3, fit_error).bind(4, status_name(status))
       .bind(5, json_text(nlohmann::json(flags))).run();
   impl_->insert_counts(image_id, counts);
+  impl_->count_section_change(*r.section);
   t.commit();
 }
 
@@ -462,6 +502,7 @@ void Database::set_preferred_image(std::int64_t image_id) {
                  "AND section = ?2")
       ->bind(1, image_id).bind(2, r.section).run();
   impl_->prepare("UPDATE images SET preferred = 1 WHERE id = ?1")->bind(1, image_id).run();
+  impl_->count_section_change(*r.section);
   t.commit();
 }
 

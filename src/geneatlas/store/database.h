@@ -8,7 +8,8 @@
 // writer ingests (WAL mode); a writer waits up to the busy timeout for another.
 //
 // A file that is not a geneatlas database, or one from a newer schema, is refused with a
-// geneatlas::Error and left untouched.
+// geneatlas::Error and left untouched; one from an older schema is upgraded when opened
+// read-write.
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -30,8 +31,10 @@ namespace geneatlas::store {
 
 // PRAGMA application_id of every geneatlas database: the bytes "GADB".
 inline constexpr std::int32_t kApplicationId = 0x47414442;
-// PRAGMA user_version: the schema this build writes and reads.
-inline constexpr int kSchemaVersion = 1;
+// PRAGMA user_version: the schema this build writes. It reads files from
+// kOldestSchemaVersion on, and upgrades an older one when it opens it read-write.
+inline constexpr int kSchemaVersion = 2;
+inline constexpr int kOldestSchemaVersion = 1;
 // The level whose counts an ingest stores (the paper's k = 5).
 inline constexpr int kFineLevel = 5;
 
@@ -118,6 +121,12 @@ class Database {
   bool has_section(int number) const;
   SectionInfo section(int number) const;  // throws geneatlas::Error naming the known ones
   atlas::Atlas section_atlas(int number) const;
+  // How often what the section's queries read has changed: an image added to the section,
+  // a fit corrected, an image preferred, each counted in its own transaction. A reader
+  // compares two values to notice another connection's (another process's) writes. 0 for
+  // a version-1 file opened read-only until a writer upgrades it. Throws for an unknown
+  // section.
+  std::int64_t section_changes(int number) const;
   std::vector<atlas::Region> regions(int section) const;
 
   // --- genes (names and aliases match case-insensitively)

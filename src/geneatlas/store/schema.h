@@ -13,7 +13,8 @@ CREATE TABLE sections(
   atlas_json        TEXT NOT NULL,   -- the atlas file (docs/formats.md) this section uses
   atlas_sha256      TEXT NOT NULL,
   num_level0_quads  INTEGER NOT NULL CHECK (num_level0_quads > 0),
-  fine_level        INTEGER NOT NULL CHECK (fine_level BETWEEN 0 AND 8)
+  fine_level        INTEGER NOT NULL CHECK (fine_level BETWEEN 0 AND 8),
+  changes           INTEGER NOT NULL DEFAULT 0   -- Database::section_changes (version 2)
 );
 CREATE TABLE regions(
   section      INTEGER NOT NULL REFERENCES sections(number),

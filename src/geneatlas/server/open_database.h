@@ -14,8 +14,7 @@ struct OpenedDatabase {
   std::shared_ptr<ExpressionBackend> backend;
 };
 
-// Throws geneatlas::Error when the file is not a geneatlas database, or when this build
-// has no store module (then only the atlas endpoints can be served, without --db).
+// Throws geneatlas::Error when the file is not a geneatlas database.
 OpenedDatabase open_database(const std::filesystem::path& file);
 
 }  // namespace geneatlas::server

@@ -234,29 +234,10 @@ QuadSet random_set(std::mt19937& rng, int n0) {
   return s;
 }
 
-// The same data without quad-major level-0 summaries and sparse level-5 codes, so the
-// engine reads gene by gene and level 5 densely.
-class PerGeneOnly final : public ExpressionSource {
+// Forwards every accessor to another source; the test sources below change some of them.
+class ForwardingSource : public ExpressionSource {
  public:
-  explicit PerGeneOnly(const ExpressionSource& s) : s_(s) {}
-  const atlas::Atlas& atlas() const override { return s_.atlas(); }
-  int num_genes() const override { return s_.num_genes(); }
-  const std::string& gene_name(int g) const override { return s_.gene_name(g); }
-  std::span<const int> summary_levels() const override { return s_.summary_levels(); }
-  std::span<const BandSums> band_sums(int g, int l, QuadRange r) const override { return s_.band_sums(g, l, r); }
-  std::span<const CountSums> count_sums(int g, int l, QuadRange r) const override { return s_.count_sums(g, l, r); }
-  std::span<const std::uint8_t> finest_codes(int g, QuadRange r) const override { return s_.finest_codes(g, r); }
-  std::span<const QuadCounts> finest_counts(int g, QuadRange r) const override { return s_.finest_counts(g, r); }
-
- private:
-  const ExpressionSource& s_;
-};
-
-// The same data claiming to store each gene's level-0 quads in reverse order, so the engine
-// visits them in that order.
-class ReverseStorageOrder final : public ExpressionSource {
- public:
-  explicit ReverseStorageOrder(const ExpressionSource& s) : s_(s) {}
+  explicit ForwardingSource(const ExpressionSource& s) : s_(s) {}
   const atlas::Atlas& atlas() const override { return s_.atlas(); }
   int num_genes() const override { return s_.num_genes(); }
   const std::string& gene_name(int g) const override { return s_.gene_name(g); }
@@ -270,17 +251,34 @@ class ReverseStorageOrder final : public ExpressionSource {
   bool has_nonzero_codes() const override { return s_.has_nonzero_codes(); }
   NonzeroCodes nonzero_codes(int g, std::int64_t q) const override { return s_.nonzero_codes(g, q); }
   std::span<const std::uint64_t> nonzero_support(int g, std::int64_t q) const override { return s_.nonzero_support(g, q); }
-  std::int64_t level0_storage_rank(std::int64_t q) const override { return num_level0_quads() - 1 - q; }
 
  private:
   const ExpressionSource& s_;
 };
 
+// The same data without quad-major level-0 summaries and sparse level-5 codes, so the
+// engine reads gene by gene and level 5 densely.
+class PerGeneOnly final : public ForwardingSource {
+ public:
+  using ForwardingSource::ForwardingSource;
+  std::span<const BandSums> band_sums_of_all_genes(int, std::int64_t) const override { return {}; }
+  std::span<const CountSums> count_sums_of_all_genes(int, std::int64_t) const override { return {}; }
+  bool has_nonzero_codes() const override { return false; }
+};
+
+// The same data claiming to store each gene's level-0 quads in reverse order, so the engine
+// visits them in that order.
+class ReverseStorageOrder final : public ForwardingSource {
+ public:
+  using ForwardingSource::ForwardingSource;
+  std::int64_t level0_storage_rank(std::int64_t q) const override { return num_level0_quads() - 1 - q; }
+};
+
 // The same data with every gene's supports of one level-0 quad in a row (as the packed file
 // keeps them), so the engine refines a gene target's candidates in batches.
-class StridedSupportsCopy final : public ExpressionSource {
+class StridedSupportsCopy final : public ForwardingSource {
  public:
-  explicit StridedSupportsCopy(const ExpressionSource& s) : s_(s) {
+  explicit StridedSupportsCopy(const ExpressionSource& s) : ForwardingSource(s) {
     const int n0 = s.num_level0_quads(), genes = s.num_genes();
     supports_.resize(std::size_t(n0) * genes * kSupportWords);
     for (int q = 0; q < n0; ++q)
@@ -289,18 +287,6 @@ class StridedSupportsCopy final : public ExpressionSource {
         std::copy(support.begin(), support.end(), supports_.begin() + (std::size_t(q) * genes + g) * kSupportWords);
       }
   }
-  const atlas::Atlas& atlas() const override { return s_.atlas(); }
-  int num_genes() const override { return s_.num_genes(); }
-  const std::string& gene_name(int g) const override { return s_.gene_name(g); }
-  std::span<const int> summary_levels() const override { return s_.summary_levels(); }
-  std::span<const BandSums> band_sums(int g, int l, QuadRange r) const override { return s_.band_sums(g, l, r); }
-  std::span<const CountSums> count_sums(int g, int l, QuadRange r) const override { return s_.count_sums(g, l, r); }
-  std::span<const std::uint8_t> finest_codes(int g, QuadRange r) const override { return s_.finest_codes(g, r); }
-  std::span<const QuadCounts> finest_counts(int g, QuadRange r) const override { return s_.finest_counts(g, r); }
-  std::span<const BandSums> band_sums_of_all_genes(int l, std::int64_t q) const override { return s_.band_sums_of_all_genes(l, q); }
-  std::span<const CountSums> count_sums_of_all_genes(int l, std::int64_t q) const override { return s_.count_sums_of_all_genes(l, q); }
-  bool has_nonzero_codes() const override { return true; }
-  NonzeroCodes nonzero_codes(int g, std::int64_t q) const override { return s_.nonzero_codes(g, q); }
   std::span<const std::uint64_t> nonzero_support(int g, std::int64_t q) const override {
     return std::span(supports_).subspan((std::size_t(q) * num_genes() + g) * kSupportWords, kSupportWords);
   }
@@ -309,7 +295,6 @@ class StridedSupportsCopy final : public ExpressionSource {
   }
 
  private:
-  const ExpressionSource& s_;
   std::vector<std::uint64_t> supports_;
 };
 

@@ -371,6 +371,14 @@ void run_demo(const DemoArgs& args) {
     answers.push_back({fmt::format("Query 2 (fig. 13): isocortex, genes like {}, L1", reference), reference,
                        query::run_query(engine_store, q), 0});
     answers.back().seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+    // A level-5 quad holds under one cell, so the level-5 L1 is dominated by where single
+    // cells fall; level-3 quads hold ~16 times as many and compare the patterns.
+    q.level = 3;
+    const auto t3 = std::chrono::steady_clock::now();
+    answers.push_back({fmt::format("Query 2 compared at level 3 (16 level-5 quads each): isocortex, genes like {}, L1",
+                                   reference),
+                       reference, query::run_query(engine_store, q), 0});
+    answers.back().seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t3).count();
   }
   for (const auto& r : answers) print_ranked(r, images, main_section.section);
 

@@ -51,7 +51,7 @@ query::Target parse_target(const std::string& text) {
 struct QueryArguments {
   std::string db, paint, target = "high", norm = "l1";
   std::vector<std::string> regions;
-  int section = 0, top = 10;
+  int section = 0, top = 10, level = query::kFinestLevel;
   bool exhaustive = false, json = false, store_summaries = false;
 };
 
@@ -67,6 +67,7 @@ void run(const QueryArguments& args) {
   else throw Error(fmt::format("unknown norm \"{}\": use l1 or chi2", args.norm));
   q.top_k = args.top;
   q.exhaustive = args.exhaustive;
+  q.level = args.level;
 
   if (args.store_summaries) {
     store::Database db = store::Database::open(args.db, store::OpenMode::read_write);
@@ -84,7 +85,9 @@ void run(const QueryArguments& args) {
     nlohmann::json out;
     out["section"] = args.section;
     out["norm"] = args.norm;
-    out["engine"] = args.exhaustive ? "exhaustive" : "multiresolution";
+    const bool full_scan = args.exhaustive || args.level < query::kFinestLevel;
+    out["engine"] = full_scan ? "exhaustive" : "multiresolution";
+    out["level"] = args.level;
     auto& results = out["results"] = nlohmann::json::array();
     for (const auto& m : result.matches) results.push_back({{"gene", m.gene}, {"error", m.error}});
     out["time_ms"] = query_ms;
@@ -99,9 +102,11 @@ void run(const QueryArguments& args) {
   std::cout << fmt::format("{:>4}  {:<24} {:>12}\n", "rank", "gene", "error");
   for (std::size_t i = 0; i < result.matches.size(); ++i)
     std::cout << fmt::format("{:>4}  {:<24} {:>12.4f}\n", i + 1, result.matches[i].gene, result.matches[i].error);
-  std::cout << fmt::format("{} genes in {:.2f} ms ({} search over {} level-5 quads; database opened in {:.0f} ms)\n",
-                           result.matches.size(), query_ms, args.exhaustive ? "exhaustive" : "multi-resolution",
-                           result.stats.region_quads, open_ms);
+  const std::string compared = args.level < query::kFinestLevel
+                                   ? fmt::format("full scan comparing level-{} quads", args.level)
+                                   : fmt::format("{} search", args.exhaustive ? "exhaustive" : "multi-resolution");
+  std::cout << fmt::format("{} genes in {:.2f} ms ({} over {} level-5 quads; database opened in {:.0f} ms)\n",
+                           result.matches.size(), query_ms, compared, result.stats.region_quads, open_ms);
 }
 
 void add_query_command(CLI::App& app) {
@@ -119,6 +124,10 @@ void add_query_command(CLI::App& app) {
       ->check(CLI::IsMember({"l1", "chi2"}));
   cmd->add_option("--top", args.top, "Number of genes to return");
   cmd->add_flag("--exhaustive", args.exhaustive, "Full scan at level 5 instead of the multi-resolution search");
+  cmd->add_option("--level", args.level,
+                  "Compare level-J quads (0..5; default 5, the paper's): below 5 each quad's cells are summed "
+                  "over its part of the region (a full scan)")
+      ->check(CLI::Range(0, query::kFinestLevel));
   cmd->add_flag("--json", args.json, "Print {\"results\": [{\"gene\", \"error\"}], ...} as JSON");
   cmd->add_flag("--store-summaries", args.store_summaries,
                 "First store the query's band sums in the database (opened read-write), so that it opens "

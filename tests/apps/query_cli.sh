@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # `geneatlas query` on the small demo database: the multi-resolution answer equals the
-# exhaustive one for every target kind and norm, --json has the contract keys, and bad
-# input fails with a message naming it.
+# exhaustive one for every target kind and norm, --json has the contract keys, --level
+# compares coarser quads, and bad input fails with a message naming it.
 set -euo pipefail
 exe=$1 db=$2 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -34,6 +34,16 @@ pattern="no region named" expect_error query --db "$db" --section 6 --region now
 pattern="no gene named" expect_error query --db "$db" --section 6 --region TH --target gene:nope
 pattern="top k" expect_error query --db "$db" --section 6 --region TH --top 0
 pattern="section" expect_error query --db "$db" --section 99 --region TH
+pattern="level" expect_error query --db "$db" --section 6 --region TH --level 6
+# Comparing level-3 quads: a full scan, the same with or without --exhaustive.
+coarse=$("$exe" query --db "$db" --section 6 --region Isocortex --target "gene:$gene" --level 3 --top 3 --json)
+coarse_full=$("$exe" query --db "$db" --section 6 --region Isocortex --target "gene:$gene" --level 3 --top 3 --json --exhaustive)
+python3 - "$coarse" "$coarse_full" <<'PY'
+import json, sys
+a, b = (json.loads(x) for x in sys.argv[1:3])
+assert a["level"] == 3 and a["engine"] == "exhaustive" and len(a["results"]) == 3, a
+assert a["results"] == b["results"], (a["results"], b["results"])
+PY
 # Paint files go through the HTTP API's parser (query/query_json.h): its messages, after the file.
 echo '{"level": 2, "quads": [0, 5, 0]}' > "$work/twice.json"
 echo '{"level": 2, "quads": [[0, "hot"]]}' > "$work/hot.json"

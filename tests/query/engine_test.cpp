@@ -1,6 +1,7 @@
 #include "geneatlas/query/query.h"
 
 #include <algorithm>
+#include <map>
 #include <cmath>
 #include <memory>
 #include <random>
@@ -297,6 +298,99 @@ class StridedSupportsCopy final : public ForwardingSource {
  private:
   std::vector<std::uint64_t> supports_;
 };
+
+// The level-j comparison (Query::level < 5) against the definition computed here from the
+// level-5 counts: per level-j quad meeting the region, the sums over its part in the region.
+TEST(RunQuery, ComparingAtACoarserLevelMatchesTheDefinition) {
+  std::mt19937 rng(31);
+  const Level levels[] = {Level::none, Level::low, Level::medium, Level::high};
+  int compared = 0;
+  for (int dataset = 0; dataset < 10; ++dataset) {
+    const std::vector<int> region_of{0, 1, 0};
+    const atlas::Atlas atlas = test::strip_atlas(region_of);
+    const std::vector<GeneCounts> genes = test::adversarial_genes(3, 12, rng);
+    const InMemorySource source(atlas, genes, {0, 2});
+    for (int trial = 0; trial < 30; ++trial) {
+      Query q;
+      q.level = std::uniform_int_distribution<int>(0, 4)(rng);
+      q.norm = rng() % 2 ? Norm::l1 : Norm::chi2;
+      q.top_k = std::uniform_int_distribution<int>(1, 12)(rng);
+      q.regions = {trial % 2 ? "R0" : "R1"};
+      if (trial % 3 == 0) q.painted.push_back(random_set(rng, 3));
+      const GeneCounts* target_gene = nullptr;
+      switch (trial % 3) {
+        case 0: q.target = UniformTarget{levels[rng() % 4]}; break;
+        case 1: {
+          PaintedTarget p;
+          p.background = levels[rng() % 4];
+          p.strokes.push_back({random_set(rng, 3), levels[rng() % 4]});
+          q.target = p;
+          break;
+        }
+        default: target_gene = &genes[rng() % genes.size()]; q.target = GeneTarget{target_gene->name};
+      }
+      QueryResult got;
+      try {
+        got = run_query(source, q);
+      } catch (const Error&) {  // painted outside the region, or a stroke missing it
+        continue;
+      }
+      const Reference ref = reference_plan(atlas, {{trial % 2 ? 0 : 1}}, q);
+      const int shift = 2 * (5 - q.level);
+      using Sums = std::array<std::int64_t, 4>;
+      const auto code = [](const Sums& c) {
+        const std::int64_t n = c[0] + c[1] + c[2] + c[3], w = 3 * c[0] + 2 * c[1] + c[2];
+        return n == 0 ? std::int64_t{0} : (170 * w + n) / (2 * n);
+      };
+      std::vector<std::pair<double, std::string>> expected;
+      for (const GeneCounts& gene : genes) {
+        if (&gene == target_gene) continue;
+        std::map<std::int64_t, Sums> x, y;
+        std::map<std::int64_t, std::pair<std::int64_t, std::int64_t>> painted_codes;  // sum, quads
+        for (std::size_t i = 0; i < ref.quads.size(); ++i) {
+          const std::int64_t cell = ref.quads[i] >> shift;
+          const QuadCounts& c = gene.finest[ref.quads[i]];
+          Sums& sx = x[cell];
+          sx[0] += c.high, sx[1] += c.medium, sx[2] += c.low, sx[3] += c.none;
+          Sums& sy = y[cell];
+          if (target_gene) {
+            const QuadCounts& t = target_gene->finest[ref.quads[i]];
+            sy[0] += t.high, sy[1] += t.medium, sy[2] += t.low, sy[3] += t.none;
+          } else {
+            sy[3 - ref.target_levels[i]] += c.high + c.medium + c.low + c.none;
+            painted_codes[cell].first += 85 * ref.target_levels[i];
+            ++painted_codes[cell].second;
+          }
+        }
+        double error = 0;
+        for (const auto& [cell, sx] : x) {
+          const Sums& sy = y[cell];
+          if (q.norm == Norm::l1) {
+            const auto& [sum, n] = painted_codes[cell];
+            const std::int64_t target = target_gene ? code(sy) : (2 * sum + n) / (2 * n);
+            error += std::abs(code(sx) - target) / 85.0;
+          } else {
+            for (int c = 0; c < 4; ++c)
+              if (sx[c] + sy[c] > 0) error += double(sx[c] - sy[c]) * double(sx[c] - sy[c]) / double(sx[c] + sy[c]);
+          }
+        }
+        expected.emplace_back(error, gene.name);
+      }
+      std::sort(expected.begin(), expected.end());
+      expected.resize(std::min<std::size_t>(expected.size(), q.top_k));
+      ASSERT_EQ(got.matches.size(), expected.size());
+      for (std::size_t i = 0; i < expected.size(); ++i)
+        EXPECT_NEAR(got.matches[i].error, expected[i].first, 1e-9 * std::max(1.0, expected[i].first))
+            << "dataset " << dataset << " trial " << trial << " level " << q.level;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 150);
+  Query q;
+  q.regions = {"R0"};
+  q.level = 6;
+  EXPECT_THROW(run_query(InMemorySource(test::strip_atlas({0}), {}, {0}), q), Error);
+}
 
 // More genes than one batch, so that several batches run and the threshold falls between them.
 TEST(RunQuery, GeneTargetsRefinedInBatchesEqualTheFullScan) {

@@ -30,6 +30,9 @@ TEST(AverageLevelCode, DefinitionIncludingEmptyQuadsAndRounding) {
   EXPECT_EQ(average_level_code({1, 1, 1, 0}), 170);
   EXPECT_EQ(average_level_code({0, 0, 1, 2}), 28);  // 28.33
   EXPECT_EQ(average_level_code({65535, 0, 0, 65535}), 128);
+  EXPECT_EQ(summed_level_code(CountSums{{70000, 0, 0, 70000}}), 128);  // beyond 16 bits
+  EXPECT_EQ(summed_level_code(CountSums{{0, 0, 1, 2}}), 28);
+  EXPECT_EQ(summed_level_code(CountSums{}), 0);
 }
 
 TEST(CodeBands, DecompositionIsMonotoneSoL1IsTheSumOverBands) {

@@ -111,6 +111,13 @@ TEST_F(QueryRequestTest, PaintErrorsNameTheFieldAndWhatIsWrong) {
             "target.paint: unknown key \"colour\"");
   EXPECT_EQ(message_of(R"({"section": 6, "regions": ["TH"], "target": "hot"})"),
             "target: \"hot\" is not an expression level (high, medium, low, none)");
+  EXPECT_EQ(message_of(R"({"section": 6, "regions": ["TH"], "target": "high", "level": 6})"), "level 6 is outside [0, 5]");
+}
+
+TEST_F(QueryRequestTest, ComparisonLevel) {
+  EXPECT_EQ(parse_query_request(json::parse(R"({"section": 6, "regions": ["TH"], "target": "high"})"), sections).level, 5);
+  EXPECT_EQ(parse_query_request(json::parse(R"({"section": 6, "regions": ["TH"], "target": "high", "level": 3})"), sections).level, 3);
+  EXPECT_EQ(status_of(json::parse(R"({"section": 6, "regions": ["TH"], "target": "high", "level": "3"})")), 400);
 }
 
 }  // namespace

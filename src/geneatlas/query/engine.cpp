@@ -258,6 +258,65 @@ class Search {
     return result(errors);
   }
 
+  // The full scan comparing level-`level` quads (Query::level < 5): per level-j quad Q that
+  // meets R, the gene's counts X_Q summed over R cap Q against the target's Y_Q on R cap Q
+  // (a gene target: its counts; a level target: code = the average of its level-5 codes over
+  // R cap Q, rounded halves up; chi-squared: the gene's own cells at the level painted on each
+  // level-5 quad). L1 sum_Q |code(X_Q) - code(Y_Q)|, chi-squared sum_Q chi(X_Q, Y_Q).
+  QueryResult exhaustive_at_level(int level) {
+    const int shift = 2 * (kFinestLevel - level);
+    std::vector<std::int32_t> cell_of;  // per region position, its level-j quad's index
+    std::int64_t last = -1;
+    int cells = 0;
+    for (const QuadRange& r : finest_.runs)
+      for (std::int64_t q = r.first; q < r.first + r.count; ++q) {
+        if ((q >> shift) != last) ++cells;
+        last = q >> shift;
+        cell_of.push_back(cells - 1);
+      }
+    const bool l1 = query_.norm == Norm::l1;
+    const auto sums_of = [&](int gene, std::vector<CountSums>& x, std::vector<CountSums>* own_at_target) {
+      x.assign(cells, {});
+      if (own_at_target) own_at_target->assign(cells, {});
+      std::size_t at = 0;
+      for (const QuadRange& r : finest_.runs) {
+        for (const QuadCounts& c : source_.finest_counts(gene, r)) {
+          CountSums& sum = x[cell_of[at]];
+          sum.count[0] += c.high, sum.count[1] += c.medium, sum.count[2] += c.low, sum.count[3] += c.none;
+          if (own_at_target) (*own_at_target)[cell_of[at]].count[3 - finest_.target_codes[at] / kCodesPerLevel] += c.total();
+          ++at;
+        }
+        stats_.finest_bytes_read += r.count * std::int64_t{sizeof(QuadCounts)};
+      }
+    };
+    std::vector<CountSums> target, gene_sums, own;
+    std::vector<std::uint8_t> target_codes(cells);
+    if (finest_.target_gene >= 0) {
+      sums_of(finest_.target_gene, target, nullptr);
+      for (int c = 0; c < cells; ++c) target_codes[c] = summed_level_code(target[c]);
+    } else {
+      std::vector<std::int64_t> code_sum(cells), size(cells);
+      for (std::size_t at = 0; at < cell_of.size(); ++at) code_sum[cell_of[at]] += finest_.target_codes[at], ++size[cell_of[at]];
+      for (int c = 0; c < cells; ++c) target_codes[c] = static_cast<std::uint8_t>((2 * code_sum[c] + size[c]) / (2 * size[c]));
+    }
+    std::vector<std::pair<double, int>> errors;
+    for (int gene = 0; gene < source_.num_genes(); ++gene) {
+      if (gene == finest_.target_gene) continue;
+      ++stats_.genes_at_level[level];
+      const bool level_target = !l1 && finest_.target_gene < 0;
+      sums_of(gene, gene_sums, level_target ? &own : nullptr);
+      double error = 0;
+      for (int c = 0; c < cells; ++c)
+        error += l1 ? std::abs(int{summed_level_code(gene_sums[c])} - int{target_codes[c]})
+                    : chi2_distance(as_counts(gene_sums[c]), as_counts(level_target ? own[c] : target[c]));
+      errors.emplace_back(error, gene);
+    }
+    const auto k = std::min<std::size_t>(query_.top_k, errors.size());
+    std::partial_sort(errors.begin(), errors.begin() + k, errors.end());
+    errors.resize(k);
+    return result(errors);
+  }
+
   // Every gene's bound at level 0, then the k genes of smallest bound refined to their
   // errors, whose largest is a threshold; then every other gene in id order (sequential
   // reads), refined stage by stage while its bound does not exceed the threshold of the k
@@ -683,8 +742,11 @@ class Search {
 
 QueryResult run_query(const ExpressionSource& section, const Query& query) {
   if (query.top_k <= 0) throw Error(fmt::format("query: top k must be at least 1, got {}", query.top_k));
+  if (query.level < 0 || query.level > kFinestLevel)
+    throw Error(fmt::format("query: the comparison level must be 0..{}, got {}", kFinestLevel, query.level));
   QueryStats stats;
   Search search(section, query, stats);
+  if (query.level < kFinestLevel) return search.exhaustive_at_level(query.level);
   return query.exhaustive ? search.exhaustive() : search.multiresolution();
 }
 

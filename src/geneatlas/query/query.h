@@ -63,10 +63,16 @@ struct Query {
   // Full scan of every gene at level 5 instead of the multi-resolution search; both give
   // the same answer.
   bool exhaustive = false;
+  // The level whose quads are compared (0..5). Below 5 each level-j quad Q meeting the region
+  // counts with the gene's cells summed over its part in the region, so a quad holds many
+  // cells instead of ~0.6; answered by a full scan (docs/query.md, "Comparing at a coarser
+  // level").
+  int level = kFinestLevel;
 };
 
-// L1: sum over the region's level-5 quads of |av_gene - av_target| in levels (eq. 3, av in
-// steps of 1/85 level). chi2: sum over those quads of the chi-squared distance of counts.
+// L1: sum over the region's level-5 quads (level-`level` quads) of |av_gene - av_target| in
+// levels (eq. 3, av in steps of 1/85 level). chi2: sum over those quads of the chi-squared
+// distance of counts.
 struct Match {
   std::string gene;
   double error = 0;

@@ -40,13 +40,22 @@ std::uint16_t QuadCounts::at(Level level) const {
   GENEATLAS_ASSERT(false, "unknown expression level");
 }
 
-std::uint8_t average_level_code(const QuadCounts& c) {
-  // 32 bits suffice: 2 * 85 * 3 * 4 * 65535 < 2^32.
-  const std::uint32_t cells = c.total();
+namespace {
+
+// round(85 * (3 h + 2 m + l) / N) with halves up, in integers so every implementation agrees.
+std::uint8_t average_code(std::uint64_t high, std::uint64_t medium, std::uint64_t low, std::uint64_t none) {
+  const std::uint64_t cells = high + medium + low + none;
   if (cells == 0) return 0;
-  const std::uint32_t weighted = 3u * c.high + 2u * c.medium + c.low;
-  // round(85 * weighted / cells) with halves up, in integers so every implementation agrees.
+  const std::uint64_t weighted = 3 * high + 2 * medium + low;
   return static_cast<std::uint8_t>((2 * kCodesPerLevel * weighted + cells) / (2 * cells));
+}
+
+}  // namespace
+
+std::uint8_t average_level_code(const QuadCounts& c) { return average_code(c.high, c.medium, c.low, c.none); }
+
+std::uint8_t summed_level_code(const CountSums& c) {
+  return average_code(c.count[0], c.count[1], c.count[2], c.count[3]);
 }
 
 std::array<std::uint32_t, kBands> code_bands(std::uint8_t code) {

@@ -45,6 +45,9 @@ struct QuadCounts {
 // halves rounded up; a quad with no cells (N = 0) has code 0 (no expression detected).
 inline constexpr int kCodesPerLevel = 85;
 std::uint8_t average_level_code(const QuadCounts& counts);
+// The same for counts summed over several quads (CountSums order: high, medium, low, none).
+struct CountSums;
+std::uint8_t summed_level_code(const CountSums& counts);
 constexpr std::uint8_t level_code(Level level) {
   return static_cast<std::uint8_t>(kCodesPerLevel * static_cast<int>(level));
 }

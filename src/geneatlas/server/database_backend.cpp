@@ -239,8 +239,9 @@ QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
   q.norm = request.norm == "chi2" ? query::Norm::chi2 : query::Norm::l1;
   q.top_k = request.top;
   q.exhaustive = request.exhaustive;
+  q.level = request.level;
   QueryAnswer answer;
-  answer.engine = request.exhaustive ? "exhaustive" : "multi-resolution";
+  answer.engine = request.exhaustive || request.level < query::kFinestLevel ? "exhaustive" : "multi-resolution";
   for (const query::Match& m : query::run_query(*source, q).matches) answer.results.push_back({m.gene, m.error});
   return answer;
 }

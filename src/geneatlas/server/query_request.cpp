@@ -42,7 +42,7 @@ void parse_target(const json& target, const SectionView& section, QueryRequest& 
 }  // namespace
 
 QueryRequest parse_query_request(const json& body, const SectionViews& sections, const QueryLimits& limits) try {
-  check_keys(body, {"section", "regions", "region_paint", "target", "norm", "top", "exhaustive"}, "query");
+  check_keys(body, {"section", "regions", "region_paint", "target", "norm", "top", "exhaustive", "level"}, "query");
   QueryRequest request;
   const SectionView& section = sections.at(integer(require(body, "section", "query"), "section"));
   request.section = section.atlas().section;
@@ -75,6 +75,11 @@ QueryRequest parse_query_request(const json& body, const SectionViews& sections,
   if (auto it = body.find("exhaustive"); it != body.end()) {
     if (!it->is_boolean()) throw bad_request("exhaustive must be true or false");
     request.exhaustive = it->get<bool>();
+  }
+  if (auto it = body.find("level"); it != body.end()) {
+    request.level = integer(*it, "level");
+    if (request.level < 0 || request.level > query::kFinestLevel)
+      throw bad_request(fmt::format("level {} is outside [0, {}]", request.level, query::kFinestLevel));
   }
   return request;
 } catch (const HttpError&) {

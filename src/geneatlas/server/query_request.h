@@ -8,7 +8,7 @@
 //                                                  // with the regions when both are given
 //    "target": "high" | "medium" | "low" | "none" | {"gene": "Neurod6"}
 //              | {"paint": {"level": 3, "quads": [[q, "high"], ...], "background": "none"}},
-//    "norm": "l1" | "chi2", "top": 10, "exhaustive": false}
+//    "norm": "l1" | "chi2", "top": 10, "exhaustive": false, "level": 5}
 #include <optional>
 #include <string>
 #include <vector>
@@ -31,6 +31,7 @@ struct QueryRequest {
   std::string norm = "l1";
   int top = 10;
   bool exhaustive = false;
+  int level = query::kFinestLevel;  // the comparison level, 0..5
 };
 
 struct QueryLimits {

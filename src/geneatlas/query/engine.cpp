@@ -241,6 +241,7 @@ class Search {
   Search(const ExpressionSource& source, const Query& query, QueryStats& stats)
       : source_(source), query_(query), stats_(stats), finest_(plan_finest(source, query, stats)) {
     stats_.region_quads = run_quads(finest_.runs);
+    if (query_.level < kFinestLevel) return;  // exhaustive_at_level needs no summaries
     const std::span<const int> levels = source_.summary_levels();
     coarse_.resize(levels.size());
     for (std::size_t i = levels.size(); i-- > 0;)
@@ -363,8 +364,6 @@ class Search {
     for (std::size_t i = 0; !batched && i < candidates.size(); ++i) {
       const int gene = candidates[i];
       if (first[gene] > best.threshold()) continue;
-      // Fetch the next candidate's first quads while this one is refined.
-      if (sparse_ && i + 1 < candidates.size()) prefetch_first_quads(candidates[i + 1]);
       const double error = refine(gene, first[gene], best.threshold());
       if (error <= best.threshold()) best.add(error, gene);
     }
@@ -476,6 +475,12 @@ class Search {
     return {sum, std::int64_t{s.band[0]} + s.band[1] + s.band[2]};
   }
 
+  // Entry e's bound from the gene's support (Lemma 5, e inside R), given its level-0 bound,
+  // its code sum over the quad and the target's sum over its non-zero quads (`overlap`).
+  std::int64_t support_bound(std::size_t e, std::int64_t level0, std::int64_t mass, std::int64_t overlap) const {
+    return std::max(level0, sparse_->target_sum[e] - overlap + std::abs(mass - overlap));
+  }
+
   void prefetch_first_quads(int gene) {
     const SparsePlan& p = *sparse_;
     for (std::size_t i = 0; i < std::min(kPrefetchAhead, p.refine.size()); ++i) {
@@ -505,8 +510,7 @@ class Search {
       const auto [level0, mass] = level0_entry(gene, e);
       std::int64_t b = level0;
       if (p.inside[e]) {
-        const std::int64_t overlap = masked_sum(support(gene, e), p.target[e].data());
-        b = std::max(b, p.target_sum[e] - overlap + std::abs(mass - overlap));
+        b = support_bound(e, level0, mass, masked_sum(support(gene, e), p.target[e].data()));
         stats_.finest_bytes_read += kSupportBytes;
       }
       support_bound_[i] = b;
@@ -580,9 +584,7 @@ class Search {
       for (std::size_t k = 0; k < active_.size(); ++k) {
         const std::size_t j = active_[k];
         const auto [level0, mass] = level0_entry(batch_[j], e);
-        std::int64_t b = level0;
-        if (p.inside[e])
-          b = std::max(b, p.target_sum[e] - batch_overlaps_[k] + std::abs(mass - batch_overlaps_[k]));
+        const std::int64_t b = p.inside[e] ? support_bound(e, level0, mass, batch_overlaps_[k]) : level0;
         batch_quad_bounds_[j * m + r] = b;
         batch_bound_[j] += b - level0;
         quad_gain_[r] += b - level0;

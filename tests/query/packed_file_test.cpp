@@ -103,6 +103,14 @@ TEST(PackedFile, WithoutCountsAnswersL1Only) {
   EXPECT_EQ(run_query(packed, q).matches.size(), 3u);
   q.norm = Norm::chi2;
   EXPECT_THROW(run_query(packed, q), Error);
+  q.norm = Norm::l1;
+  q.level = 3;  // sums cells: needs the counts
+  try {
+    run_query(packed, q);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_THAT(e.what(), testing::HasSubstr("L1 queries at level 5 only"));
+  }
 }
 
 TEST(PackedFile, ClearErrors) {

@@ -282,7 +282,7 @@ PackedFileSource::~PackedFileSource() { ::munmap(const_cast<std::byte*>(map_), m
 
 void PackedFileSource::require_counts() const {
   if (!with_counts_)
-    throw Error(fmt::format("{}: holds no cell counts, so it answers L1 queries only", file_));
+    throw Error(fmt::format("{}: holds no cell counts, so it answers L1 queries at level 5 only", file_));
 }
 
 std::span<const BandSums> PackedFileSource::band_sums(int gene, int level, QuadRange r) const {

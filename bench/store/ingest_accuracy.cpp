@@ -1,13 +1,16 @@
 // Counting accuracy against phantom truth and ingest throughput (issue 7, "Measured").
 //
 //   store_ingest_accuracy [--atlas FILE] [--section N] [--images N] [--db FILE]
+//                         [--deformation-weight W]   (FitOptions::deformation_weight)
 //
 // Generates N phantom images (2000 x 3500 pixels at 3.3 µm, default artefacts) of one
 // section, ingests them with the real processor on 2 workers, and compares each stored
 // level-5 grid with the phantom's true per-quad counts:
 // - per mesh level 0..5, the median over quads with >= 5 true cells of the relative
 //   count error sum_l |est_l - true_l| / true_total (l = high, medium, low, none), and the
-//   same per expression level over quads with >= 5 true cells of that level;
+//   same per expression level over quads with >= 5 true cells of that level; for the stored
+//   counts and, to tell the fit's part from the image analysis's, for the true cells in
+//   the fitted mesh and for the analysis's cells and none estimate in the true mesh;
 // - per region, the relative error of the total cell count and of the expressing cells;
 // - the floor of any "none" estimate from density x area: the truth's own non-expressing
 //   cells against the ideal estimate (each region's true density x the true tissue area of
@@ -42,6 +45,8 @@ double median(std::vector<double> v) {
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
 }
+
+constexpr std::array<double, 5> kShiftsUm = {0, 3, 6, 12, 25};
 
 struct Errors {
   std::array<std::vector<double>, kFineLevel + 1> total;                      // per mesh level
@@ -137,12 +142,14 @@ std::array<double, kFineLevel + 1> ideal_none_error(const std::vector<NoneTruth>
 int run(int argc, char** argv) {
   std::string atlas_file, db_file = (std::filesystem::temp_directory_path() / "geneatlas_accuracy.db").string();
   int section_number = 0, images = 8;
+  ProcessorOptions processing;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
     if (key == "--atlas") atlas_file = value;
     else if (key == "--section") section_number = std::stoi(value);
     else if (key == "--images") images = std::stoi(value);
     else if (key == "--db") db_file = value;
+    else if (key == "--deformation-weight") processing.fit.deformation_weight = std::stod(value);
     else throw Error("unknown option " + key);
   }
   const std::vector<atlas::Atlas> set = atlas::atlas_set_or_default(atlas_file);
@@ -159,6 +166,9 @@ int run(int argc, char** argv) {
   std::vector<IngestJob> jobs;
   std::map<std::string, phantom::PhantomTruth> truths;
   std::vector<NoneTruth> none_truths;
+  // The analysis's cells and none estimate counted in the true mesh, and in the true mesh
+  // moved by kShiftsUm[i] along x: how close a fit must come for the per-quad counts to hold.
+  std::array<Errors, kShiftsUm.size()> true_mesh;
   std::array<double, 3> tissue_px{};  // phantom tissue, found but not tissue, tissue not found
   const subdiv::Hierarchy hierarchy(section.mesh, kFineLevel);
   const auto generate_start = std::chrono::steady_clock::now();
@@ -177,7 +187,14 @@ int run(int argc, char** argv) {
     {
       // The none estimate is density x the analysis's tissue area: how that tissue
       // compares with the phantom's (the analysis's pixel (i, j) is the phantom's).
-      const cv::Mat tissue = image::analyze_image(p.image).segmentation.tissue;
+      const image::ImageAnalysis analysis = image::analyze_image(p.image);
+      const cv::Mat& tissue = analysis.segmentation.tissue;
+      const Positions true_m0 = viz::to_pixels(p.truth.m0_deformed_um, p.truth.pixel_map);
+      for (std::size_t i = 0; i < kShiftsUm.size(); ++i) {
+        Positions moved = true_m0;
+        moved.col(0).array() += kShiftsUm[i] / p.truth.pixel_size_um;
+        compare(count_analysis(analysis, hierarchy, moved, {}).counts, p.truth.quad_counts, section, true_mesh[i]);
+      }
       const cv::Mat truth_mask = p.mask > 0, found = tissue > 0;
       tissue_px[0] += cv::countNonZero(truth_mask);
       tissue_px[1] += cv::countNonZero(found & ~truth_mask);
@@ -192,7 +209,7 @@ int run(int argc, char** argv) {
   auto opened = std::make_unique<Database>(Database::open(db_file, OpenMode::read_write));
   Database& db = *opened;
   db.add_section(section);
-  const IngestSummary summary = ingest(db, jobs, make_image_processor({section}), {2, stderr});
+  const IngestSummary summary = ingest(db, jobs, make_image_processor({section}, processing), {2, stderr});
   std::printf("%s", format_summary(summary, db.status_counts()).c_str());
 
   // `errors`: the stored counts. `fit_only`: the true cells (positions and levels) counted
@@ -224,6 +241,7 @@ int run(int argc, char** argv) {
   }
   for (const auto& [title, e] : {std::pair<const char*, const Errors&>{"stored counts", errors},
                                   std::pair<const char*, const Errors&>{"true cells in the fitted mesh", fit_only},
+                                  std::pair<const char*, const Errors&>{"analysis in the true mesh (all images)", true_mesh[0]},
                                   std::pair<const char*, const Errors&>{"stored counts, well-fitted images", well_fitted}}) {
     std::printf("\nper-quad count error, %s (median over quads with >= 5 true cells)\n", title);
     std::printf("level  quads     all    high  medium     low    none\n");
@@ -232,6 +250,13 @@ int run(int argc, char** argv) {
       for (int l = 0; l < kNumLevels; ++l) std::printf("  %5.1f%%", 100 * median(e.by_level[level][l]));
       std::printf("\n");
     }
+  }
+  std::printf("\nper-quad count error, all four counts, analysis in the true mesh moved along x\n"
+              "shift µm   level 0      1      2      3      4      5\n");
+  for (std::size_t i = 0; i < kShiftsUm.size(); ++i) {
+    std::printf("%8.0f  ", kShiftsUm[i]);
+    for (int level = 0; level <= kFineLevel; ++level) std::printf(" %5.1f%%", 100 * median(true_mesh[i].total[level]));
+    std::printf("\n");
   }
   // Each region's true density: its true cells over its true tissue area, all images.
   std::map<int, std::pair<double, double>> region_cells_area;

@@ -1,7 +1,8 @@
 // Counting accuracy against phantom truth and ingest throughput (issue 7, "Measured").
 //
 //   store_ingest_accuracy [--atlas FILE] [--section N] [--images N] [--db FILE]
-//                         [--deformation-weight W]   (FitOptions::deformation_weight)
+//                         [--first-seed S] [--deformation-weight W]
+// (image i is mouse S + i, gene 1 + i; W sets FitOptions::deformation_weight)
 //
 // Generates N phantom images (2000 x 3500 pixels at 3.3 µm, default artefacts) of one
 // section, ingests them with the real processor on 2 workers, and compares each stored
@@ -142,12 +143,14 @@ std::array<double, kFineLevel + 1> ideal_none_error(const std::vector<NoneTruth>
 int run(int argc, char** argv) {
   std::string atlas_file, db_file = (std::filesystem::temp_directory_path() / "geneatlas_accuracy.db").string();
   int section_number = 0, images = 8;
+  std::uint64_t first_seed = 1000;
   ProcessorOptions processing;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i], value = argv[i + 1];
     if (key == "--atlas") atlas_file = value;
     else if (key == "--section") section_number = std::stoi(value);
     else if (key == "--images") images = std::stoi(value);
+    else if (key == "--first-seed") first_seed = std::stoull(value);
     else if (key == "--db") db_file = value;
     else if (key == "--deformation-weight") processing.fit.deformation_weight = std::stod(value);
     else throw Error("unknown option " + key);
@@ -174,7 +177,7 @@ int run(int argc, char** argv) {
   const auto generate_start = std::chrono::steady_clock::now();
   for (int i = 0; i < images; ++i) {
     phantom::PhantomOptions options;
-    options.seed = 1000 + i;
+    options.seed = first_seed + i;
     options.gene_seed = 1 + i;
     options.artefacts = phantom::Artefacts::random(options.seed);
     options.artefacts.bad = false;

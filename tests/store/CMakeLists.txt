@@ -42,3 +42,6 @@ target_link_libraries(store_recount_test PRIVATE geneatlas::store geneatlas_test
 target_compile_options(store_recount_test PRIVATE -Wall -Wextra)
 target_compile_definitions(store_recount_test PRIVATE GENEATLAS_DEMO_DB="${CMAKE_CURRENT_BINARY_DIR}/demo_small/demo.db")
 gtest_discover_tests(store_recount_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED demo_database)
+
+# The real processor on a phantom against its true counts.
+geneatlas_add_test(store_accuracy_test SOURCES accuracy_test.cpp DEPS geneatlas::store geneatlas::phantom)

@@ -20,8 +20,14 @@ void add_ingest_command(CLI::App& app) {
   static std::vector<std::string> images;
   static int section = 0;
   static int jobs = 2;
+  static double pixel_size_um = image::kDefaultPixelSizeUm;
   cmd->add_option("--db", db_file, "Database file (created when absent)")->required();
-  cmd->add_option("--manifest", manifest, "CSV with columns file,gene,section")->check(CLI::ExistingFile);
+  cmd->add_option("--manifest", manifest, "CSV with columns file,gene,section[,pixel_size_um]")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--pixel-size", pixel_size_um,
+                  "Micrometres per pixel of the images (a manifest's pixel_size_um column overrides it)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   cmd->add_option("--section", section, "Atlas section of every image (default: found by fitting)");
   cmd->add_option("--atlas", atlas_path, "Atlas sections for a new database (default: the built-in set)");
   cmd->add_option("--jobs", jobs, "Images processed at once")->check(CLI::Range(1, 64));
@@ -40,8 +46,9 @@ void add_ingest_command(CLI::App& app) {
 
     const std::vector<store::IngestJob> work =
         manifest.empty() ? store::jobs_from_files({images.begin(), images.end()},
-                                                  cmd->count("--section") > 0 ? std::optional<int>(section) : std::nullopt)
-                         : store::read_manifest(manifest);
+                                                  cmd->count("--section") > 0 ? std::optional<int>(section) : std::nullopt,
+                                                  pixel_size_um)
+                         : store::read_manifest(manifest, pixel_size_um);
     const auto processor = store::make_image_processor(std::move(sections));
     const store::IngestSummary summary = store::ingest(db, work, processor, {jobs, stderr});
     std::cout << store::format_summary(summary, db.status_counts());

@@ -42,6 +42,7 @@ void add_test_image(store::Database& db, const std::filesystem::path& folder, co
   e.fit = {{"vertices", vertices}};
   e.fit_error = 0.03;
   e.width = e.height = test::kTestImageSize;
+  e.pixel_size_um = 1.5;
   store::CountGrid counts{5, {}};
   for (std::uint8_t level : gene.level5) {
     store::CellCounts c{};
@@ -122,6 +123,7 @@ TEST_F(DatabaseServer, ImagesFitsAndOverlay) {
   EXPECT_EQ(images[0]["status"], "flagged");
   EXPECT_EQ(images[0]["used"], false);  // queries use unflagged images only
   EXPECT_EQ(images[0]["cells"], 4 * 65536);
+  EXPECT_EQ(images[0]["pixel_size_um"], 1.5);
   const int id = images[0]["id"];
   EXPECT_EQ(get(fmt::format("/api/images/{}/fit", id))["control_points"].size(), 162u);
   httplib::Client c("127.0.0.1", port_);

@@ -115,9 +115,19 @@ server::ImageSummary FakeBackend::image(std::int64_t id) const {
   const Gene& g = genes_[id - 1];
   const bool flagged = g.name == "Zic1";
   std::lock_guard lock(mutex_);
-  return {id, g.name, kSection, fmt::format("{}_s06.png", g.name), flagged ? "flagged" : "ok",
-          flagged ? std::vector<std::string>{"fit error 0.11 above 0.08"} : std::vector<std::string>{},
-          flagged ? 0.11 : 0.03, true, kImageSize, kImageSize, cells_.at(id), corrected_.contains(id)};
+  return {.id = id,
+          .gene = g.name,
+          .section = kSection,
+          .file = fmt::format("{}_s06.png", g.name),
+          .status = flagged ? "flagged" : "ok",
+          .flags = flagged ? std::vector<std::string>{"fit error 0.11 above 0.08"} : std::vector<std::string>{},
+          .fit_error = flagged ? 0.11 : 0.03,
+          .used = true,
+          .width = kImageSize,
+          .height = kImageSize,
+          .pixel_size_um = 3.3,
+          .cells = cells_.at(id),
+          .corrected = corrected_.contains(id)};
 }
 
 std::vector<server::ImageSummary> FakeBackend::images(const std::optional<std::string>& name, std::optional<int> section) const {

@@ -25,6 +25,15 @@ add_test(NAME cli_ingest_refuses_an_unknown_section
          COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_unknown_section.db
                  --manifest ${CMAKE_CURRENT_BINARY_DIR}/unknown_section.csv)
 set_tests_properties(cli_ingest_refuses_an_unknown_section PROPERTIES PASS_REGULAR_EXPRESSION "unknown section 99")
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/bad_pixel_size.csv "file,gene,section,pixel_size_um\nNpy.png,Npy,6,\nGad1.png,Gad1,6,-2\n")
+add_test(NAME cli_ingest_refuses_a_bad_pixel_size_in_a_manifest
+         COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_pixel_size.db
+                 --manifest ${CMAKE_CURRENT_BINARY_DIR}/bad_pixel_size.csv)
+set_tests_properties(cli_ingest_refuses_a_bad_pixel_size_in_a_manifest PROPERTIES
+                     PASS_REGULAR_EXPRESSION "bad_pixel_size.csv:3: pixel size '-2' is not a positive number")
+add_test(NAME cli_ingest_refuses_a_bad_pixel_size
+         COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_pixel_size.db --pixel-size 0 Npy.png)
+set_tests_properties(cli_ingest_refuses_a_bad_pixel_size PROPERTIES PASS_REGULAR_EXPRESSION "--pixel-size")
 
 # The README's first command, small: phantoms, ingest, both queries, the report. It starts
 # from an empty folder: the demo resumes an existing database (images are skipped by content

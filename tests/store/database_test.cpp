@@ -2,9 +2,11 @@
 
 #include <sqlite3.h>
 
+#include <cmath>
 #include <filesystem>
 #include <thread>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "fake_processor.h"
@@ -141,16 +143,20 @@ TEST_F(DatabaseTest, UpgradesAVersion1File) {
     Database db = fresh();
     id = db.add_image(entry("Npy", 2, 11));
   }
-  raw_exec(path("atlas.db"), "ALTER TABLE sections DROP COLUMN changes; PRAGMA user_version = 1;");
+  raw_exec(path("atlas.db"),
+           "ALTER TABLE sections DROP COLUMN changes; ALTER TABLE images DROP COLUMN pixel_size_um; "
+           "PRAGMA user_version = 1;");
   const Database old_reader = Database::open(path("atlas.db"), OpenMode::read_only);
   EXPECT_EQ(old_reader.section_changes(2), 0);
   EXPECT_EQ(old_reader.image(id).gene, "Npy");
+  EXPECT_EQ(old_reader.image(id).pixel_size_um, image::kDefaultPixelSizeUm);  // what older builds assumed
   EXPECT_THROW(old_reader.section_changes(7), Error);
   {
     Database writer = Database::open(path("atlas.db"), OpenMode::read_write);
     EXPECT_EQ(writer.section_changes(2), 0);
     writer.set_preferred_image(id);
     EXPECT_EQ(writer.section_changes(2), 1);
+    EXPECT_EQ(writer.image(id).pixel_size_um, image::kDefaultPixelSizeUm);
     writer.check_integrity();
   }
   // The reader opened before the upgrade sees the counter once the file has one.
@@ -158,6 +164,12 @@ TEST_F(DatabaseTest, UpgradesAVersion1File) {
   const Database reader = Database::open(path("atlas.db"), OpenMode::read_only);
   EXPECT_EQ(reader.section_changes(2), 1);
   EXPECT_EQ(reader.image_counts(id, 5), *entry("Npy", 2, 11).counts);
+  {
+    Database writer = Database::open(path("atlas.db"), OpenMode::read_write);
+    ImageEntry finer = entry("Npy", 2, 12);
+    finer.pixel_size_um = 1.25;
+    EXPECT_EQ(writer.image(writer.add_image(finer)).pixel_size_um, 1.25);
+  }
   raw_exec(path("atlas.db"), "PRAGMA wal_checkpoint(TRUNCATE); PRAGMA user_version = 0;");
   expect_refused(path("atlas.db"), OpenMode::read_write, "older than any this build reads");
 }
@@ -177,6 +189,7 @@ TEST_F(DatabaseTest, StoresCountsAtEveryLevelAndReadsRanges) {
   EXPECT_THROW(db.image_counts(id, 6), Error);
 
   const ImageRecord r = db.image(id);
+  EXPECT_EQ(r.pixel_size_um, e.pixel_size_um);
   EXPECT_EQ(r.gene, "Npy");
   EXPECT_EQ(r.section, 2);
   EXPECT_EQ(r.status, ImageStatus::ok);
@@ -198,6 +211,12 @@ TEST_F(DatabaseTest, RejectsInconsistentEntriesWithoutStoringAnything) {
   ImageEntry unknown_section = entry("Npy", 1, 3);
   unknown_section.section = 5;
   EXPECT_THROW(db.add_image(unknown_section), Error);
+  for (double pixel_size : {0.0, -3.3, std::nan("")}) {
+    ImageEntry bad_pixels = entry("Npy", 1, 4);
+    bad_pixels.pixel_size_um = pixel_size;
+    EXPECT_THAT([&] { db.add_image(bad_pixels); },
+                ::testing::ThrowsMessage<Error>(::testing::HasSubstr("is not a positive number")));
+  }
   EXPECT_TRUE(db.images().empty());
   EXPECT_TRUE(db.genes().empty());
 }

@@ -55,6 +55,18 @@ TEST_F(IngestTest, ReadsManifestsAndReportsTheirMistakes) {
   EXPECT_EQ(jobs[1].file, dir_ / "sub dir/b.png");
   EXPECT_FALSE(jobs[1].section);
   EXPECT_EQ(jobs[2].gene, "Epha4");
+  for (const IngestJob& job : jobs) EXPECT_EQ(job.pixel_size_um, image::kDefaultPixelSizeUm);
+
+  // An optional pixel_size_um column; an empty field takes the default given.
+  const auto sized = read_manifest(image("sized.csv",
+                                         "file,gene,section,pixel_size_um\n"
+                                         "a.png,Npy,1,1.07\n"
+                                         "b.png,Gad1,1,\n"),
+                                   2.5);
+  ASSERT_EQ(sized.size(), 2u);
+  EXPECT_EQ(sized[0].pixel_size_um, 1.07);
+  EXPECT_EQ(sized[1].pixel_size_um, 2.5);
+  EXPECT_EQ(jobs_from_files({dir_ / "Npy_1.png"}, 1, 0.5).front().pixel_size_um, 0.5);
 
   auto message = [&](const std::string& text) {
     try {
@@ -67,6 +79,11 @@ TEST_F(IngestTest, ReadsManifestsAndReportsTheirMistakes) {
   EXPECT_NE(message("file,gene\na.png,Npy\n").find("missing 'section'"), std::string::npos);
   EXPECT_NE(message("file,gene,section\na.png,Npy,six\n").find("bad.csv:2"), std::string::npos);
   EXPECT_NE(message("file,gene,section\na.png,Npy\n").find("2 fields"), std::string::npos);
+  for (const char* bad : {"0", "-1", "3.3um", "nan", "inf"})
+    EXPECT_NE(message(std::string("file,gene,section,pixel_size_um\na.png,Npy,1,") + bad + "\n")
+                  .find(std::string("bad.csv:2: pixel size '") + bad + "' is not a positive number"),
+              std::string::npos)
+        << bad;
   EXPECT_THROW(read_manifest(dir_ / "absent.csv"), Error);
 }
 
@@ -91,7 +108,7 @@ TEST_F(IngestTest, StoresEveryOutcomeAndResumesByContentHash) {
       image("Blank_a.png", "NOTBRAIN"),       image("Copy_a.png", "FAKE 1 1"),  // same bytes as Npy_a
   };
   files.push_back(dir_ / "Missing_a.png");
-  const auto jobs = jobs_from_files(files, std::nullopt);
+  const auto jobs = jobs_from_files(files, std::nullopt, 2.0);
   const IngestSummary first = ingest(db, jobs, processor(), {2, nullptr});
   EXPECT_EQ(first.jobs, 7);
   EXPECT_EQ(first.skipped, 1);  // the copy
@@ -113,6 +130,7 @@ TEST_F(IngestTest, StoresEveryOutcomeAndResumesByContentHash) {
       EXPECT_EQ(r.flags, std::vector<std::string>({"faint staining"}));
     }
     EXPECT_TRUE(r.timings.contains("total"));
+    EXPECT_EQ(r.pixel_size_um, 2.0) << r.path;  // every outcome keeps its job's pixel size
   }
   const GeneId gad1 = db.find_gene("Gad1")->id;
   EXPECT_EQ(db.image_counts(db.chosen_image(gad1, 2)->image_id, 5), test::fake_counts(6, 3));

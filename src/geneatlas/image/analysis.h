@@ -7,12 +7,10 @@
 #include "geneatlas/image/boundary.h"
 #include "geneatlas/image/cells.h"
 #include "geneatlas/image/optical_density.h"
+#include "geneatlas/image/pixel_size.h"
 #include "geneatlas/image/segmentation.h"
 
 namespace geneatlas::image {
-
-// Pixel size of the paper's images (sec. 1.1: 3.3 µm per pixel).
-inline constexpr double kDefaultPixelSizeUm = 3.3;
 
 struct AnalysisOptions {
   double pixel_size_um = kDefaultPixelSizeUm;

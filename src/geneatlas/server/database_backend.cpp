@@ -103,6 +103,7 @@ ImageSummary DatabaseBackend::summary(store::Database& db, const store::ImageRec
   s.flags = r.flags;
   s.fit_error = r.fit_error;
   s.width = r.width;
+  s.pixel_size_um = r.pixel_size_um;
   s.height = r.height;
   s.corrected = r.fit.is_object() && r.fit.contains("corrected");
   if (r.section && r.status != store::ImageStatus::failed) {

@@ -35,6 +35,7 @@ struct ImageSummary {
   std::optional<double> fit_error;
   bool used = false;                // the image the gene's expression at its section comes from
   int width = 0, height = 0;        // pixels
+  double pixel_size_um = 0;         // micrometres per pixel it was analysed at
   std::int64_t cells = 0;           // cells counted in the fitted mesh
   bool corrected = false;           // its fit was corrected by hand (PUT .../fit)
 };

@@ -83,6 +83,7 @@ json image_json(const ImageSummary& image) {
           {"file", image.file},     {"status", image.status}, {"flags", image.flags},
           {"fit_error", image.fit_error ? json(*image.fit_error) : json()},
           {"used", image.used},     {"width", image.width},   {"height", image.height},
+          {"pixel_size_um", image.pixel_size_um},
           {"cells", image.cells},   {"corrected", image.corrected}};
 }
 

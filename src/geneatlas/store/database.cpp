@@ -1,6 +1,7 @@
 #include "geneatlas/store/database.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <unordered_map>
@@ -50,9 +51,14 @@ constexpr const char* kEligible =
 constexpr const char* kChoiceOrder =
     "i.preferred DESC, i.status = 'flagged', i.fit_error IS NULL, i.fit_error, i.id";
 
-constexpr const char* kImageColumns =
-    "i.id, i.path, i.sha256, g.name, i.section, i.status, i.flags_json, i.fit_json, i.fit_error, i.error, "
-    "i.timings_json, i.width, i.height, i.preferred, i.ingested_at";
+// The columns read_image_row reads. A file older than version 3 opened read-only has no
+// pixel sizes: its images were all analysed at the default.
+std::string image_columns(int schema_version) {
+  return fmt::format(
+      "i.id, i.path, i.sha256, g.name, i.section, i.status, i.flags_json, i.fit_json, i.fit_error, i.error, "
+      "i.timings_json, i.width, i.height, i.preferred, i.ingested_at, {}",
+      schema_version >= 3 ? "i.pixel_size_um" : fmt::format("{}", image::kDefaultPixelSizeUm));
+}
 
 ImageRecord read_image_row(const sql::Statement& s) {
   ImageRecord r;
@@ -71,6 +77,7 @@ ImageRecord read_image_row(const sql::Statement& s) {
   r.height = s.int32(12);
   r.preferred = s.int64(13) != 0;
   r.ingested_at = s.text(14);
+  r.pixel_size_um = s.real(15);
   return r;
 }
 
@@ -164,6 +171,10 @@ struct Database::Impl {
     sql::Transaction t(connection);
     schema_version = static_cast<int>(connection.query_int("PRAGMA user_version"));
     if (schema_version < 2) connection.exec("ALTER TABLE sections ADD COLUMN changes INTEGER NOT NULL DEFAULT 0");
+    if (schema_version < 3)
+      connection.exec(fmt::format("ALTER TABLE images ADD COLUMN pixel_size_um REAL NOT NULL DEFAULT {} "
+                                  "CHECK (pixel_size_um > 0)",
+                                  image::kDefaultPixelSizeUm));
     connection.exec(fmt::format("PRAGMA user_version = {}", kSchemaVersion));
     t.commit();
     schema_version = kSchemaVersion;
@@ -406,6 +417,8 @@ std::int64_t Database::add_image(const ImageEntry& e) {
   if (e.sha256.empty()) throw Error(fmt::format("{}: image without a content hash", e.path));
   if (image_with_hash(e.sha256))
     throw Error(fmt::format("{}: an image with the same content is already stored", e.path));
+  if (!(e.pixel_size_um > 0) || !std::isfinite(e.pixel_size_um))
+    throw Error(fmt::format("{}: pixel size {} µm is not a positive number", e.path, e.pixel_size_um));
   std::optional<SectionInfo> info;
   if (e.section) info = section(*e.section);
   if (e.status == ImageStatus::failed) {
@@ -418,11 +431,13 @@ std::int64_t Database::add_image(const ImageEntry& e) {
   sql::Transaction t(impl_->connection);
   const std::int64_t gene = impl_->gene_id(e.gene.empty() ? std::string_view("unknown") : std::string_view(e.gene));
   impl_->prepare("INSERT INTO images(path, sha256, gene_id, section, status, flags_json, fit_json, fit_error, error, "
-                 "timings_json, width, height) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)")
+                 "timings_json, width, height, pixel_size_um) "
+                 "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)")
       ->bind(1, e.path).bind(2, e.sha256).bind(3, gene).bind(4, e.section).bind(5, status_name(e.status))
       .bind(6, json_text(flags))
       .bind(7, e.fit.is_null() ? std::optional<std::string>() : std::optional<std::string>(json_text(e.fit)))
       .bind(8, e.fit_error).bind(9, e.error).bind(10, json_text(e.timings)).bind(11, e.width).bind(12, e.height)
+      .bind(13, e.pixel_size_um)
       .run();
   const std::int64_t id = impl_->connection.last_insert_rowid();
   if (e.counts) impl_->insert_counts(id, *e.counts);
@@ -468,7 +483,7 @@ std::unordered_set<std::string> Database::image_hashes() const {
 
 ImageRecord Database::image(std::int64_t id) const {
   auto s = impl_->prepare(fmt::format("SELECT {} FROM images i JOIN genes g ON g.id = i.gene_id WHERE i.id = ?1",
-                                       kImageColumns));
+                                       image_columns(impl_->schema_version)));
   s->bind(1, id);
   if (!s->step()) throw Error(fmt::format("{}: no image {}", impl_->file.string(), id));
   return read_image_row(*s);
@@ -478,7 +493,7 @@ std::vector<ImageRecord> Database::images(std::optional<GeneId> gene, std::optio
   auto s = impl_->prepare(fmt::format(
       "SELECT {} FROM images i JOIN genes g ON g.id = i.gene_id "
       "WHERE (?1 IS NULL OR i.gene_id = ?1) AND (?2 IS NULL OR i.section = ?2) ORDER BY i.id",
-      kImageColumns));
+      image_columns(impl_->schema_version)));
   if (gene) s->bind(1, gene->value);
   s->bind(2, section);
   std::vector<ImageRecord> out;

@@ -25,6 +25,7 @@
 
 #include "geneatlas/atlas/atlas.h"
 #include "geneatlas/core/ids.h"
+#include "geneatlas/image/pixel_size.h"
 #include "geneatlas/store/counts.h"
 
 namespace geneatlas::store {
@@ -33,7 +34,7 @@ namespace geneatlas::store {
 inline constexpr std::int32_t kApplicationId = 0x47414442;
 // PRAGMA user_version: the schema this build writes. It reads files from
 // kOldestSchemaVersion on, and upgrades an older one when it opens it read-write.
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 inline constexpr int kOldestSchemaVersion = 1;
 // The level whose counts an ingest stores (the paper's k = 5).
 inline constexpr int kFineLevel = 5;
@@ -77,6 +78,8 @@ struct ImageEntry {
   std::string error;               // why a failed image failed
   nlohmann::json timings = nlohmann::json::object();  // seconds per stage
   int width = 0, height = 0;       // pixels
+  // Micrometres per pixel the image was analysed at (so a re-count analyses it alike).
+  double pixel_size_um = image::kDefaultPixelSizeUm;
   // Counts at the section's fine level; required unless failed, absent when failed.
   std::optional<CountGrid> counts;
 };

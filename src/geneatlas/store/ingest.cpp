@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <fstream>
@@ -62,6 +63,17 @@ std::optional<int> parse_section(const std::string& text, const std::string& whe
   } catch (const std::exception&) {
   }
   throw Error(fmt::format("{}: section '{}' is not a number", where, text));
+}
+
+double parse_pixel_size(const std::string& text, double default_um, const std::string& where) {
+  if (text.empty()) return default_um;
+  try {
+    std::size_t used = 0;
+    const double value = std::stod(text, &used);
+    if (used == text.size() && value > 0 && std::isfinite(value)) return value;
+  } catch (const std::exception&) {
+  }
+  throw Error(fmt::format("{}: pixel size '{}' is not a positive number of micrometres", where, text));
 }
 
 // One worker's result, handed to the writer.
@@ -163,6 +175,7 @@ Outcome process_job(std::size_t index, const IngestJob& job, const ImageProcesso
     }
   }
   out.entry.path = job.file.string();
+  out.entry.pixel_size_um = job.pixel_size_um;
   if (out.entry.gene.empty()) out.entry.gene = job.gene;
   if (out.entry.status == ImageStatus::failed) out.entry.counts.reset();
   if (!out.entry.section) out.entry.section = job.section;
@@ -193,13 +206,14 @@ std::string gene_from_file_name(const std::filesystem::path& file) {
   return gene;
 }
 
-std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section) {
+std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section,
+                                       double pixel_size_um) {
   std::vector<IngestJob> jobs;
-  for (const auto& f : files) jobs.push_back({f, gene_from_file_name(f), section});
+  for (const auto& f : files) jobs.push_back({f, gene_from_file_name(f), section, pixel_size_um});
   return jobs;
 }
 
-std::vector<IngestJob> read_manifest(const std::filesystem::path& csv) {
+std::vector<IngestJob> read_manifest(const std::filesystem::path& csv, double default_pixel_size_um) {
   std::ifstream in(csv);
   if (!in) throw Error(fmt::format("{}: cannot open the manifest", csv.string()));
   std::string line;
@@ -227,7 +241,9 @@ std::vector<IngestJob> read_manifest(const std::filesystem::path& csv) {
     const std::filesystem::path file = fields[column["file"]];
     if (file.empty()) throw Error(fmt::format("{}: empty file name", where));
     IngestJob job{file.is_absolute() ? file : base / file, fields[column["gene"]],
-                  parse_section(fields[column["section"]], where)};
+                  parse_section(fields[column["section"]], where), default_pixel_size_um};
+    if (const auto pixels = column.find("pixel_size_um"); pixels != column.end())
+      job.pixel_size_um = parse_pixel_size(fields[pixels->second], default_pixel_size_um, where);
     if (job.gene.empty()) job.gene = gene_from_file_name(job.file);
     jobs.push_back(std::move(job));
   }

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "geneatlas/image/pixel_size.h"
 #include "geneatlas/store/database.h"
 
 namespace geneatlas::store {
@@ -23,6 +24,7 @@ struct IngestJob {
   std::filesystem::path file;
   std::string gene;
   std::optional<int> section;  // absent: the processor finds it
+  double pixel_size_um = image::kDefaultPixelSizeUm;  // stored with the image
 };
 
 // Processes one image file given its bytes. It fills the entry's status, section, flags,
@@ -36,14 +38,19 @@ using ImageProcessor = std::function<ImageEntry(const IngestJob& job, std::span<
 // and "Npy.png" both name Npy. Throws geneatlas::Error when that is empty.
 std::string gene_from_file_name(const std::filesystem::path& file);
 
-// One job per file, gene from its name; `section` for all (absent: found by the processor).
-std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section);
+// One job per file, gene from its name; `section` for all (absent: found by the processor)
+// and `pixel_size_um` for all.
+std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section,
+                                       double pixel_size_um = image::kDefaultPixelSizeUm);
 
 // A CSV manifest with a header naming the columns file, gene, section (any order; quoted
-// fields allowed; an empty section means "find it", an empty gene "from the file name").
-// Relative file paths are relative to the manifest's folder. Throws geneatlas::Error
-// naming the line for a missing column, a bad section number or a wrong field count.
-std::vector<IngestJob> read_manifest(const std::filesystem::path& csv);
+// fields allowed; an empty section means "find it", an empty gene "from the file name"),
+// and optionally pixel_size_um (µm per pixel; empty: `default_pixel_size_um`). Relative
+// file paths are relative to the manifest's folder. Throws geneatlas::Error naming the
+// line for a missing column, a bad section number, a pixel size that is not a positive
+// number or a wrong field count.
+std::vector<IngestJob> read_manifest(const std::filesystem::path& csv,
+                                     double default_pixel_size_um = image::kDefaultPixelSizeUm);
 
 // Throws geneatlas::Error, before anything is processed, when a job names a section that
 // `sections` lacks or the same file appears twice (both with their positions).

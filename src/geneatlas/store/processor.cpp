@@ -138,7 +138,9 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
     e.height = pixels.rows;
     e.timings["decode"] = seconds_since(start);
 
-    const image::ImageAnalysis analysis = image::analyze_image(pixels, options.analysis);
+    image::AnalysisOptions analysis_options = options.analysis;
+    analysis_options.pixel_size_um = job.pixel_size_um;
+    const image::ImageAnalysis analysis = image::analyze_image(pixels, analysis_options);
     e.timings["analysis"] = analysis.times.total();
     for (const auto& issue : analysis.segmentation.quality.issues) {
       if (issue.flag == image::QualityFlag::no_tissue) {
@@ -171,7 +173,7 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
     for (const auto& reason : result.reasons) e.flags.push_back(reason);
 
     const auto count_start = std::chrono::steady_clock::now();
-    QuadCounting counted = count_analysis(analysis, model.fine, result.vertices, options.analysis);
+    QuadCounting counted = count_analysis(analysis, model.fine, result.vertices, analysis_options);
     e.counts = std::move(counted.counts);
     e.timings["count"] = seconds_since(count_start);
     e.fit["cells_outside"] = counted.cells_outside;

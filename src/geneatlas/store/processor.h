@@ -65,7 +65,8 @@ QuadCounting count_analysis(const image::ImageAnalysis& analysis, const subdiv::
 
 // The processor for `sections` (level-0 atlases; at least one). Per-section precomputation
 // (fitters, level-5 topology) happens here, once; the processor is then called from
-// several threads.
+// several threads. Each image is analysed at its job's pixel size (options.analysis's
+// pixel_size_um is not used).
 ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, ProcessorOptions options = {});
 
 }  // namespace geneatlas::store

@@ -54,7 +54,9 @@ RecountResult recount_image(Database& db, std::int64_t image_id, const Positions
   const std::vector<std::uint8_t> bytes = read_file_bytes(old.path);
   if (sha256_hex(bytes) != old.sha256)
     throw Error(fmt::format("{}: the file has changed since it was ingested (content hash differs)", name));
-  const image::ImageAnalysis analysis = image::analyze_image(image::decode_image(bytes, old.path), options.analysis);
+  image::AnalysisOptions analysis_options = options.analysis;
+  analysis_options.pixel_size_um = old.pixel_size_um;  // as the ingest analysed it
+  const image::ImageAnalysis analysis = image::analyze_image(image::decode_image(bytes, old.path), analysis_options);
 
   std::vector<std::string> flags;
   for (const auto& issue : analysis.segmentation.quality.issues) {
@@ -77,7 +79,7 @@ RecountResult recount_image(Database& db, std::int64_t image_id, const Positions
   flags.insert(flags.end(), reasons.begin(), reasons.end());
 
   const subdiv::Hierarchy fine(section.mesh, kFineLevel);
-  QuadCounting counted = count_analysis(analysis, fine, vertices, options.analysis);
+  QuadCounting counted = count_analysis(analysis, fine, vertices, analysis_options);
 
   RecountResult result;
   result.previous_error = old.fit_error.value_or(1);

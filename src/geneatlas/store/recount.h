@@ -1,10 +1,10 @@
 #pragma once
 // Re-counting an ingested image after a technician has corrected its fit (paper sec. 3.2,
-// end): the image is analysed again (the ingest keeps counts, not cells), its cells are
-// counted into the level-5 quads of the mesh of the corrected level-0 vertices with the
-// ingest's own counting (count_analysis, processor.h), and the new fit, counts at every
-// level and status replace the old ones in one transaction (Database::update_image_fit),
-// so a failure at any step leaves the stored image as it was.
+// end): the image is analysed again at its stored pixel size (the ingest keeps counts, not
+// cells), its cells are counted into the level-5 quads of the mesh of the corrected
+// level-0 vertices with the ingest's own counting (count_analysis, processor.h), and the
+// new fit, counts at every level and status replace the old ones in one transaction
+// (Database::update_image_fit), so a failure at any step leaves the stored image as it was.
 #include <cstdint>
 
 #include <nlohmann/json.hpp>

@@ -50,6 +50,7 @@ CREATE TABLE images(
   timings_json TEXT NOT NULL DEFAULT '{}',
   width        INTEGER NOT NULL DEFAULT 0,
   height       INTEGER NOT NULL DEFAULT 0,
+  pixel_size_um REAL NOT NULL CHECK (pixel_size_um > 0),   -- version 3
   preferred    INTEGER NOT NULL DEFAULT 0,
   ingested_at  TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%SZ', 'now')),
   CHECK (status = 'failed' OR section IS NOT NULL)

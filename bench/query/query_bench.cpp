@@ -9,9 +9,12 @@
 // memory-bandwidth floors of a full scan (bytes it must read, sparse and one byte per quad,
 // / streaming-read bandwidth measured here), bytes read per query and peak RSS.
 //
-//   query_bench [--genes=110,30000] [--data=DIR] [--multi-only] [--benchmark_... flags]
+//   query_bench [--genes=110,30000] [--data=DIR] [--multi-only] [--store] [--benchmark_... flags]
 // --multi-only runs no full scan (neither the check nor the timing), so that the peak RSS
-// printed is that of the multi-resolution search alone.
+// printed is that of the multi-resolution search alone. --store reads the genes from a
+// SQLite expression database instead (generated through the store's API, one ok image per
+// gene, query summaries stored), through query::DatabaseStore as `geneatlas query` and the
+// server do.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -30,6 +33,8 @@
 #include "geneatlas/core/error.h"
 #include "geneatlas/query/packed_file.h"
 #include "geneatlas/query/query.h"
+#include "geneatlas/query/store_source.h"
+#include "geneatlas/store/hash.h"
 #include "synthetic_section.h"
 
 namespace geneatlas::query::bench {
@@ -41,7 +46,9 @@ struct Library {
   int genes = 0;
   bool with_counts = false;
   std::filesystem::path file;
-  std::unique_ptr<PackedFileSource> source;
+  std::unique_ptr<PackedFileSource> packed;  // one of these two holds the data
+  std::unique_ptr<DatabaseStore> database;
+  const ExpressionSource* source = nullptr;
 };
 
 std::unique_ptr<PackedFileSource> open_or_generate(const SyntheticSection& section, const std::filesystem::path& file,
@@ -69,6 +76,45 @@ std::unique_ptr<PackedFileSource> open_or_generate(const SyntheticSection& secti
                std::chrono::duration<double>(Clock::now() - start).count());
   }
   return std::make_unique<PackedFileSource>(atlas, file);
+}
+
+// A database of `genes` synthetic genes at the section, one ok image each, with the query
+// summaries stored so that it opens without reading level 5.
+std::unique_ptr<DatabaseStore> open_or_generate_database(const SyntheticSection& section,
+                                                         const std::filesystem::path& file, int genes) {
+  try {
+    auto store = std::make_unique<DatabaseStore>(file);
+    if (store->section(kSection).num_genes() == genes) return store;
+  } catch (const geneatlas::Error&) {  // absent or unreadable: generate it
+  }
+  std::filesystem::create_directories(file.parent_path());
+  for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(file.string() + suffix);
+  const auto start = Clock::now();
+  {
+    store::Database db = store::Database::open(file, store::OpenMode::read_write);
+    db.add_section(section.atlas);
+    std::vector<QuadCounts> finest;
+    for (int g = 0; g < genes; ++g) {
+      synthetic_gene(section, g, finest);
+      store::ImageEntry e;
+      e.gene = synthetic_gene_name(g);
+      e.path = e.gene + ".png";
+      e.sha256 = store::sha256_hex({reinterpret_cast<const std::uint8_t*>(e.path.data()), e.path.size()});
+      e.section = kSection;
+      e.status = store::ImageStatus::ok;
+      e.fit_error = 0.01;
+      store::CountGrid grid{store::kFineLevel, std::vector<store::CellCounts>(finest.size())};
+      for (std::size_t q = 0; q < finest.size(); ++q)
+        grid.quads[q] = {finest[q].high, finest[q].medium, finest[q].low, finest[q].none};
+      e.counts = std::move(grid);
+      db.add_image(e);
+      if ((g + 1) % 1000 == 0) fmt::print(stderr, "  {} / {} genes\n", g + 1, genes);
+    }
+    store_query_summaries(db);
+  }
+  fmt::print(stderr, "generated {} ({:.2f} GB) in {:.0f} s\n", file.string(), std::filesystem::file_size(file) / 1e9,
+             std::chrono::duration<double>(Clock::now() - start).count());
+  return std::make_unique<DatabaseStore>(file);
 }
 
 // Streaming read bandwidth of one core: the best of several sums over a 512 MiB buffer.
@@ -171,7 +217,7 @@ std::vector<Case> cases(const SyntheticSection& section, bool with_chi2) {
   return out;
 }
 
-std::vector<int> parse_args(int& argc, char** argv, std::filesystem::path& data, bool& multi_only) {
+std::vector<int> parse_args(int& argc, char** argv, std::filesystem::path& data, bool& multi_only, bool& from_store) {
   std::vector<int> genes{110, 30000};
   int kept = 1;
   for (int i = 1; i < argc; ++i) {
@@ -182,6 +228,8 @@ std::vector<int> parse_args(int& argc, char** argv, std::filesystem::path& data,
       for (std::string item; std::getline(list, item, ',');) genes.push_back(std::stoi(item));
     } else if (arg == "--multi-only") {
       multi_only = true;
+    } else if (arg == "--store") {
+      from_store = true;
     } else if (arg.rfind("--data=", 0) == 0) {
       data = arg.substr(7);
     } else {
@@ -199,8 +247,8 @@ int main(int argc, char** argv) {
   using namespace geneatlas::query;
   using namespace geneatlas::query::bench;
   std::filesystem::path data = "query_bench_data";
-  bool multi_only = false;
-  const std::vector<int> gene_counts = parse_args(argc, argv, data, multi_only);
+  bool multi_only = false, from_store = false;
+  const std::vector<int> gene_counts = parse_args(argc, argv, data, multi_only, from_store);
   benchmark::Initialize(&argc, argv);
   const auto setup = Clock::now();
   const SyntheticSection section = synthetic_section();
@@ -211,9 +259,20 @@ int main(int argc, char** argv) {
   for (int genes : gene_counts) {
     auto lib = std::make_unique<Library>();
     lib->genes = genes;
-    lib->with_counts = genes <= 1000;  // counts take 8 bytes per level-5 quad
-    lib->file = data / fmt::format("synthetic_v4_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
-    lib->source = open_or_generate(section, lib->file, genes, lib->with_counts);
+    if (from_store) {
+      lib->with_counts = true;  // the store keeps every count
+      lib->file = data / fmt::format("synthetic_s{}_genes{}.db", kSection, genes);
+      const auto open_start = Clock::now();
+      lib->database = open_or_generate_database(section, lib->file, genes);
+      lib->source = &lib->database->section(kSection);
+      fmt::print(stderr, "opened section {} of {} in {:.1f} s\n", kSection, lib->file.string(),
+                 std::chrono::duration<double>(Clock::now() - open_start).count());
+    } else {
+      lib->with_counts = genes <= 1000;  // counts take 8 bytes per level-5 quad
+      lib->file = data / fmt::format("synthetic_v4_s{}_genes{}{}.pack", kSection, genes, lib->with_counts ? "_counts" : "");
+      lib->packed = open_or_generate(section, lib->file, genes, lib->with_counts);
+      lib->source = lib->packed.get();
+    }
     fmt::print(stderr, "opened {}: RSS {} (anonymous {})\n", lib->file.string(), proc_status("VmRSS:"), proc_status("RssAnon:"));
     libraries.push_back(std::move(lib));
   }
@@ -242,8 +301,8 @@ int main(int argc, char** argv) {
         if (multi_only && query.exhaustive) continue;
         const std::string name = fmt::format("{} genes/{}/{}", lib->genes, c.label, engine);
         Record* record = &records[name];
-        const ExpressionSource* source = lib->source.get();
-        const bool slow = query.exhaustive && (lib->genes > 1000 || query.norm == Norm::chi2);
+        const ExpressionSource* source = lib->source;
+        const bool slow = from_store || (query.exhaustive && (lib->genes > 1000 || query.norm == Norm::chi2));
         benchmark::RegisterBenchmark(name.c_str(), [record, source, query](benchmark::State& state) {
           for (auto _ : state) {
             const auto start = Clock::now();

@@ -357,9 +357,7 @@ class Search {
     }
     // A gene target's candidates go straight to level 5: in batches, where the source holds
     // the supports at fixed strides (refine_batch keeps pointers to many genes' at once).
-    const bool batched = sparse_ && coarse_.size() == 1 && !final_at_summary_ &&
-                         std::all_of(sparse_->supports.begin(), sparse_->supports.end(),
-                                     [](const StridedSupports& s) { return s.first != nullptr; });
+    const bool batched = sparse_ && coarse_.size() == 1 && !final_at_summary_ && supports_resident();
     for (std::size_t i = 0; batched && i < candidates.size();) i = refine_batch(candidates, i, first, best);
     for (std::size_t i = 0; !batched && i < candidates.size(); ++i) {
       const int gene = candidates[i];
@@ -449,6 +447,15 @@ class Search {
     static_assert(kSupportBytes == 128);
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
+  }
+
+  // Whether the source holds every gene's supports in place (strided_supports), so that
+  // the engine may touch several genes' data at once. A source that decodes one gene at a
+  // time into a buffer does not: touching the next gene there decodes it, and the current
+  // one again after it.
+  bool supports_resident() const {
+    return std::all_of(sparse_->supports.begin(), sparse_->supports.end(),
+                       [](const StridedSupports& s) { return s.first != nullptr; });
   }
 
   void prefetch_quad(int gene, std::size_t e) {
@@ -611,11 +618,14 @@ class Search {
       ++stats_.genes_at_level[kFinestLevel];
       const std::vector<std::size_t>& scan = sparse_->scan;
       std::int64_t sum = 0;
+      const bool cross_gene_prefetch = supports_resident();
       for (std::size_t i = 0; i < scan.size(); ++i) {
-        // Fetch ahead in the order of the scan, into the next gene's first quads.
+        // Fetch ahead in the order of the scan, into the next gene's first quads where
+        // that leaves this gene's data in place.
         const std::size_t ahead = i + kPrefetchAhead;
         if (ahead < scan.size()) prefetch_quad(gene, scan[ahead]);
-        else if (gene + 1 < source_.num_genes() && ahead - scan.size() < scan.size()) prefetch_quad(gene + 1, scan[ahead - scan.size()]);
+        else if (cross_gene_prefetch && gene + 1 < source_.num_genes() && ahead - scan.size() < scan.size())
+          prefetch_quad(gene + 1, scan[ahead - scan.size()]);
         sum += sparse_entry_error(gene, scan[i]);
       }
       return static_cast<double>(sum);

@@ -117,35 +117,77 @@ std::span<const CountSums> DatabaseSource::count_sums(int gene, int level, QuadR
   return std::span(genes_[gene].counts[level_index(level)]).subspan(range.first, range.count);
 }
 
-void DatabaseSource::read_finest(int gene) const {
-  if (cached_gene_ == gene) return;
-  const std::int64_t image = genes_[gene].image_id;
-  counts_buffer_ = to_quad_counts(db_->image_counts(image, store::kFineLevel).quads,
-                                  fmt::format("{} image {}", db_->file().string(), image));
-  codes_buffer_.resize(counts_buffer_.size());
-  std::transform(counts_buffer_.begin(), counts_buffer_.end(), codes_buffer_.begin(), average_level_code);
-  sparse_codes(codes_buffer_, nonzero_buffer_);
-  cached_gene_ = gene;
+void DatabaseSource::read_finest(int gene, std::int64_t first, std::int64_t last) const {
+  const store::ByteReader read = [this](std::size_t offset, std::span<std::uint8_t> out) {
+    if (offset + out.size() > blob_.size()) throw Error(fmt::format("{}: truncated counts", cached_source_));
+    std::memcpy(out.data(), blob_.data() + offset, out.size());
+  };
+  if (cached_gene_ != gene) {
+    cached_gene_ = -1;  // until the new gene's layout is read
+    const std::int64_t image = genes_[gene].image_id;
+    cached_source_ = fmt::format("{} image {}", db_->file().string(), image);
+    blob_ = db_->counts_blob(image, store::kFineLevel);
+    layout_ = store::read_layout(read, blob_.size(), cached_source_);
+    const std::int64_t quads = num_level0_quads();
+    if (layout_.num_quads != static_cast<std::size_t>(quads * kFinestPerLevel0))
+      throw Error(fmt::format("{}: {} level-5 quads stored, the section has {}", cached_source_, layout_.num_quads,
+                              quads * kFinestPerLevel0));
+    decoded_.assign(quads, 0);
+    counts_buffer_.resize(layout_.num_quads);
+    codes_buffer_.resize(layout_.num_quads);
+    nonzero_positions_.resize(quads);
+    nonzero_codes_.resize(quads);
+    supports_.resize(quads * kSupportWords);
+    cached_gene_ = gene;
+  }
+  for (std::int64_t q = first; q < last;) {
+    if (decoded_[q]) {
+      ++q;
+      continue;
+    }
+    std::int64_t end = q;
+    while (end < last && !decoded_[end]) ++end;
+    const std::size_t begin5 = q * kFinestPerLevel0, end5 = end * kFinestPerLevel0;
+    const std::string source = fmt::format("{} (level-5 quads from {})", cached_source_, begin5);
+    const std::vector<QuadCounts> counts = to_quad_counts(store::decode_range(read, layout_, begin5, end5, source), source);
+    std::copy(counts.begin(), counts.end(), counts_buffer_.begin() + begin5);
+    std::transform(counts.begin(), counts.end(), codes_buffer_.begin() + begin5, average_level_code);
+    sparse_codes(std::span(codes_buffer_).subspan(begin5, end5 - begin5), run_);
+    for (std::int64_t p = q; p < end; ++p) {
+      const NonzeroCodes nonzero = run_.of(p - q);
+      nonzero_positions_[p].assign(nonzero.positions.begin(), nonzero.positions.end());
+      nonzero_codes_[p].assign(nonzero.codes.begin(), nonzero.codes.end());
+      const auto support = run_.support_of(p - q);
+      std::copy(support.begin(), support.end(), supports_.begin() + p * kSupportWords);
+      decoded_[p] = 1;
+    }
+    q = end;
+  }
+}
+
+void DatabaseSource::read_finest(int gene, QuadRange finest) const {
+  if (finest.count == 0) return;
+  read_finest(gene, finest.first / kFinestPerLevel0, (finest.first + finest.count - 1) / kFinestPerLevel0 + 1);
 }
 
 std::span<const std::uint8_t> DatabaseSource::finest_codes(int gene, QuadRange range) const {
-  read_finest(gene);
+  read_finest(gene, range);
   return std::span(codes_buffer_).subspan(range.first, range.count);
 }
 
 std::span<const QuadCounts> DatabaseSource::finest_counts(int gene, QuadRange range) const {
-  read_finest(gene);
+  read_finest(gene, range);
   return std::span(counts_buffer_).subspan(range.first, range.count);
 }
 
 NonzeroCodes DatabaseSource::nonzero_codes(int gene, std::int64_t level0_quad) const {
-  read_finest(gene);
-  return nonzero_buffer_.of(level0_quad);
+  read_finest(gene, level0_quad, level0_quad + 1);
+  return {nonzero_positions_[level0_quad], nonzero_codes_[level0_quad]};
 }
 
 std::span<const std::uint64_t> DatabaseSource::nonzero_support(int gene, std::int64_t level0_quad) const {
-  read_finest(gene);
-  return nonzero_buffer_.support_of(level0_quad);
+  read_finest(gene, level0_quad, level0_quad + 1);
+  return std::span(supports_).subspan(level0_quad * kSupportWords, kSupportWords);
 }
 
 DatabaseStore::DatabaseStore(const std::filesystem::path& file, std::vector<int> summary_levels)

@@ -4,16 +4,19 @@
 // store/database.h). Only coarse summaries are held in memory: count sums from the
 // store's coarse counts, band sums from the summary the database keeps for the query
 // (store_query_summaries; computed from level 5 at open where it is missing). Level-5 data
-// is read from the database for the candidate genes only, one gene's grid decoded at a
-// time (the engine asks for many quads of one candidate in a row).
+// is read from the database for the candidate genes only, one gene at a time (the engine
+// asks for many quads of one candidate in a row), and of that gene only the level-0 quads
+// asked for are decoded (one stored chunk each, encoding.h): a query reads its region.
 #include <filesystem>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <vector>
 
 #include "geneatlas/query/source.h"
 #include "geneatlas/store/database.h"
+#include "geneatlas/store/encoding.h"
 
 namespace geneatlas::query {
 
@@ -48,8 +51,11 @@ class DatabaseSource final : public ExpressionSource {
     std::vector<std::vector<CountSums>> counts;  // same
   };
   int level_index(int level) const;
-  // Decodes a gene's level-5 data unless it is the one decoded last.
-  void read_finest(int gene) const;
+  // Makes level-0 quads [first, last) of `gene` ready at level 5: the gene's stored counts
+  // are fetched when it is not the one fetched last, and each level-0 quad is decoded the
+  // first time it is asked for.
+  void read_finest(int gene, std::int64_t first, std::int64_t last) const;
+  void read_finest(int gene, QuadRange finest) const;
 
   std::shared_ptr<const store::Database> db_;
   int section_;
@@ -57,10 +63,18 @@ class DatabaseSource final : public ExpressionSource {
   std::vector<int> summary_levels_;
   std::vector<Gene> genes_;
   int summarized_at_open_ = 0;
+  // The cached gene's stored counts and, per level-0 quad once decoded, its level-5 data.
+  mutable int cached_gene_ = -1;
+  mutable std::string cached_source_;  // names the image in errors
+  mutable std::vector<std::uint8_t> blob_;
+  mutable store::EncodedLayout layout_;
+  mutable std::vector<std::uint8_t> decoded_;  // per level-0 quad
   mutable std::vector<QuadCounts> counts_buffer_;
   mutable std::vector<std::uint8_t> codes_buffer_;
-  mutable SparseCodes nonzero_buffer_;
-  mutable int cached_gene_ = -1;
+  mutable std::vector<std::vector<std::uint16_t>> nonzero_positions_;  // per level-0 quad
+  mutable std::vector<std::vector<std::uint8_t>> nonzero_codes_;
+  mutable std::vector<std::uint64_t> supports_;  // kSupportWords per level-0 quad
+  mutable SparseCodes run_;  // one decoded run's, before it is split into its quads
 };
 
 // Every section of a database file, opened read-only; a section's summaries are built

@@ -568,6 +568,14 @@ CountGrid Database::image_counts(std::int64_t image_id, int level) const {
   return decode_counts(s->blob(0), fmt::format("{} image {} level {}", impl_->file.string(), image_id, level));
 }
 
+std::vector<std::uint8_t> Database::counts_blob(std::int64_t image_id, int level) const {
+  auto s = impl_->prepare("SELECT data FROM counts WHERE image_id = ?1 AND level = ?2");
+  s->bind(1, image_id).bind(2, level);
+  if (!s->step())
+    throw Error(fmt::format("{}: image {} has no counts at level {}", impl_->file.string(), image_id, level));
+  return s->blob(0);
+}
+
 std::vector<CellCounts> Database::image_counts_range(std::int64_t image_id, int level, std::size_t first,
                                                      std::size_t last) const {
   const auto row = impl_->counts_row(image_id, level);

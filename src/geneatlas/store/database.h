@@ -173,6 +173,9 @@ class Database {
                         ImagePolicy policy = ImagePolicy::unflagged_only) const;
   // Stored bytes of an image's counts at one level.
   std::size_t counts_bytes(std::int64_t image_id, int level) const;
+  // The stored, encoded counts themselves (encoding.h), for a reader that decodes the parts
+  // it needs as it goes (read_layout, decode_range).
+  std::vector<std::uint8_t> counts_blob(std::int64_t image_id, int level) const;
 
   // --- derived summaries that a consumer (the query engine) computes from the counts
   // and keeps under its own kind name; removed with the image's counts when they change.

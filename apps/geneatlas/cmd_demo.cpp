@@ -334,6 +334,7 @@ void run_demo(const DemoArgs& args) {
     for (const auto& a : sections) db.add_section(a);
     summary = store::ingest(db, store::read_manifest(manifest), store::make_image_processor(sections), {kThreads, stderr});
     std::cout << store::format_summary(summary, db.status_counts());
+    query::store_query_summaries(db);  // so that every later query opens without reading level 5
   }
   const store::Database db = store::Database::open(db_file, store::OpenMode::read_only);
   const query::DatabaseStore engine_store(db_file);

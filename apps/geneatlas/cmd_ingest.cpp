@@ -4,9 +4,12 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/query/store_source.h"
 #include "geneatlas/store/ingest.h"
 #include "geneatlas/store/processor.h"
 
@@ -52,6 +55,9 @@ void add_ingest_command(CLI::App& app) {
     const auto processor = store::make_image_processor(std::move(sections));
     const store::IngestSummary summary = store::ingest(db, work, processor, {jobs, stderr});
     std::cout << store::format_summary(summary, db.status_counts());
+    // The query's summaries of the new images, so that a query opens without reading level 5.
+    const int summarized = query::store_query_summaries(db);
+    if (summarized > 0) std::cout << fmt::format("stored query summaries of {} images\n", summarized);
   });
 }
 

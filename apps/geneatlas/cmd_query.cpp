@@ -2,6 +2,7 @@
 #include <chrono>
 #include <fstream>
 #include <iostream>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 
 #include "commands.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/query/packed_from_store.h"
 #include "geneatlas/query/query.h"
 #include "geneatlas/query/query_json.h"
 #include "geneatlas/query/store_source.h"
@@ -49,7 +51,7 @@ query::Target parse_target(const std::string& text) {
 }
 
 struct QueryArguments {
-  std::string db, paint, target = "high", norm = "l1";
+  std::string db, packed, paint, target = "high", norm = "l1";
   std::vector<std::string> regions;
   int section = 0, top = 10, level = query::kFinestLevel;
   bool exhaustive = false, json = false, store_summaries = false;
@@ -74,9 +76,16 @@ void run(const QueryArguments& args) {
     std::cerr << fmt::format("stored query summaries of {} images\n", query::store_query_summaries(db));
   }
   const auto start = std::chrono::steady_clock::now();
-  const query::DatabaseStore store(args.db);
+  std::unique_ptr<query::DatabaseStore> store;
+  std::unique_ptr<query::PackedFileSource> packed;
+  if (args.packed.empty()) {
+    store = std::make_unique<query::DatabaseStore>(args.db);
+  } else {
+    const store::Database db = store::Database::open(args.db, store::OpenMode::read_only);
+    packed = query::open_packed_section(db, args.section, args.packed);
+  }
   const auto opened = std::chrono::steady_clock::now();
-  const query::QueryResult result = query::run_query(store, q);
+  const query::QueryResult result = packed ? query::run_query(*packed, q) : query::run_query(*store, q);
   const auto done = std::chrono::steady_clock::now();
   const double open_ms = std::chrono::duration<double, std::milli>(opened - start).count();
   const double query_ms = std::chrono::duration<double, std::milli>(done - opened).count();
@@ -114,6 +123,8 @@ void add_query_command(CLI::App& app) {
   static QueryArguments args;
   cmd->add_option("--db", args.db, "Expression database (geneatlas ingest)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--section", args.section, "Atlas section")->required();
+  cmd->add_option("--packed", args.packed, "Search this packed file of the section (geneatlas pack) instead of the database")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--region", args.regions, "Region name, acronym or covered structure (repeatable)");
   cmd->add_option("--paint", args.paint,
                   "Painted region: JSON {\"level\": L, \"quads\": [...]} (intersected with --region)");

@@ -9,6 +9,7 @@
 
 #include "fixtures.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/query/packed_from_store.h"
 #include "geneatlas/query/query.h"
 #include "geneatlas/store/hash.h"
 
@@ -104,6 +105,46 @@ TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
   const auto got = run_query(summarized, q).matches, want = run_query(reference, q).matches;
   ASSERT_EQ(got.size(), want.size());
   for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i].gene, want[i].gene);
+
+  // Packed from the database, the section answers as the database does, both norms; a
+  // change to the section makes the packed file stale, and reading it is then refused.
+  {
+    store::Database db = store::Database::open(dir / "q.db", store::OpenMode::read_write);
+    int progress_calls = 0;
+    const PackSummary packed = pack_section(db, a.section, dir / "s3.pack", true, [&](int, int) { ++progress_calls; });
+    EXPECT_EQ(packed.genes, 24);
+    EXPECT_EQ(progress_calls, 24);
+    const auto source = open_packed_section(db, a.section, dir / "s3.pack");
+    for (int trial = 0; trial < 20; ++trial) {
+      Query p;
+      p.section = a.section;
+      p.regions = {"r0"};
+      p.norm = trial % 2 ? Norm::chi2 : Norm::l1;
+      p.top_k = 1 + trial % 5;
+      if (trial % 3 == 0) p.target = GeneTarget{genes[trial % genes.size()].name};
+      else p.target = UniformTarget{static_cast<Level>(trial % 4)};
+      const auto from_pack = run_query(*source, p).matches, from_db = run_query(summarized, p).matches;
+      ASSERT_EQ(from_pack.size(), from_db.size());
+      for (std::size_t i = 0; i < from_pack.size(); ++i) {
+        EXPECT_EQ(from_pack[i].gene, from_db[i].gene) << "trial " << trial;
+        EXPECT_DOUBLE_EQ(from_pack[i].error, from_db[i].error) << "trial " << trial;
+      }
+    }
+    const auto refused = [&](int section, const fs::path& file) {
+      try {
+        open_packed_section(db, section, file);
+      } catch (const Error& e) {
+        return std::string(e.what());
+      }
+      return std::string("opened");
+    };
+    EXPECT_NE(refused(4, dir / "s3.pack").find("holds section 3, not section 4"), std::string::npos);
+    fs::copy_file(dir / "s3.pack", dir / "bare.pack");
+    EXPECT_NE(refused(a.section, dir / "bare.pack").find("no record"), std::string::npos);
+    db.set_preferred_image(db.images().front().id);  // a change to the section
+    EXPECT_NE(refused(a.section, dir / "s3.pack").find("is stale"), std::string::npos);
+    EXPECT_THROW(pack_section(db, 99, dir / "s99.pack", false), Error);
+  }
   fs::remove_all(dir);
 }
 

@@ -50,11 +50,21 @@ std::vector<std::uint8_t> encode_band_sums(const GeneSummaries& s, std::span<con
 }
 
 GeneSummaries summarize_image(const store::Database& db, std::int64_t image, int num_level0_quads) {
-  const store::CountGrid fine = db.image_counts(image, store::kFineLevel);
-  return summarize(to_quad_counts(fine.quads, fmt::format("{} image {}", db.file().string(), image)), num_level0_quads);
+  return summarize(image_finest_counts(db, image), num_level0_quads);
 }
 
 }  // namespace
+
+std::vector<QuadCounts> image_finest_counts(const store::Database& db, std::int64_t image) {
+  return to_quad_counts(db.image_counts(image, store::kFineLevel).quads,
+                        fmt::format("{} image {}", db.file().string(), image));
+}
+
+std::vector<store::ExpressionRef> query_genes(const store::Database& db, int section) {
+  std::vector<store::ExpressionRef> genes = db.expressions(section);
+  std::sort(genes.begin(), genes.end(), [](const auto& a, const auto& b) { return a.gene_name < b.gene_name; });
+  return genes;
+}
 
 int store_query_summaries(store::Database& db, const std::vector<int>& summary_levels) {
   check_summary_levels(summary_levels, db.file().string());
@@ -74,7 +84,7 @@ DatabaseSource::DatabaseSource(std::shared_ptr<const store::Database> db, int se
   check_summary_levels(summary_levels_, db_->file().string());
   const int n0 = atlas_.mesh.num_quads();
   const std::string kind = band_sums_kind(summary_levels_);
-  for (const store::ExpressionRef& ref : db_->expressions(section)) {
+  for (const store::ExpressionRef& ref : query_genes(*db_, section)) {
     const std::string source = fmt::format("{} image {}", db_->file().string(), ref.image_id);
     Gene gene{ref.gene_name, ref.image_id, {}, {}};
     const auto stored = db_->summary(ref.image_id, kind);
@@ -99,8 +109,6 @@ DatabaseSource::DatabaseSource(std::shared_ptr<const store::Database> db, int se
     }
     genes_.push_back(std::move(gene));
   }
-  // The engine's gene ids follow byte-wise name order (the store sorts case-insensitively).
-  std::sort(genes_.begin(), genes_.end(), [](const Gene& a, const Gene& b) { return a.name < b.name; });
 }
 
 int DatabaseSource::level_index(int level) const {

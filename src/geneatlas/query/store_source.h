@@ -100,5 +100,11 @@ int store_query_summaries(store::Database& db, const std::vector<int>& summary_l
 // Level-5 counts of the store as the query engine's QuadCounts; throws geneatlas::Error
 // naming `source` when a count does not fit 16 bits.
 std::vector<QuadCounts> to_quad_counts(std::span<const store::CellCounts> counts, const std::string& source);
+// An image's level-5 counts as QuadCounts (errors name the database and the image).
+std::vector<QuadCounts> image_finest_counts(const store::Database& db, std::int64_t image);
+
+// The genes whose images a section's queries use (store::Database::expressions), in the
+// engine's gene order: byte-wise by name (the store sorts case-insensitively).
+std::vector<store::ExpressionRef> query_genes(const store::Database& db, int section);
 
 }  // namespace geneatlas::query

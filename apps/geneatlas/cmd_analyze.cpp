@@ -25,7 +25,7 @@ void add_analyze_command(CLI::App& app) {
                   "Folder for mask.png, boundary.png, cells.png, cells.csv, summary.json")
       ->required();
   cmd->add_option("--pixel-size", options.pixel_size_um, "Pixel size in µm")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number());
   cmd->add_option("--density", options.cells.density_per_mm2,
                   "Cells per mm² of section, for the none estimate")
       ->check(CLI::NonNegativeNumber);

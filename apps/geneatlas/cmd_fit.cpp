@@ -92,7 +92,7 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--out", args.out, "Fit JSON file (docs/fitting.md)")->required();
   cmd->add_option("--overlay", args.overlay, "PNG of the fitted crease network on the image");
   cmd->add_option("--labels-out", args.labels, "16-bit PNG: 1 + region index in the atlas's region table, 0 outside");
-  cmd->add_option("--pixel-size", args.pixel_size_um, "Micrometres per pixel")->check(CLI::PositiveNumber);
+  cmd->add_option("--pixel-size", args.pixel_size_um, "Micrometres per pixel")->check(positive_number());
   cmd->add_option("--internal-weight", args.internal_weight,
                   "Weight of detected internal edges in the fit (0: outer boundary only, as the paper)")
       ->check(CLI::NonNegativeNumber);

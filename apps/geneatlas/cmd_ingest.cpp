@@ -29,7 +29,7 @@ void add_ingest_command(CLI::App& app) {
       ->check(CLI::ExistingFile);
   cmd->add_option("--pixel-size", pixel_size_um,
                   "Micrometres per pixel of the images (a manifest's pixel_size_um column overrides it)")
-      ->check(CLI::PositiveNumber)
+      ->check(positive_number())
       ->capture_default_str();
   cmd->add_option("--section", section, "Atlas section of every image (default: found by fitting)");
   cmd->add_option("--atlas", atlas_path, "Atlas sections for a new database (default: the built-in set)");

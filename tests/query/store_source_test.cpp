@@ -4,6 +4,7 @@
 
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 
 #include <gtest/gtest.h>
 
@@ -141,6 +142,10 @@ TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
     EXPECT_NE(refused(4, dir / "s3.pack").find("holds section 3, not section 4"), std::string::npos);
     fs::copy_file(dir / "s3.pack", dir / "bare.pack");
     EXPECT_NE(refused(a.section, dir / "bare.pack").find("no record"), std::string::npos);
+    std::ofstream(dir / "bare.pack.json") << R"({"format": "geneatlas packed section", "section": "3", "section_changes": 1})";
+    EXPECT_NE(refused(a.section, dir / "bare.pack").find("not the record of a packed section"), std::string::npos);
+    std::ofstream(dir / "bare.pack.json") << "[1, 2";
+    EXPECT_NE(refused(a.section, dir / "bare.pack").find("not valid JSON"), std::string::npos);
     db.set_preferred_image(db.images().front().id);  // a change to the section
     EXPECT_NE(refused(a.section, dir / "s3.pack").find("is stale"), std::string::npos);
     EXPECT_THROW(pack_section(db, 99, dir / "s99.pack", false), Error);

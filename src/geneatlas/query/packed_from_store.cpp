@@ -1,6 +1,5 @@
 #include "geneatlas/query/packed_from_store.h"
 
-#include <algorithm>
 #include <fstream>
 
 #include <fmt/format.h>
@@ -22,18 +21,15 @@ std::filesystem::path record_path(const std::filesystem::path& file) { return fi
 PackSummary pack_section(const store::Database& db, int section, const std::filesystem::path& file, bool with_counts,
                          const std::function<void(int, int)>& progress) {
   const atlas::Atlas atlas = db.section_atlas(section);  // throws for an unknown section
-  std::vector<store::ExpressionRef> genes = db.expressions(section);
+  const std::vector<store::ExpressionRef> genes = query_genes(db, section);
   if (genes.empty()) throw Error(fmt::format("{}: section {} has no gene with a usable image", db.file().string(), section));
-  // The engine's gene ids follow byte-wise name order (the store sorts case-insensitively).
-  std::sort(genes.begin(), genes.end(), [](const auto& a, const auto& b) { return a.gene_name < b.gene_name; });
   std::vector<std::string> names;
   for (const auto& g : genes) names.push_back(g.gene_name);
   const std::int64_t changes = db.section_changes(section);
   std::filesystem::remove(record_path(file));  // no record claims the file while it is written
   PackedFileWriter writer(file, atlas, names, {0, 1, 2}, with_counts);
   for (std::size_t g = 0; g < genes.size(); ++g) {
-    const std::string source = fmt::format("{} image {}", db.file().string(), genes[g].image_id);
-    writer.write(static_cast<int>(g), to_quad_counts(db.image_counts(genes[g].image_id, store::kFineLevel).quads, source));
+    writer.write(static_cast<int>(g), image_finest_counts(db, genes[g].image_id));
     if (progress) progress(static_cast<int>(g) + 1, static_cast<int>(genes.size()));
   }
   writer.finish();
@@ -61,9 +57,12 @@ std::unique_ptr<PackedFileSource> open_packed_section(const store::Database& db,
   } catch (const nlohmann::json::exception& e) {
     throw Error(fmt::format("{}: not valid JSON ({})", record_file.string(), e.what()));
   }
-  if (!record.is_object() || record.value("format", "") != kRecordFormat || !record.contains("section") ||
-      !record.contains("section_changes"))
-    throw Error(fmt::format("{}: not the record of a packed section", record_file.string()));
+  const auto integer = [&](const char* key) { return record.contains(key) && record[key].is_number_integer(); };
+  if (!record.is_object() || !record.contains("format") || record["format"] != kRecordFormat || !integer("section") ||
+      !integer("section_changes"))
+    throw Error(fmt::format("{}: not the record of a packed section (format \"{}\" with integer section and "
+                            "section_changes expected)",
+                            record_file.string(), kRecordFormat));
   const int packed_section = record["section"].get<int>();
   if (packed_section != section)
     throw Error(fmt::format("{} holds section {}, not section {}", file.string(), packed_section, section));

@@ -7,7 +7,7 @@ build_dir=${1:-build}
 
 packages=(
   build-essential cmake ninja-build pkg-config git
-  libeigen3-dev libopencv-dev libsqlite3-dev sqlite3 zlib1g-dev libfmt-dev
+  libeigen3-dev libopencv-dev libjpeg-dev libsqlite3-dev sqlite3 zlib1g-dev libfmt-dev
   nlohmann-json3-dev libcli11-dev libcpp-httplib-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev libosd-dev libcgal-dev
   elastix  # only for bench/fit/fit_vs_elastix (run time)

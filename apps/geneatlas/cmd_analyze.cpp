@@ -13,6 +13,10 @@ namespace geneatlas::cli {
 
 namespace {
 
+// Far above any brain's (about 4,000 cells per mm² of a section); 1e308 overflowed the
+// none estimate to -9223372036854775808.
+constexpr double kMaxDensityPerMm2 = 100000;
+
 void add_analyze_command(CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "analyze", "Segment a section image, find its boundary normals and stained cells");
@@ -24,18 +28,19 @@ void add_analyze_command(CLI::App& app) {
   cmd->add_option("--out-dir", out_dir,
                   "Folder for mask.png, boundary.png, cells.png, cells.csv, summary.json")
       ->required();
-  cmd->add_option("--pixel-size", options.pixel_size_um, "Pixel size in µm")
-      ->check(positive_number());
+  static image::DecodeLimits limits;
+  add_pixel_size_option(cmd, options.pixel_size_um, "Pixel size in µm");
+  add_max_pixels_option(cmd, limits);
   cmd->add_option("--density", options.cells.density_per_mm2,
                   "Cells per mm² of section, for the none estimate")
-      ->check(CLI::NonNegativeNumber);
+      ->check(number_in(0, kMaxDensityPerMm2));
   cmd->add_option("--expected-area", options.segmentation.expected_area_mm2,
                   "Expected section area in mm² (flags a section far from it)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--internal-edges", options.find_internal_edges,
                 "Also find long internal intensity edges");
   cmd->callback([] {
-    const cv::Mat picture = image::load_image(input);
+    const cv::Mat picture = image::load_image(input, limits);
     const image::ImageAnalysis analysis = image::analyze_image(picture, options);
     image::write_analysis(out_dir, picture, analysis, options);
     const auto& quality = analysis.segmentation.quality;

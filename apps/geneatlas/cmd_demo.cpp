@@ -18,6 +18,7 @@
 
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/fit/output.h"
 #include "geneatlas/phantom/phantom.h"
@@ -204,10 +205,13 @@ cv::Mat draw_map(const atlas::Atlas& a, const std::function<double(int)>& value_
 
 // "hotspot in TH, laminar in Isocortex" from a phantom's truth file.
 std::string describe_truth(const fs::path& truth_file) {
-  std::ifstream in(truth_file);
-  if (!in) return "?";
-  const auto j = nlohmann::json::parse(in, nullptr, false);
-  if (j.is_discarded() || !j.contains("gene")) return "?";
+  nlohmann::json j;
+  try {
+    j = read_json_file(truth_file);
+  } catch (const Error&) {
+    return "?";
+  }
+  if (!j.is_object() || !j.contains("gene")) return "?";
   std::string out;
   for (const auto& p : j["gene"].value("programmes", nlohmann::json::array())) {
     std::string where;

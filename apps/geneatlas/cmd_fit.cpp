@@ -24,6 +24,7 @@ struct FitArguments {
   std::string image, section, atlas, out, overlay, labels;
   double pixel_size_um = image::kDefaultPixelSizeUm;
   double internal_weight = 0;
+  image::DecodeLimits limits;
 };
 
 cv::Mat as_bgr8(const cv::Mat& picture) {
@@ -37,7 +38,7 @@ void write_image(const std::string& file, const cv::Mat& picture) {
 }
 
 void run_fit(const FitArguments& args) {
-  const cv::Mat picture = image::load_image(args.image);
+  const cv::Mat picture = image::load_image(args.image, args.limits);
   image::AnalysisOptions analysis_options;
   analysis_options.pixel_size_um = args.pixel_size_um;
   analysis_options.find_internal_edges = args.internal_weight > 0;
@@ -92,7 +93,8 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--out", args.out, "Fit JSON file (docs/fitting.md)")->required();
   cmd->add_option("--overlay", args.overlay, "PNG of the fitted crease network on the image");
   cmd->add_option("--labels-out", args.labels, "16-bit PNG: 1 + region index in the atlas's region table, 0 outside");
-  cmd->add_option("--pixel-size", args.pixel_size_um, "Micrometres per pixel")->check(positive_number());
+  add_pixel_size_option(cmd, args.pixel_size_um, "Micrometres per pixel");
+  add_max_pixels_option(cmd, args.limits);
   cmd->add_option("--internal-weight", args.internal_weight,
                   "Weight of detected internal edges in the fit (0: outer boundary only, as the paper)")
       ->check(CLI::NonNegativeNumber);

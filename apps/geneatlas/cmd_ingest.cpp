@@ -27,10 +27,11 @@ void add_ingest_command(CLI::App& app) {
   cmd->add_option("--db", db_file, "Database file (created when absent)")->required();
   cmd->add_option("--manifest", manifest, "CSV with columns file,gene,section[,pixel_size_um]")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--pixel-size", pixel_size_um,
-                  "Micrometres per pixel of the images (a manifest's pixel_size_um column overrides it)")
-      ->check(positive_number())
+  static store::ProcessorOptions processing;
+  add_pixel_size_option(cmd, pixel_size_um,
+                        "Micrometres per pixel of the images (a manifest's pixel_size_um column overrides it)")
       ->capture_default_str();
+  add_max_pixels_option(cmd, processing.decode);
   cmd->add_option("--section", section, "Atlas section of every image (default: found by fitting)");
   cmd->add_option("--atlas", atlas_path, "Atlas sections for a new database (default: the built-in set)");
   cmd->add_option("--jobs", jobs, "Images processed at once")->check(CLI::Range(1, 64));
@@ -52,12 +53,15 @@ void add_ingest_command(CLI::App& app) {
                                                   cmd->count("--section") > 0 ? std::optional<int>(section) : std::nullopt,
                                                   pixel_size_um)
                          : store::read_manifest(manifest, pixel_size_um);
-    const auto processor = store::make_image_processor(std::move(sections));
+    const auto processor = store::make_image_processor(std::move(sections), processing);
     const store::IngestSummary summary = store::ingest(db, work, processor, {jobs, stderr});
     std::cout << store::format_summary(summary, db.status_counts());
     // The query's summaries of the new images, so that a query opens without reading level 5.
     const int summarized = query::store_query_summaries(db);
     if (summarized > 0) std::cout << fmt::format("stored query summaries of {} images\n", summarized);
+    // A script must see that images failed (they are stored as failed and not retried).
+    if (const auto failed = summary.stored.find(store::ImageStatus::failed); failed != summary.stored.end())
+      throw Error(fmt::format("ingest: {} of the {} images failed (listed above)", failed->second, summary.jobs));
   });
 }
 

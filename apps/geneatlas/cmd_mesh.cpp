@@ -15,11 +15,17 @@ void add_subdivide_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("subdivide", "Write the level-K mesh of an atlas in the atlas JSON format");
   static std::string input, output;
   static int levels = 1;
+  static double max_memory_gb = subdiv::kMaxHierarchyBytes / 1e9;
   cmd->add_option("atlas", input, "Atlas JSON file (docs/formats.md)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--levels", levels, "Number of subdivision rounds K")->required()->check(CLI::Range(0, 7));
   cmd->add_option("--out", output, "Output JSON file (default: standard output)");
+  cmd->add_option("--max-memory-gb", max_memory_gb,
+                  "Refuse, before any work, a subdivision estimated to need more memory than this")
+      ->check(number_in(0.001, 1e6))
+      ->capture_default_str();
   cmd->callback([] {
-    const atlas::Atlas refined = atlas::subdivided_atlas(atlas::load_atlas(input), levels);
+    const atlas::Atlas refined = atlas::subdivided_atlas(atlas::load_atlas(input), levels,
+                                                         static_cast<std::uint64_t>(max_memory_gb * 1e9));
     if (output.empty()) {
       std::cout << atlas::to_json(refined).dump() << '\n';
     } else {

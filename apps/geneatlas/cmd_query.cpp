@@ -1,6 +1,5 @@
 // `query`: which genes of a section show a pattern in a region (paper sec. 4.2-4.3).
 #include <chrono>
-#include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -11,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/query/packed_from_store.h"
 #include "geneatlas/query/query.h"
@@ -19,16 +19,6 @@
 
 namespace geneatlas::cli {
 namespace {
-
-nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(fmt::format("cannot open paint file {}", path));
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(fmt::format("{}: not valid JSON ({})", path, e.what()));
-  }
-}
 
 // A paint file holds one object of the HTTP API's query body (docs/http_api.md), read by
 // the same parser: `name` is its name there, errors name the file and the field.

@@ -26,6 +26,17 @@ void add_serve_command(CLI::App& app) {
   cmd->add_option("--port", options.port, "Port (0: any free port)")->check(CLI::Range(0, 65535))->capture_default_str();
   cmd->add_option("--token", options.token, "Secret that allows saving corrected fits (default: read-only)");
   cmd->add_option("--threads", options.threads, "Request threads")->check(CLI::Range(1, 256))->capture_default_str();
+  cmd->add_option("--request-timeout", options.request_timeout_s,
+                  "Seconds a connection has to send a whole request (else 408)")
+      ->check(number_in(0.1, 3600))
+      ->capture_default_str();
+  cmd->add_option("--max-connections-per-address", options.max_connections_per_address,
+                  "Connections one client address may hold at once (more get 503)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--max-connections", options.max_connections, "Connections held at once (more get 503)")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   cmd->callback([] {
     if (!db.empty() && !atlas_path.empty()) throw Error("serve: give --db or --atlas, not both (a database has its own atlas)");
     server::OpenedDatabase data;

@@ -16,3 +16,38 @@ add_test(NAME cli_atlas_report_volume_needs_ontology
          COMMAND geneatlas atlas report --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt)
 set_tests_properties(cli_atlas_build_volume_needs_ontology cli_atlas_report_volume_needs_ontology PROPERTIES
                      PASS_REGULAR_EXPRESSION "--volume needs --ontology")
+
+# Issue 19: hostile values and files give one clear error naming them, never a crash.
+add_test(NAME cli_pixel_size_out_of_range
+         COMMAND geneatlas analyze ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --out-dir unused --pixel-size 1e308)
+set_tests_properties(cli_pixel_size_out_of_range PROPERTIES PASS_REGULAR_EXPRESSION "'1e308' is not a number in \\[0.2, 50\\]")
+add_test(NAME cli_density_out_of_range
+         COMMAND geneatlas analyze ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --out-dir unused --density 1e308)
+set_tests_properties(cli_density_out_of_range PROPERTIES PASS_REGULAR_EXPRESSION "'1e308' is not a number in \\[0, 100000\\]")
+string(REPEAT "[" 100000 deep_open)
+string(REPEAT "]" 100000 deep_close)
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/deep_metadata.json "{\"metadata\": ${deep_open}${deep_close}}")
+add_test(NAME cli_subdivide_refuses_deep_json COMMAND geneatlas subdivide ${CMAKE_CURRENT_BINARY_DIR}/deep_metadata.json --levels 1)
+set_tests_properties(cli_subdivide_refuses_deep_json PROPERTIES PASS_REGULAR_EXPRESSION "deep_metadata.json: JSON nests deeper than 64 levels")
+add_test(NAME cli_subdivide_refuses_before_work
+         COMMAND geneatlas subdivide ${PROJECT_SOURCE_DIR}/data/atlas/section_06.json --levels 7 --max-memory-gb 1)
+set_tests_properties(cli_subdivide_refuses_before_work PROPERTIES PASS_REGULAR_EXPRESSION
+                     "level 7 of atlas .* has 6537216 quads and needs about [0-9.]+ GB, more than the limit of 1.0 GB")
+# An ingest whose only image is a folder, or missing, stores it as failed and exits 1.
+file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/Npy_folder)
+add_test(NAME cli_ingest_of_a_folder_fails
+         COMMAND sh -c "rm -f folder.db && $<TARGET_FILE:geneatlas> ingest --db folder.db ${CMAKE_CURRENT_BINARY_DIR}/Npy_folder"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli_ingest_of_a_folder_fails PROPERTIES WILL_FAIL TRUE)
+add_test(NAME cli_ingest_of_a_folder_says_why
+         COMMAND sh -c "rm -f folder2.db; $<TARGET_FILE:geneatlas> ingest --db folder2.db ${CMAKE_CURRENT_BINARY_DIR}/Npy_folder 2>&1; true"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli_ingest_of_a_folder_says_why PROPERTIES PASS_REGULAR_EXPRESSION "Npy_folder: is a folder, not a file")
+add_test(NAME cli_ingest_says_how_many_failed
+         COMMAND sh -c "rm -f folder3.db; $<TARGET_FILE:geneatlas> ingest --db folder3.db ${CMAKE_CURRENT_BINARY_DIR}/Npy_folder 2>&1; true"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli_ingest_says_how_many_failed PROPERTIES PASS_REGULAR_EXPRESSION "ingest: 1 of the 1 images failed")
+add_test(NAME cli_ingest_of_a_missing_image_fails
+         COMMAND sh -c "rm -f missing.db && $<TARGET_FILE:geneatlas> ingest --db missing.db ${CMAKE_CURRENT_BINARY_DIR}/Npy_absent.png"
+         WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(cli_ingest_of_a_missing_image_fails PROPERTIES WILL_FAIL TRUE)

@@ -207,6 +207,84 @@ TEST(AtlasJson, ValidatesTheMeshAndTheRegionTable) {
   EXPECT_THAT(error_of(json), HasSubstr("is not a crease edge"));
 }
 
+// Issue 19: integers that wrapped, sections out of range, geometry that is not a planar mesh.
+TEST(AtlasJson, RefusesIntegersThatDoNotFitAndSectionsOutOfRange) {
+  const nlohmann::json good = to_json(figure4_atlas());
+  nlohmann::json json = good;
+  json["quads"][0][0] = 4294967296u;  // 2^32: get<int> made it vertex 0
+  EXPECT_THAT(error_of(json), HasSubstr("test.json: quads[0][0] = 4294967296 is outside [-2147483648, 2147483647]"));
+  json = good;
+  json["section"] = 1000000000000;  // was -727379968
+  EXPECT_THAT(error_of(json), HasSubstr("\"section\" = 1000000000000 is outside [0, 9999]"));
+  json["section"] = -3;
+  EXPECT_THAT(error_of(json), HasSubstr("\"section\" = -3 is outside [0, 9999]"));
+  json["section"] = 1e12;  // a JSON float, whatever its value
+  EXPECT_THAT(error_of(json), HasSubstr("\"section\" must be an integer"));
+  json = good;
+  json["regions"][0]["id"] = 2147483648u;
+  EXPECT_THAT(error_of(json), HasSubstr("regions[0]: \"id\" = 2147483648 is outside"));
+  json = good;
+  json["level"] = "deep";
+  EXPECT_THAT(error_of(json), HasSubstr("\"level\" must be an integer"));
+  json["version"] = 18446744073709551615u;  // as an int it would read as -1, an old version
+  EXPECT_THAT(error_of(json), HasSubstr("is newer than this geneatlas reads"));
+}
+
+TEST(AtlasJson, RefusesBowTiesAndOverlappingQuads) {
+  // A bow-tie: edges 1-2 and 3-0 cross at (4/7, 12/7); its signed area is +3, as the
+  // bigger lobe runs counter-clockwise, so the area checks alone accepted it.
+  mesh::QuadMesh tie;
+  tie.vertices.resize(4, 2);
+  tie.vertices << 0, 0, 4, 0, 0, 2, 1, 3;
+  tie.quads = {{0, 1, 2, 3}};
+  tie.quad_regions = {0};
+  tie.crease_edges = {{0, 1}, {1, 2}, {2, 3}, {3, 0}};
+  ASSERT_DOUBLE_EQ(signed_quad_area(tie.vertex(0), tie.vertex(1), tie.vertex(2), tie.vertex(3)), 3.0);
+  EXPECT_THAT(error_of(to_json(test::as_atlas(tie))), HasSubstr("quad 0 crosses itself"));
+  // Two counter-clockwise unit squares sharing no edge, one shifted by (0.2, 0.2): the
+  // mesh covers 0.64 of the plane twice.
+  mesh::QuadMesh twice;
+  twice.vertices.resize(8, 2);
+  twice.vertices << 0, 0, 1, 0, 1, 1, 0, 1, 0.2, 0.2, 1.2, 0.2, 1.2, 1.2, 0.2, 1.2;
+  twice.quads = {{0, 1, 2, 3}, {4, 5, 6, 7}};
+  twice.quad_regions = {0, 0};
+  twice.crease_edges = {{0, 1}, {1, 2}, {2, 3}, {3, 0}, {4, 5}, {5, 6}, {6, 7}, {7, 4}};
+  EXPECT_THAT(error_of(to_json(test::as_atlas(twice))), HasSubstr("quads 0 and 1 overlap"));
+  twice.vertices.bottomRows(4).col(0).array() += 1.0;  // moved clear of the first: two valid islands
+  EXPECT_EQ(error_of(to_json(test::as_atlas(twice))), "");
+}
+
+TEST(AtlasJson, NestingAndNumbersBeyondJsonLimitsNameTheFile) {
+  const TempFolder folder;
+  nlohmann::json json = to_json(figure4_atlas());
+  std::string text = json.dump();
+  // metadata nested 100,000 deep: copying or printing it would overflow the stack.
+  const std::string deep = std::string(100000, '[') + std::string(100000, ']');
+  text.replace(text.find("\"metadata\":") + 11, json["metadata"].dump().size(), deep);
+  write_text(folder.path() / "deep.json", text);
+  EXPECT_THAT([&] { load_atlas(folder.path() / "deep.json"); },
+              ::testing::ThrowsMessage<Error>(HasSubstr("deep.json: JSON nests deeper than 64 levels")));
+  write_text(folder.path() / "huge.json", R"({"section": 1e999})");
+  EXPECT_THAT([&] { load_atlas(folder.path() / "huge.json"); },
+              ::testing::ThrowsMessage<Error>(HasSubstr("huge.json: not valid JSON")));
+  EXPECT_THAT([&] { load_atlas(folder.path()); }, ::testing::ThrowsMessage<Error>(HasSubstr("is a folder")));
+}
+
+TEST(AtlasJson, RefusesMoreQuadsThanTheLimitBeforeReadingThem) {
+  nlohmann::json json = to_json(figure4_atlas());
+  json["quads"] = nlohmann::json::array();
+  for (int i = 0; i <= kMaxAtlasQuads; ++i) json["quads"].push_back(0);
+  EXPECT_THAT(error_of(json), HasSubstr("\"quads\" has 200001 entries, more than the limit of 200000"));
+}
+
+TEST(SubdividedAtlas, RefusesASubdivisionBeyondTheMemoryLimitBeforeWork) {
+  const Atlas a = figure4_atlas();
+  EXPECT_GT(subdivided_atlas_bytes(a, 7), subdivided_atlas_bytes(a, 6) * 3);
+  EXPECT_THAT([&] { subdivided_atlas(a, 7, 1'000'000); },
+              ::testing::ThrowsMessage<Error>(HasSubstr("level 7 of atlas \"figure 4\" (3 quads) has 49152 quads")));
+  EXPECT_NO_THROW(subdivided_atlas(a, 2, 1'000'000));
+}
+
 TEST(AtlasFiles, ReportBadJsonAndMissingFiles) {
   const TempFolder folder;
   write_text(folder.path() / "broken.json", "{\"vertices\": [");

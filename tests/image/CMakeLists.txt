@@ -3,7 +3,7 @@ add_library(geneatlas_image_synthetic STATIC synthetic_section.cpp truth.cpp)
 target_link_libraries(geneatlas_image_synthetic PUBLIC geneatlas::image)
 target_include_directories(geneatlas_image_synthetic PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
-geneatlas_add_test(image_decode_test SOURCES decode_test.cpp DEPS geneatlas_image_synthetic)
+geneatlas_add_test(image_decode_test SOURCES decode_test.cpp DEPS geneatlas_image_synthetic ZLIB::ZLIB)
 geneatlas_add_test(image_segmentation_test SOURCES segmentation_test.cpp DEPS geneatlas_image_synthetic)
 geneatlas_add_test(image_boundary_test SOURCES boundary_test.cpp DEPS geneatlas_image_synthetic)
 geneatlas_add_test(image_cells_test SOURCES cells_test.cpp DEPS geneatlas_image_synthetic)

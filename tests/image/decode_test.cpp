@@ -2,8 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <zlib.h>
+
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "geneatlas/core/error.h"
@@ -72,8 +75,11 @@ TEST(Decode, RoundTripsKeepDepthAndChannels) {
   const cv::Mat tiff = decode_image(encode(grey16, ".tif"), "x");
   EXPECT_EQ(tiff.type(), CV_16UC1);
   EXPECT_EQ(cv::norm(tiff, grey16, cv::NORM_INF), 0);
+  // Alpha 128 of 255 over white: 10 * 128/255 + 255 * 127/255 = 132.0, and so on.
   cv::Mat bgra(10, 12, CV_8UC4, cv::Scalar(10, 20, 30, 128));
-  EXPECT_EQ(decode_image(encode(bgra, ".png"), "x").type(), CV_8UC3) << "alpha is dropped";
+  const cv::Mat composited = decode_image(encode(bgra, ".png"), "x");
+  ASSERT_EQ(composited.type(), CV_8UC3);
+  EXPECT_EQ(composited.at<cv::Vec3b>(4, 5), cv::Vec3b(132, 137, 142));
 }
 
 // Sizes are patched into the headers of tiny files: decoding them would need gigabytes,
@@ -96,8 +102,27 @@ TEST(Decode, AbsurdSizesAreRefusedBeforeDecoding) {
   auto wide = tiff;
   wide[18] = 0x51;  // 50001
   expect_error(wide, "exceeds the limit");
-  EXPECT_THROW(decode_image(encode(small_colour(), ".png"), "x", 40), Error)
+  EXPECT_THROW(decode_image(encode(small_colour(), ".png"), "x", {.max_side = 40}), Error)
       << "a caller's own limit";
+}
+
+// A 1.1 MB PNG of 20,000 x 20,000 took 58 s and 6.2 GB: the pixel count is checked from
+// the header too (the size here is patched into a tiny file's header).
+TEST(Decode, PixelCountIsLimitedBeforeDecoding) {
+  auto png = encode(small_colour(), ".png");
+  png[16] = 0, png[17] = 0, png[18] = 0x4E, png[19] = 0x20;  // width 20000
+  png[20] = 0, png[21] = 0, png[22] = 0x4E, png[23] = 0x20;  // height 20000
+  expect_error(png, "20000 x 20000 px (400000000 pixels) exceeds the limit of 150000000 pixels");
+}
+
+TEST(Decode, ACallersPixelLimit) {
+  EXPECT_EQ(decode_image(encode(small_colour(), ".png"), "x", {.max_pixels = 53 * 37}).cols, 53);
+  try {
+    decode_image(encode(small_colour(), ".tif"), "x", {.max_pixels = 53 * 37 - 1});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("exceeds the limit of 1960 pixels"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Decode, TruncatedAndCorruptFilesAreErrors) {
@@ -123,6 +148,87 @@ TEST(Decode, TruncatedAndCorruptFilesAreErrors) {
   expect_error(garbled, "PNG");
   expect_error({0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A, 0, 0}, "IHDR");
   EXPECT_THROW(load_image(std::string(geneatlas::test::kBinaryDir) + "/no-such-image.png"), Error);
+}
+
+// A grey + alpha PNG (colour type 4), written by hand: OpenCV writes no such files.
+std::vector<std::uint8_t> grey_alpha_png(const cv::Mat& grey, std::uint8_t alpha) {
+  std::vector<std::uint8_t> png{0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+  const auto chunk = [&png](const char* type, const std::vector<std::uint8_t>& data) {
+    const auto be32 = [&png](std::uint32_t v) {
+      for (int shift = 24; shift >= 0; shift -= 8) png.push_back(static_cast<std::uint8_t>(v >> shift));
+    };
+    be32(static_cast<std::uint32_t>(data.size()));
+    std::vector<std::uint8_t> typed(type, type + 4);
+    typed.insert(typed.end(), data.begin(), data.end());
+    png.insert(png.end(), typed.begin(), typed.end());
+    be32(static_cast<std::uint32_t>(crc32(0, typed.data(), static_cast<uInt>(typed.size()))));
+  };
+  const auto w = static_cast<std::uint32_t>(grey.cols), h = static_cast<std::uint32_t>(grey.rows);
+  chunk("IHDR", {static_cast<std::uint8_t>(w >> 24), static_cast<std::uint8_t>(w >> 16), static_cast<std::uint8_t>(w >> 8),
+                 static_cast<std::uint8_t>(w), static_cast<std::uint8_t>(h >> 24), static_cast<std::uint8_t>(h >> 16),
+                 static_cast<std::uint8_t>(h >> 8), static_cast<std::uint8_t>(h), 8, 4, 0, 0, 0});
+  std::vector<std::uint8_t> raw;
+  for (int r = 0; r < grey.rows; ++r) {
+    raw.push_back(0);  // filter: none
+    for (int c = 0; c < grey.cols; ++c) raw.insert(raw.end(), {grey.at<std::uint8_t>(r, c), alpha});
+  }
+  uLongf size = compressBound(static_cast<uLong>(raw.size()));
+  std::vector<std::uint8_t> packed(size);
+  EXPECT_EQ(compress(packed.data(), &size, raw.data(), static_cast<uLong>(raw.size())), Z_OK);
+  packed.resize(size);
+  chunk("IDAT", packed);
+  chunk("IEND", {});
+  return png;
+}
+
+// Issue 19: a grey + alpha PNG and a grey picture saved as RGB gave 0 expressing cells
+// where the same pixels as grey gave 2,625 high. Both decode to the grey image now.
+TEST(Decode, GreyWithAlphaAndGreySavedAsColourDecodeAsGrey) {
+  auto spec = test::typical_section(700, 450, 52);
+  spec.grey = true;
+  const cv::Mat grey = test::draw_section(spec).image;
+  ASSERT_EQ(grey.type(), CV_8UC1);
+  const cv::Mat from_alpha = decode_image(grey_alpha_png(grey, 255), "x");
+  ASSERT_EQ(from_alpha.type(), CV_8UC1);
+  EXPECT_EQ(cv::norm(from_alpha, grey, cv::NORM_INF), 0);
+  cv::Mat as_colour;
+  cv::cvtColor(grey, as_colour, cv::COLOR_GRAY2BGR);
+  for (const std::string ext : {".png", ".tif", ".jpg"}) {
+    const cv::Mat decoded = decode_image(encode(as_colour, ext), "x");
+    ASSERT_EQ(decoded.type(), CV_8UC1) << ext;
+    if (ext != ".jpg") EXPECT_EQ(cv::norm(decoded, grey, cv::NORM_INF), 0) << ext;
+  }
+  // Transparent means bare slide: white.
+  EXPECT_EQ(cv::countNonZero(decode_image(grey_alpha_png(grey, 0), "x") != 255), 0);
+  // A colour picture stays colour: one pixel with a tint is enough.
+  as_colour.at<cv::Vec3b>(10, 10) = cv::Vec3b(200, 180, 190);
+  EXPECT_EQ(decode_image(encode(as_colour, ".png"), "x").type(), CV_8UC3);
+
+  const ImageAnalysis from_grey = analyze_image(grey), from_png = analyze_image(from_alpha);
+  EXPECT_GT(from_grey.cells.cells.size(), 100u);
+  EXPECT_EQ(from_png.counts, from_grey.counts);
+}
+
+// libjpeg decodes a stream damaged in the middle into wrong pixels and only warns; the
+// image was analysed and stored as flagged. Now the warning is an error.
+TEST(Decode, JpegCorruptedMidStreamIsRefused) {
+  auto spec = test::typical_section(700, 450, 53);
+  const std::vector<std::uint8_t> good = encode(test::draw_section(spec).image, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90});
+  ASSERT_EQ(decode_image(good, "x").type(), CV_8UC3);
+  std::mt19937 rng(7);
+  int refused = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    auto bad = good;
+    const std::size_t at = bad.size() / 3 + trial * bad.size() / 30;
+    for (std::size_t i = at; i < at + 64; ++i) bad[i] = static_cast<std::uint8_t>(rng());
+    try {
+      decode_image(bad, "damaged.jpg");
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("damaged.jpg: JPEG data is corrupt"), std::string::npos) << e.what();
+      ++refused;
+    }
+  }
+  EXPECT_EQ(refused, 10);
 }
 
 TEST(Decode, SixteenBitTiffAnalysesLikeEightBit) {

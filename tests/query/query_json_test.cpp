@@ -63,7 +63,11 @@ TEST(QueryJson, MalformedRegionsAreNamed) {
   EXPECT_EQ(region_error(R"({"level": 1})"), "region_paint: missing \"quads\"");
   EXPECT_EQ(region_error(R"({"level": 1, "quads": 3})"), "region_paint.quads must be an array of quad ids");
   EXPECT_EQ(region_error(R"({"level": 1, "quads": [1, 2.5]})"), "region_paint.quads[1] must be an integer, not 2.5");
-  EXPECT_EQ(region_error(R"({"level": 1, "quads": [1, 4294967297]})"), "region_paint.quads[1] = 4294967297 is out of range");
+  EXPECT_EQ(region_error(R"({"level": 1, "quads": [1, 4294967297]})"),
+            "region_paint.quads[1] = 4294967297 is outside [-2147483648, 2147483647]");
+  // 2^64 - 1 is an unsigned JSON integer: read as int64 it would be -1.
+  EXPECT_EQ(region_error(R"({"level": 1, "quads": [1, 18446744073709551615]})"),
+            "region_paint.quads[1] = 18446744073709551615 is outside [-2147483648, 2147483647]");
   EXPECT_EQ(region_error(R"({"level": 1, "quads": [7, 1, 7]})"), "region_paint.quads lists a quad twice");
   EXPECT_EQ(region_error(R"({"level": 1, "quads": []})"), "region_paint.quads is empty: paint at least one quad");
 }

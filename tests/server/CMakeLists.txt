@@ -1,7 +1,10 @@
-add_library(geneatlas_server_test_atlas STATIC test_atlas.cpp fake_backend.cpp)
-target_link_libraries(geneatlas_server_test_atlas PUBLIC geneatlas_test_shapes geneatlas::server)
+add_library(geneatlas_server_test_atlas STATIC test_atlas.cpp fake_backend.cpp running_server.cpp)
+target_link_libraries(geneatlas_server_test_atlas PUBLIC geneatlas_test_shapes geneatlas::server PkgConfig::HTTPLIB GTest::gtest)
 
 geneatlas_add_test(server_http_test SOURCES http_server_test.cpp
+                   DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
+# Bounded load on loopback: 64 slow clients and a burst of 2,000 queries (about 10 s).
+geneatlas_add_test(server_load_test SOURCES load_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas PkgConfig::HTTPLIB)
 if(TARGET geneatlas_store AND TARGET geneatlas_query)
   geneatlas_add_test(server_database_test SOURCES database_backend_test.cpp
@@ -15,7 +18,7 @@ if(TARGET geneatlas_store AND TARGET geneatlas_query)
   gtest_discover_tests(server_demo_database_test DISCOVERY_TIMEOUT 60
                        PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED demo_database)
 endif()
-geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets_test.cpp
+geneatlas_add_test(server_request_test SOURCES query_request_test.cpp web_assets_test.cpp connection_gate_test.cpp
                    DEPS geneatlas::server geneatlas_server_test_atlas)
 
 add_test(NAME server_serve_cli_test COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/serve_cli_test.sh $<TARGET_FILE:geneatlas>)

@@ -290,6 +290,46 @@ TEST(DatabaseBackendSave, NoticesAFitSavedByAnotherConnection) {
   std::filesystem::remove_all(file.parent_path());
 }
 
+// Runs `sql` on `file` outside the store's checks: what an older build or a damaged disk left.
+void tamper(const std::filesystem::path& file, const char* sql) {
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open(file.c_str(), &raw), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(raw, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(raw);
+  sqlite3_close(raw);
+}
+
+// Issue 19: one gene named with the bytes FF FE made /api/genes, /api/images and that
+// gene's endpoints answer 500 "invalid UTF-8 byte" for everyone; damaged count data was
+// answered 400, as if the client had erred.
+TEST(DatabaseBackendDamage, BadTextIsServedReplacedAndDamagedCountsAre500) {
+  const auto folder = std::filesystem::temp_directory_path() / fmt::format("geneatlas_server_damage_{}", ::getpid());
+  const auto file = make_database(folder);
+  tamper(file, "UPDATE genes SET name = CAST(X'67FFFE' AS TEXT) WHERE name = 'Gad1'");
+  tamper(file, "UPDATE counts SET data = X'00' WHERE image_id = (SELECT i.id FROM images i JOIN genes g ON "
+               "g.id = i.gene_id WHERE g.name = 'Npy')");
+  OpenedDatabase data = open_database(file);
+  ServerOptions options;
+  options.port = 0;
+  Server server(std::move(data.sections), options, data.backend);
+  const int port = server.bind();
+  std::thread running([&] { server.run(); });
+  httplib::Client c("127.0.0.1", port);
+  for (const char* path : {"/api/genes?prefix=g", "/api/images?section=6"}) {
+    const auto r = c.Get(path);
+    ASSERT_TRUE(r) << path;
+    EXPECT_EQ(r->status, 200) << path << ": " << r->body;
+    EXPECT_NE(r->body.find("g\xEF\xBF\xBD\xEF\xBF\xBD"), std::string::npos) << "U+FFFD for each bad byte: " << r->body;
+  }
+  const auto counts = c.Get("/api/genes/Npy/expression?section=6&level=0");
+  ASSERT_TRUE(counts);
+  EXPECT_EQ(counts->status, 500) << counts->body;
+  EXPECT_NE(counts->body.find("the database holds damaged data"), std::string::npos) << counts->body;
+  EXPECT_EQ(c.Get("/api/genes/Epha4/expression?section=6&level=0")->status, 200);  // the rest is served
+  server.stop();
+  running.join();
+  std::filesystem::remove_all(folder);
+}
+
 TEST(OpenDatabase, RefusesAFileThatIsNotOne) {
   const auto file = std::filesystem::temp_directory_path() / fmt::format("geneatlas_not_a_db_{}.db", ::getpid());
   std::ofstream(file) << "hello";

@@ -1,9 +1,12 @@
 // The HTTP API over a real socket: status codes and JSON for good and hostile requests.
 #include "geneatlas/server/http_server.h"
 
+#include <atomic>
+#include <chrono>
 #include <thread>
 
 #include <fmt/format.h>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <nlohmann/json.hpp>
@@ -12,39 +15,19 @@
 
 #include "geneatlas/server/overlay.h"
 #include "server/fake_backend.h"
+#include "server/running_server.h"
 #include "server/test_atlas.h"
 
 namespace geneatlas::server {
 namespace {
 
 using nlohmann::json;
+using test::RawClient;
+using test::RunningServer;
+using test::status_of;
+using test::body_of_raw;
 
 constexpr const char* kToken = "correct horse battery staple";
-
-// A server over the test atlas on a free port, serving from its own thread until destroyed.
-class RunningServer {
- public:
-  explicit RunningServer(ServerOptions options, std::shared_ptr<ExpressionBackend> backend = nullptr) {
-    options.port = 0;
-    server_ = std::make_unique<Server>(test::server_test_atlases(), options, std::move(backend));
-    port_ = server_->bind();
-    thread_ = std::thread([this] { server_->run(); });
-  }
-  ~RunningServer() {
-    server_->stop();
-    thread_.join();
-  }
-  httplib::Client client() const {
-    httplib::Client c("127.0.0.1", port_);
-    c.set_url_encode(false);  // send hostile paths exactly as written
-    return c;
-  }
-
- private:
-  std::unique_ptr<Server> server_;
-  std::thread thread_;
-  int port_ = 0;
-};
 
 ServerOptions fixture_options() {
   ServerOptions options;
@@ -449,6 +432,130 @@ TEST(MeshLimit, LevelsBeyondTheQuadBudgetAre400) {
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(json::parse(r->body)["level"], 3);
   EXPECT_EQ(json::parse(c.Get("/api/sections/6")->body)["max_mesh_level"], 3);
+}
+
+// Issue 19: 40 connections sending a header line a second left every other client, even
+// /api/health, unanswered for 30 s. Slow clients now wait in the gate, not in a thread.
+TEST(HostileClients, SlowClientsDoNotStarveOthers) {
+  const RunningServer server({}, std::make_shared<test::FakeBackend>());
+  std::vector<std::unique_ptr<RawClient>> slow;
+  for (int i = 0; i < 40; ++i) {
+    slow.push_back(std::make_unique<RawClient>(server.port(), "127.0.0.2"));
+    slow.back()->send("GET /api/health HTTP/1.1\r\nHost: x\r\n");
+  }
+  // One address holds at most 32 connections: the other 8 are told so at once.
+  int refused = 0;
+  for (const auto& c : slow) {
+    const std::string answer = c->receive(0.05);
+    if (!answer.empty()) {
+      EXPECT_EQ(status_of(answer), 503) << answer;
+      EXPECT_NE(answer.find("127.0.0.2 has 32 connections open"), std::string::npos) << answer;
+      ++refused;
+    }
+  }
+  EXPECT_EQ(refused, 8);
+  // Every slow client keeps sending a header line every 50 ms while others are answered.
+  std::atomic<bool> done{false};
+  std::thread trickle([&] {
+    while (!done) {
+      for (const auto& c : slow) c->send("X-Slow: 1\r\n");
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  });
+  httplib::Client c = server.client();
+  c.set_read_timeout(2, 0);
+  for (int i = 0; i < 20; ++i) {
+    const auto r = c.Get("/api/health");
+    ASSERT_TRUE(r) << "health request " << i << " unanswered while slow clients trickle";
+    EXPECT_EQ(r->status, 200);
+  }
+  done = true;
+  trickle.join();
+  int answered = 0;
+  for (const auto& c : slow) {
+    c->send("Connection: close\r\n\r\n");  // the slow requests end at last: they are answered too
+    answered += status_of(c->receive(2.0)) == 200;
+  }
+  EXPECT_EQ(answered, 32);
+}
+
+TEST(HostileClients, ARequestThatIsLateGets408AndLongHeadsAreRefusedAtOnce) {
+  ServerOptions options;
+  options.request_timeout_s = 0.3;
+  const RunningServer server(options);
+  const RawClient late(server.port());
+  late.send("GET /api/health HTTP/1.1\r\n");
+  const std::string answer = late.receive(3.0);
+  EXPECT_EQ(status_of(answer), 408) << answer;
+  EXPECT_NE(body_of_raw(answer).find("did not arrive whole within 0.3 s"), std::string::npos) << answer;
+  // Over-long request lines and heads were refused only after 5 s: now as soon as the
+  // limit is passed (the connection stays open from the client's side).
+  const RawClient uri(server.port());
+  uri.send("GET /" + std::string(9000, 'a'));
+  EXPECT_EQ(status_of(uri.receive(0.25)), 414);
+  const RawClient head(server.port());
+  head.send("GET / HTTP/1.1\r\nX-Big: " + std::string(17000, 'b'));
+  EXPECT_EQ(status_of(head.receive(0.25)), 431);
+}
+
+TEST(HostileClients, MalformedLengthsAndChunkedBodiesAreAnswered) {
+  const RunningServer server({}, std::make_shared<test::FakeBackend>());
+  const RawClient minus(server.port());
+  minus.send("POST /api/query HTTP/1.1\r\nContent-Length: -5\r\n\r\n");  // got no answer at all
+  const std::string answer = minus.receive(2.0);
+  EXPECT_EQ(status_of(answer), 400) << answer;
+  EXPECT_EQ(json::parse(body_of_raw(answer))["error"], "Content-Length \"-5\" is not a number of bytes");
+  const RawClient chunked(server.port());
+  chunked.send("POST /api/query HTTP/1.1\r\nTransfer-Encoding: chunked\r\n\r\n5\r\n{}\r\n");
+  EXPECT_EQ(status_of(chunked.receive(2.0)), 411);
+}
+
+TEST(HostileClients, OneAddressMayHoldOnlySoManyConnections) {
+  ServerOptions options;
+  options.max_connections_per_address = 2;
+  const RunningServer server(options);
+  const RawClient first(server.port(), "127.0.0.3"), second(server.port(), "127.0.0.3"),
+      third(server.port(), "127.0.0.3");
+  EXPECT_EQ(status_of(third.receive(1.0)), 503);
+  EXPECT_TRUE(first.receive(0.05).empty());
+  const auto r = server.client().Get("/api/health");  // another address: answered
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
+TEST(HostileClients, KeptAliveAndPipelinedRequestsAreAllAnswered) {
+  const RunningServer server({});
+  httplib::Client c = server.client();
+  c.set_keep_alive(true);
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(c.Get("/api/health")->status, 200);
+  const RawClient pipelined(server.port());
+  pipelined.send("GET /api/health HTTP/1.1\r\nHost: x\r\n\r\nGET /api/sections HTTP/1.1\r\nHost: x\r\n"
+                 "Connection: close\r\n\r\n");
+  const std::string both = pipelined.receive(2.0);
+  EXPECT_EQ(status_of(both), 200);
+  EXPECT_NE(both.find("HTTP/1.1 200", 12), std::string::npos) << both;
+  EXPECT_NE(both.find("\"section\":11"), std::string::npos) << both;
+}
+
+// A second `serve --port P` started without error and took half the requests.
+TEST(HostileClients, ASecondServerOnTheSamePortFails) {
+  const RunningServer first({});
+  ServerOptions options;
+  options.port = first.port();
+  Server second(test::server_test_atlases(), options);
+  EXPECT_THAT([&] { second.bind(); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr(fmt::format("cannot listen on 127.0.0.1:{}", first.port()))));
+}
+
+TEST_F(ServerFixture, NumbersBeyondTheDoubleRangeAndOverlongPathsAre400) {
+  // "top": 1e999 and the same in a fit were 500s.
+  expect_error(post_query(R"({"section": 6, "regions": ["TH"], "target": "high", "top": 1e999})"), 400, "not valid JSON");
+  httplib::Headers token = {{"Authorization", std::string("Bearer ") + kToken}};
+  expect_error(client().Put("/api/images/2/fit", token, R"({"control_points": [1e999]})", "application/json"), 400,
+               "not valid JSON");
+  expect_error(post_query(R"({"section": 6, "regions": ["TH"], "target": "high", "top": 18446744073709551615})"), 400,
+               "is outside");
+  expect_error(client().Get("/%c0%ae%c0%ae/%c0%ae%c0%ae/etc/passwd"), 400, "not UTF-8");
 }
 
 TEST(SecretsEqual, ComparesWholeStrings) {

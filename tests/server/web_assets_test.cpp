@@ -36,6 +36,9 @@ TEST(WebAssets, TraversalAndOddBytesAre400UnknownNames404) {
   EXPECT_EQ(status_of("/etc/passwd"), 404);
   EXPECT_EQ(status_of("/index.htm"), 404);
   EXPECT_EQ(status_of("/...."), 404);  // a name of dots, not a traversal
+  // "%c0%ae" decodes to an overlong '.': not UTF-8, and its message was a 500 (issue 19).
+  EXPECT_EQ(status_of("/\xC0\xAE\xC0\xAE/\xC0\xAE\xC0\xAE/etc/passwd"), 400);
+  EXPECT_EQ(status_of("/\xFF\xFE.js"), 400);
 }
 
 }  // namespace

@@ -30,7 +30,7 @@ add_test(NAME cli_ingest_refuses_a_bad_pixel_size_in_a_manifest
          COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_pixel_size.db
                  --manifest ${CMAKE_CURRENT_BINARY_DIR}/bad_pixel_size.csv)
 set_tests_properties(cli_ingest_refuses_a_bad_pixel_size_in_a_manifest PROPERTIES
-                     PASS_REGULAR_EXPRESSION "bad_pixel_size.csv:3: pixel size '-2' is not a positive number")
+                     PASS_REGULAR_EXPRESSION "bad_pixel_size.csv:3: pixel size '-2' is not a number of micrometres in")
 add_test(NAME cli_ingest_refuses_a_bad_pixel_size
          COMMAND geneatlas ingest --db ${CMAKE_CURRENT_BINARY_DIR}/cli_bad_pixel_size.db --pixel-size 0 Npy.png)
 set_tests_properties(cli_ingest_refuses_a_bad_pixel_size PROPERTIES PASS_REGULAR_EXPRESSION "--pixel-size")

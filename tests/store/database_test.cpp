@@ -11,6 +11,7 @@
 
 #include "fake_processor.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/file_input.h"
 #include "geneatlas/store/hash.h"
 
 namespace geneatlas::store {

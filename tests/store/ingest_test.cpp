@@ -1,9 +1,11 @@
 #include "geneatlas/store/ingest.h"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "fake_processor.h"
@@ -79,11 +81,20 @@ TEST_F(IngestTest, ReadsManifestsAndReportsTheirMistakes) {
   EXPECT_NE(message("file,gene\na.png,Npy\n").find("missing 'section'"), std::string::npos);
   EXPECT_NE(message("file,gene,section\na.png,Npy,six\n").find("bad.csv:2"), std::string::npos);
   EXPECT_NE(message("file,gene,section\na.png,Npy\n").find("2 fields"), std::string::npos);
-  for (const char* bad : {"0", "-1", "3.3um", "nan", "inf"})
+  for (const char* bad : {"0", "-1", "3.3um", "nan", "inf", "1e308", "1e6", "1e-300", "0.19", "50.1"})
     EXPECT_NE(message(std::string("file,gene,section,pixel_size_um\na.png,Npy,1,") + bad + "\n")
-                  .find(std::string("bad.csv:2: pixel size '") + bad + "' is not a positive number"),
+                  .find(std::string("bad.csv:2: pixel size '") + bad + "' is not a number of micrometres in [0.2, 50]"),
               std::string::npos)
         << bad;
+  // A spreadsheet's byte order mark before the header; a column named twice.
+  EXPECT_EQ(read_manifest(image("bom.csv", "\xEF\xBB\xBF" "file,gene,section\na.png,Npy,1\n")).size(), 1u);
+  EXPECT_NE(message("file,gene,section,file\na.png,Npy,1,b.png\n").find("bad.csv:1: the header names the column 'file' twice"),
+            std::string::npos);
+  // Gene names must be UTF-8 (the server's JSON carries them): bytes FF FE are refused.
+  EXPECT_NE(message("file,gene,section\na.png,\xFF\xFE,1\n").find("bad.csv:2: the gene name is not valid UTF-8"),
+            std::string::npos);
+  EXPECT_NE(message("file,gene,section\n\xFF\xFE.png,,1\n").find("is not valid UTF-8"), std::string::npos);
+  EXPECT_EQ(read_manifest(image("utf8.csv", "file,gene,section\na.png,Gène\u2013x,1\n")).front().gene, "Gène\u2013x");
   EXPECT_THROW(read_manifest(dir_ / "absent.csv"), Error);
 }
 
@@ -143,6 +154,41 @@ TEST_F(IngestTest, StoresEveryOutcomeAndResumesByContentHash) {
   const std::string text = format_summary(first, db.status_counts());
   EXPECT_NE(text.find("2 ok, 1 flagged, 3 failed, 1 already stored"), std::string::npos) << text;
   EXPECT_NE(text.find("faint staining"), std::string::npos) << text;
+}
+
+// Issue 19: a folder given as an image aborted the whole ingest (an uncaught
+// std::ios_base::failure in a worker); it is now one failed image among the others.
+TEST_F(IngestTest, AFolderOrAFifoIsAFailedImageNotACrash) {
+  Database db = fresh();
+  fs::create_directories(dir_ / "Npy_folder");
+  ASSERT_EQ(::mkfifo((dir_ / "Gad1_fifo.png").c_str(), 0600), 0);
+  const auto jobs = jobs_from_files({dir_ / "Npy_folder", dir_ / "Gad1_fifo.png", image("Calb1_a.png", "FAKE 1 1")}, 1);
+  const IngestSummary summary = ingest(db, jobs, processor(), {2, nullptr});
+  EXPECT_EQ(summary.stored.at(ImageStatus::failed), 2);
+  EXPECT_EQ(summary.stored.at(ImageStatus::ok), 1);
+  for (const ImageRecord& r : db.images()) {
+    if (r.gene == "Npy") EXPECT_NE(r.error.find("is a folder, not a file"), std::string::npos) << r.error;
+    if (r.gene == "Gad1") EXPECT_NE(r.error.find("is not a regular file"), std::string::npos) << r.error;
+  }
+  // Their gene rows stay (an image needs one) but gene lists for the page name only genes
+  // with a counted image.
+  std::vector<std::string> listed;
+  for (const GeneInfo& g : db.genes_with_prefix("", 10, Database::GeneListing::with_counted_images)) listed.push_back(g.name);
+  EXPECT_EQ(listed, std::vector<std::string>({"Calb1"}));
+  EXPECT_EQ(db.genes_with_prefix("", 10).size(), 3u);
+}
+
+TEST_F(IngestTest, RefusesPixelSizesOutOfRangeAndBadGeneNamesBeforeProcessing) {
+  Database db = fresh();
+  const auto a = image("Npy_1.png", "FAKE 1 1");
+  for (double bad : {1e308, 1e6, 1e-300, 0.0}) {
+    EXPECT_THAT([&] { ingest(db, {{a, "Npy", 1, bad}}, processor(), {1, nullptr}); },
+                ::testing::ThrowsMessage<Error>(::testing::HasSubstr("µm is outside [0.2, 50] µm")))
+        << bad;
+  }
+  EXPECT_THAT([&] { ingest(db, {{a, "\xFF\xFE", 1}}, processor(), {1, nullptr}); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("the gene name is not valid UTF-8")));
+  EXPECT_TRUE(db.images().empty());
 }
 
 TEST_F(IngestTest, ManyImagesOnTwoWorkersAllArriveOnce) {

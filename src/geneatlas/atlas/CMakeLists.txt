@@ -12,5 +12,5 @@ add_custom_command(
   VERBATIM)
 
 geneatlas_add_module(atlas
-  SOURCES atlas.cpp subdivided.cpp embedded.cpp ${embedded_source}
+  SOURCES atlas.cpp json_input.cpp subdivided.cpp embedded.cpp ${embedded_source}
   DEPS geneatlas::subdiv nlohmann_json::nlohmann_json)

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 
 namespace geneatlas::atlas {
@@ -30,34 +31,38 @@ const nlohmann::json& require(const nlohmann::json& json, const char* key, const
   return *it;
 }
 
-template <std::size_t N>
-std::vector<std::array<int, N>> int_tuples(const nlohmann::json& json, const char* key,
-                                           const std::string& source) {
+// The list under `key`, refused when it has more than `max_size` entries.
+const nlohmann::json& bounded_list(const nlohmann::json& json, const char* key, std::size_t max_size,
+                                   const std::string& source) {
   const auto& list = require(json, key, source);
   if (!list.is_array()) throw Error(fmt::format("{}: \"{}\" must be a list", source, key));
+  if (list.size() > max_size)
+    throw Error(fmt::format("{}: \"{}\" has {} entries, more than the limit of {}", source, key, list.size(), max_size));
+  return list;
+}
+
+int int_value(const nlohmann::json& value, const std::string& what) {
+  return static_cast<int>(json_integer(value, INT32_MIN, INT32_MAX, what));
+}
+
+template <std::size_t N>
+std::vector<std::array<int, N>> int_tuples(const nlohmann::json& json, const char* key, std::size_t max_size,
+                                           const std::string& source) {
+  const auto& list = bounded_list(json, key, max_size, source);
   std::vector<std::array<int, N>> out(list.size());
   for (std::size_t i = 0; i < list.size(); ++i) {
     const auto& item = list[i];
     if (!item.is_array() || item.size() != N)
       throw Error(fmt::format("{}: {}[{}] must be a list of {} integers", source, key, i, N));
-    for (std::size_t j = 0; j < N; ++j) {
-      if (!item[j].is_number_integer())
-        throw Error(fmt::format("{}: {}[{}][{}] must be an integer", source, key, i, j));
-      out[i][j] = item[j].get<int>();
-    }
+    for (std::size_t j = 0; j < N; ++j) out[i][j] = int_value(item[j], fmt::format("{}: {}[{}][{}]", source, key, i, j));
   }
   return out;
 }
 
-std::vector<int> int_list(const nlohmann::json& json, const char* key, const std::string& source) {
-  const auto& list = require(json, key, source);
-  if (!list.is_array()) throw Error(fmt::format("{}: \"{}\" must be a list", source, key));
+std::vector<int> int_list(const nlohmann::json& json, const char* key, std::size_t max_size, const std::string& source) {
+  const auto& list = bounded_list(json, key, max_size, source);
   std::vector<int> out(list.size());
-  for (std::size_t i = 0; i < list.size(); ++i) {
-    if (!list[i].is_number_integer())
-      throw Error(fmt::format("{}: {}[{}] must be an integer", source, key, i));
-    out[i] = list[i].get<int>();
-  }
+  for (std::size_t i = 0; i < list.size(); ++i) out[i] = int_value(list[i], fmt::format("{}: {}[{}]", source, key, i));
   return out;
 }
 
@@ -142,23 +147,23 @@ Atlas atlas_from_json(const nlohmann::json& json, const std::string& source) {
   if (auto it = json.find("format"); it != json.end() && *it != kFormat)
     throw Error(fmt::format("{}: \"format\" is {}, expected \"{}\"", source, it->dump(), kFormat));
   if (auto it = json.find("version"); it != json.end()) {
-    if (!it->is_number_integer() || it->get<int>() > kVersion)
+    const bool readable = it->is_number_integer() && (it->is_number_unsigned() ? it->get<std::uint64_t>() <= kVersion
+                                                                              : it->get<std::int64_t>() <= kVersion);
+    if (!readable)
       throw Error(fmt::format("{}: atlas format version {} is newer than this geneatlas reads ({})",
                               source, it->dump(), kVersion));
   }
   Atlas atlas;
-  if (auto it = json.find("section"); it != json.end()) {
-    if (!it->is_number_integer()) throw Error(fmt::format("{}: \"section\" must be an integer", source));
-    atlas.section = it->get<int>();
-  }
+  if (auto it = json.find("section"); it != json.end())
+    atlas.section = static_cast<int>(json_integer(*it, 0, kMaxSectionNumber, source + ": \"section\""));
   atlas.name = get_string(json, "name", source, "");
   atlas.units = get_string(json, "units", source, "um");
   atlas.attribution = get_string(json, "attribution", source, "");
-  if (auto it = json.find("level"); it != json.end() && it->is_number_integer()) atlas.level = it->get<int>();
+  if (auto it = json.find("level"); it != json.end())
+    atlas.level = static_cast<int>(json_integer(*it, 0, kMaxAtlasLevel, source + ": \"level\""));
   if (auto it = json.find("metadata"); it != json.end()) atlas.metadata = *it;
 
-  const auto& vertices = require(json, "vertices", source);
-  if (!vertices.is_array()) throw Error(fmt::format("{}: \"vertices\" must be a list", source));
+  const auto& vertices = bounded_list(json, "vertices", kMaxAtlasVertices, source);
   atlas.mesh.vertices.resize(static_cast<Eigen::Index>(vertices.size()), 2);
   for (std::size_t i = 0; i < vertices.size(); ++i) {
     const auto& v = vertices[i];
@@ -167,35 +172,30 @@ Atlas atlas_from_json(const nlohmann::json& json, const std::string& source) {
     atlas.mesh.vertices(i, 0) = v[0].get<double>();
     atlas.mesh.vertices(i, 1) = v[1].get<double>();
   }
-  atlas.mesh.quads = int_tuples<4>(json, "quads", source);
-  atlas.mesh.quad_regions = int_list(json, "quad_regions", source);
-  atlas.mesh.crease_edges = int_tuples<2>(json, "crease_edges", source);
-  atlas.mesh.crease_vertices = int_list(json, "crease_vertices", source);
+  // A planar quad mesh has at most about one edge per vertex and quad (Euler).
+  atlas.mesh.quads = int_tuples<4>(json, "quads", kMaxAtlasQuads, source);
+  atlas.mesh.quad_regions = int_list(json, "quad_regions", kMaxAtlasQuads, source);
+  atlas.mesh.crease_edges = int_tuples<2>(json, "crease_edges", kMaxAtlasQuads + kMaxAtlasVertices, source);
+  atlas.mesh.crease_vertices = int_list(json, "crease_vertices", kMaxAtlasVertices, source);
 
-  const auto& regions = require(json, "regions", source);
-  if (!regions.is_array()) throw Error(fmt::format("{}: \"regions\" must be a list", source));
+  const auto& regions = bounded_list(json, "regions", kMaxAtlasQuads, source);
   for (std::size_t i = 0; i < regions.size(); ++i) {
     const auto& r = regions[i];
     const std::string where = fmt::format("{}: regions[{}]", source, i);
     if (!r.is_object()) throw Error(where + " must be an object");
     Region region;
-    const auto& id = require(r, "id", where);
-    if (!id.is_number_integer()) throw Error(where + ": \"id\" must be an integer");
-    region.id = id.get<int>();
+    region.id = int_value(require(r, "id", where), where + ": \"id\"");
     region.name = get_string(r, "name", where, "");
     region.acronym = get_string(r, "acronym", where, "");
     region.color = get_string(r, "color", where, region.color);
-    if (auto it = r.find("ontology_id"); it != r.end() && !it->is_null()) {
-      if (!it->is_number_integer()) throw Error(where + ": \"ontology_id\" must be an integer");
-      region.ontology_id = it->get<std::int64_t>();
-    }
+    if (auto it = r.find("ontology_id"); it != r.end() && !it->is_null())
+      region.ontology_id = json_integer(*it, INT64_MIN, INT64_MAX, where + ": \"ontology_id\"");
     if (auto it = r.find("covers"); it != r.end()) {
       if (!it->is_array()) throw Error(where + ": \"covers\" must be a list");
       for (const auto& s : *it) {
         if (!s.is_object()) throw Error(where + ": \"covers\" entries must be objects");
         OntologyStructure structure;
-        if (auto sid = s.find("id"); sid != s.end() && sid->is_number_integer())
-          structure.id = sid->get<std::int64_t>();
+        if (auto sid = s.find("id"); sid != s.end()) structure.id = json_integer(*sid, INT64_MIN, INT64_MAX, where + ": covers id");
         structure.acronym = get_string(s, "acronym", where, "");
         structure.name = get_string(s, "name", where, "");
         region.covers.push_back(std::move(structure));
@@ -211,23 +211,8 @@ Atlas atlas_from_json(const nlohmann::json& json, const std::string& source) {
   return atlas;
 }
 
-namespace {
-
-// `what` names the kind of file in the error ("atlas file", "atlas set").
-nlohmann::json read_json_file(const std::filesystem::path& file, const char* what) {
-  std::ifstream in(file);
-  if (!in) throw Error(fmt::format("cannot open {} {}", what, file.string()));
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(fmt::format("{}: not valid JSON ({})", file.string(), e.what()));
-  }
-}
-
-}  // namespace
-
 Atlas load_atlas(const std::filesystem::path& file) {
-  const nlohmann::json json = read_json_file(file, "atlas file");
+  const nlohmann::json json = read_json_file(file);
   if (json.contains("sections"))
     throw Error(fmt::format("{} holds a set of sections; load it with load_atlas_set", file.string()));
   return atlas_from_json(json, file.string());
@@ -249,7 +234,7 @@ std::vector<Atlas> load_atlas_set(const std::filesystem::path& path) {
     std::sort(files.begin(), files.end());
     for (const auto& f : files) set.push_back(load_atlas(f));
   } else {
-    const nlohmann::json json = read_json_file(path, "atlas set");
+    const nlohmann::json json = read_json_file(path);
     if (json.contains("sections")) {
       const auto& sections = json["sections"];
       if (!sections.is_array()) throw Error(fmt::format("{}: \"sections\" must be a list", path.string()));

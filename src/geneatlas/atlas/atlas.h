@@ -31,8 +31,15 @@ struct Region {
   std::vector<OntologyStructure> covers;
 };
 
+// Limits on an atlas read from JSON (docs/formats.md): larger files are refused before
+// their arrays are read. The default sections have about 400 quads and 440 vertices.
+inline constexpr int kMaxSectionNumber = 9999;
+inline constexpr int kMaxAtlasQuads = 200000;
+inline constexpr int kMaxAtlasVertices = 400000;
+inline constexpr int kMaxAtlasLevel = 10;
+
 struct Atlas {
-  int section = 0;          // 1 (most lateral) .. 11 (nearest the midline); 0 if unnumbered
+  int section = 0;          // 1 (most lateral) .. 11 (nearest the midline); 0 if unnumbered; at most kMaxSectionNumber
   std::string name;         // e.g. "CCFv3 sagittal section 6"
   std::string units = "um";
   std::string attribution;  // credit for the data the atlas was derived from

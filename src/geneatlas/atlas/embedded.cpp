@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 
 namespace geneatlas::atlas {
@@ -13,7 +14,7 @@ const std::vector<Atlas>& default_atlas_set() {
   static const std::vector<Atlas> set = [] {
     std::vector<Atlas> atlases;
     for (const EmbeddedFile& file : embedded_atlas_files())
-      atlases.push_back(atlas_from_json(nlohmann::json::parse(file.bytes), std::string(file.name)));
+      atlases.push_back(atlas_from_json(parse_json(file.bytes, std::string(file.name)), std::string(file.name)));
     std::sort(atlases.begin(), atlases.end(),
               [](const Atlas& a, const Atlas& b) { return a.section < b.section; });
     return atlases;

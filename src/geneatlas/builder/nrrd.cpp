@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cstring>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -10,6 +9,7 @@
 #include <zlib.h>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/file_input.h"
 
 namespace geneatlas::builder {
 namespace {
@@ -20,38 +20,63 @@ std::string trim(const std::string& s) {
   return s.substr(first, s.find_last_not_of(" \t\r") - first + 1);
 }
 
-std::vector<unsigned char> gunzip(const std::vector<unsigned char>& packed, std::size_t expected,
+// Inflates into a buffer grown as data arrive (up to `expected` bytes), so a header that
+// promises far more than the stream holds costs no allocation.
+std::vector<unsigned char> gunzip(std::span<const std::uint8_t> packed, std::size_t expected,
                                   const std::string& source) {
-  std::vector<unsigned char> out(expected);
+  std::vector<unsigned char> out(std::min<std::size_t>(expected, std::size_t{1} << 20));
   z_stream stream{};
   if (inflateInit2(&stream, 15 + 32) != Z_OK) throw Error(source + ": cannot start gzip decoder");
   stream.next_in = const_cast<unsigned char*>(packed.data());
-  stream.avail_in = static_cast<uInt>(packed.size());
-  stream.next_out = out.data();
-  stream.avail_out = static_cast<uInt>(out.size());
-  const int status = inflate(&stream, Z_FINISH);
+  int status = Z_OK;
+  std::size_t fed = 0;
+  while (status == Z_OK) {
+    if (stream.total_out == out.size()) {
+      if (out.size() == expected) break;
+      out.resize(std::min(expected, 2 * out.size()));
+    }
+    const std::size_t in_chunk = std::min<std::size_t>(packed.size() - fed, 1u << 30);
+    stream.avail_in = static_cast<uInt>(in_chunk);
+    stream.next_in = const_cast<unsigned char*>(packed.data() + fed);
+    const std::size_t room = std::min<std::size_t>(out.size() - stream.total_out, 1u << 30);
+    stream.next_out = out.data() + stream.total_out;
+    stream.avail_out = static_cast<uInt>(room);
+    status = inflate(&stream, Z_NO_FLUSH);
+    fed += in_chunk - stream.avail_in;
+    if (status == Z_BUF_ERROR && fed < packed.size()) status = Z_OK;  // output was full
+  }
   const std::size_t produced = stream.total_out;
   inflateEnd(&stream);
-  if ((status != Z_STREAM_END && status != Z_BUF_ERROR) || produced != expected)
+  if ((status != Z_STREAM_END && status != Z_OK && status != Z_BUF_ERROR) || produced != expected)
     throw Error(fmt::format("{}: gzip data holds {} bytes, the header promises {} ({})", source,
                             produced, expected, status == Z_DATA_ERROR ? "corrupt data" : "truncated"));
   return out;
 }
 
+// The next line of `text` from `at` (without its '\n'); `at` moves past it.
+std::string next_line(std::string_view text, std::size_t& at) {
+  const std::size_t end = std::min(text.find('\n', at), text.size());
+  std::string line(text.substr(at, end - at));
+  at = std::min(end + 1, text.size());
+  return line;
+}
+
 }  // namespace
 
-LabelVolume read_nrrd(const std::filesystem::path& file) {
-  const std::string source = file.string();
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw Error(fmt::format("cannot open label volume {}", source));
-  std::string line;
-  std::getline(in, line);
+LabelVolume read_nrrd(const std::filesystem::path& file, std::uint64_t max_voxels) {
+  return parse_nrrd(read_file_bytes(file), file.string(), max_voxels);
+}
+
+LabelVolume parse_nrrd(std::span<const std::uint8_t> bytes, const std::string& source, std::uint64_t max_voxels) {
+  const std::string_view text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  std::size_t at = 0;
+  std::string line = next_line(text, at);
   if (line.rfind("NRRD000", 0) != 0)
     throw Error(fmt::format("{}: not a NRRD file (first line \"{}\", expected NRRD000N)", source,
                             trim(line).substr(0, 40)));
   std::map<std::string, std::string> fields;
-  while (std::getline(in, line)) {
-    line = trim(line);
+  while (at < text.size()) {
+    line = trim(next_line(text, at));
     if (line.empty()) break;  // blank line ends the header
     if (line[0] == '#') continue;
     const auto colon = line.find(": ");
@@ -101,23 +126,28 @@ LabelVolume read_nrrd(const std::filesystem::path& file) {
       if (!(numbers >> v)) throw Error(fmt::format("{}: NRRD spacings \"{}\" are not 3 numbers", source, sp->second));
   }
   const std::size_t count = static_cast<std::size_t>(volume.sizes[0]) * volume.sizes[1] * volume.sizes[2];
-  const std::size_t bytes = count * sample_bytes;
-  std::vector<unsigned char> payload((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (count > max_voxels)
+    throw Error(fmt::format("{}: NRRD sizes \"{}\" give {} voxels, more than the limit of {}", source, field("sizes"),
+                            count, max_voxels));
+  const std::size_t data_bytes = count * sample_bytes;
+  const std::span<const std::uint8_t> data = bytes.subspan(at);
+  std::vector<unsigned char> inflated;
   if (encoding == "raw") {
-    if (payload.size() != bytes)
-      throw Error(fmt::format("{}: raw data holds {} bytes, the header promises {}", source, payload.size(), bytes));
+    if (data.size() != data_bytes)
+      throw Error(fmt::format("{}: raw data holds {} bytes, the header promises {}", source, data.size(), data_bytes));
   } else {
-    payload = gunzip(payload, bytes, source);
+    inflated = gunzip(data, data_bytes, source);
   }
+  const unsigned char* payload = encoding == "raw" ? data.data() : inflated.data();
   volume.labels.resize(count);
   for (std::size_t i = 0; i < count; ++i) {
     if (sample_bytes == 4) {
       std::uint32_t v;
-      std::memcpy(&v, payload.data() + 4 * i, 4);
+      std::memcpy(&v, payload + 4 * i, 4);
       volume.labels[i] = v;
     } else {
       std::uint16_t v;
-      std::memcpy(&v, payload.data() + 2 * i, 2);
+      std::memcpy(&v, payload + 2 * i, 2);
       volume.labels[i] = v;
     }
   }

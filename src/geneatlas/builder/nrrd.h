@@ -4,6 +4,8 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <span>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -20,8 +22,16 @@ struct LabelVolume {
   }
 };
 
-// Throws geneatlas::Error naming the file and the header field that is wrong or missing.
-LabelVolume read_nrrd(const std::filesystem::path& file);
+// Largest volume read (voxels): CCFv3 at 10 µm has 1320 x 800 x 1140 = 1.2e9.
+inline constexpr std::uint64_t kMaxNrrdVoxels = 1'300'000'000;
+
+// Throws geneatlas::Error naming the file and the header field that is wrong or missing,
+// or a volume of more than `max_voxels` (checked from the header before anything is
+// allocated or decompressed).
+LabelVolume read_nrrd(const std::filesystem::path& file, std::uint64_t max_voxels = kMaxNrrdVoxels);
+// The same for a file's bytes; `source` names it in messages.
+LabelVolume parse_nrrd(std::span<const std::uint8_t> bytes, const std::string& source,
+                       std::uint64_t max_voxels = kMaxNrrdVoxels);
 
 // The sagittal plane of constant first index `x` as a CV_32S image of ontology ids, in
 // the atlas orientation (docs/atlas.md): column c is second index sizes[1]-1-c (the

@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cctype>
-#include <fstream>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 
 namespace geneatlas::builder {
@@ -42,14 +42,7 @@ void collect(const nlohmann::json& node, std::int64_t parent, const std::string&
 
 Ontology Ontology::load(const std::filesystem::path& file) {
   const std::string source = file.string();
-  std::ifstream in(file);
-  if (!in) throw Error(fmt::format("cannot open ontology {}", source));
-  nlohmann::json json;
-  try {
-    json = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(fmt::format("{}: not valid JSON ({})", source, e.what()));
-  }
+  nlohmann::json json = read_json_file(file);
   const nlohmann::json* root = nullptr;
   if (json.is_object() && json.contains("msg") && json["msg"].is_array() && !json["msg"].empty())
     root = &json["msg"][0];

@@ -1,5 +1,7 @@
 #include "geneatlas/mesh/quad_mesh.h"
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 #include <fmt/format.h>
@@ -15,6 +17,109 @@ std::uint64_t edge_key(int a, int b) {
   if (a > b) std::swap(a, b);
   return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) |
          static_cast<std::uint32_t>(b);
+}
+
+using Corners = std::array<Vec2, 4>;
+using Triangle = std::array<Vec2, 3>;
+
+Corners corners_of(const QuadMesh& mesh, int q) {
+  const Quad& v = mesh.quads[q];
+  return {mesh.vertex(v[0]), mesh.vertex(v[1]), mesh.vertex(v[2]), mesh.vertex(v[3])};
+}
+
+int sign(double x) { return (x > 0) - (x < 0); }
+
+// Whether segments pq and rs share a point (touching and collinear overlap included).
+bool segments_meet(const Vec2& p, const Vec2& q, const Vec2& r, const Vec2& s) {
+  const int d1 = sign(cross(p, q, r)), d2 = sign(cross(p, q, s));
+  const int d3 = sign(cross(r, s, p)), d4 = sign(cross(r, s, q));
+  if (d1 * d2 < 0 && d3 * d4 < 0) return true;
+  const auto on_segment = [](const Vec2& a, const Vec2& b, const Vec2& x) {
+    return std::min(a.x(), b.x()) <= x.x() && x.x() <= std::max(a.x(), b.x()) && std::min(a.y(), b.y()) <= x.y() &&
+           x.y() <= std::max(a.y(), b.y());
+  };
+  return (d1 == 0 && on_segment(p, q, r)) || (d2 == 0 && on_segment(p, q, s)) || (d3 == 0 && on_segment(r, s, p)) ||
+         (d4 == 0 && on_segment(r, s, q));
+}
+
+// A quad is simple when its opposite edges share no point (a bow-tie's cross).
+bool is_simple(const Corners& c) {
+  return !segments_meet(c[0], c[1], c[2], c[3]) && !segments_meet(c[1], c[2], c[3], c[0]);
+}
+
+// Two counter-clockwise triangles covering a simple counter-clockwise quad: split along
+// the diagonal from its reflex corner, if it has one (that diagonal lies inside).
+std::array<Triangle, 2> triangles_of(const Corners& c) {
+  int r = 0;
+  for (int i = 0; i < 4; ++i)
+    if (cross(c[(i + 3) % 4], c[i], c[(i + 1) % 4]) < 0) r = i;
+  const auto at = [&](int k) { return c[(r + k) % 4]; };
+  return {Triangle{at(0), at(1), at(2)}, Triangle{at(0), at(2), at(3)}};
+}
+
+// Area of the intersection of two counter-clockwise triangles (Sutherland-Hodgman).
+double overlap_area(const Triangle& a, const Triangle& b) {
+  std::vector<Vec2> polygon(a.begin(), a.end()), next;
+  for (int e = 0; e < 3 && !polygon.empty(); ++e) {
+    const Vec2& p = b[e];
+    const Vec2& q = b[(e + 1) % 3];
+    next.clear();
+    for (std::size_t i = 0; i < polygon.size(); ++i) {
+      const Vec2& x = polygon[i];
+      const Vec2& y = polygon[(i + 1) % polygon.size()];
+      const double cx = cross(p, q, x), cy = cross(p, q, y);
+      if (cx >= 0) next.push_back(x);
+      if ((cx > 0 && cy < 0) || (cx < 0 && cy > 0)) next.push_back(x + (y - x) * (cx / (cx - cy)));
+    }
+    polygon.swap(next);
+  }
+  double area = 0;
+  for (std::size_t i = 0; i + 2 < polygon.size(); ++i) area += 0.5 * cross(polygon[0], polygon[i + 1], polygon[i + 2]);
+  return area;
+}
+
+// The first pair of quads whose interiors overlap by more than `tolerance` times the
+// smaller one's area, found through a uniform grid of about one quad per cell; {-1, -1}
+// when none do. Quads sharing an edge or a corner overlap by rounding error only.
+std::pair<int, int> find_overlap(const QuadMesh& mesh, const std::vector<double>& areas, double tolerance) {
+  const int n = mesh.num_quads();
+  std::vector<Corners> corners(n);
+  Eigen::AlignedBox2d all;
+  std::vector<Eigen::AlignedBox2d> boxes(n);
+  for (int q = 0; q < n; ++q) {
+    corners[q] = corners_of(mesh, q);
+    for (const Vec2& c : corners[q]) boxes[q].extend(c);
+    all.extend(boxes[q]);
+  }
+  const double cell = std::sqrt(all.volume() / n);
+  const auto cells_across = [&](int axis) {
+    return static_cast<int>(std::clamp(std::ceil(all.sizes()[axis] / cell), 1.0, static_cast<double>(n)));
+  };
+  int nx = cells_across(0), ny = cells_across(1);
+  while (static_cast<std::int64_t>(nx) * ny > 4 * static_cast<std::int64_t>(n) + 16)
+    (nx > ny ? nx : ny) = std::max(1, (nx > ny ? nx : ny) / 2);
+  const auto cell_of = [&](double v, int axis, int count) {
+    return std::clamp(static_cast<int>((v - all.min()[axis]) / all.sizes()[axis] * count), 0, count - 1);
+  };
+  std::vector<std::vector<int>> grid(static_cast<std::size_t>(nx) * ny);
+  for (int q = 0; q < n; ++q)
+    for (int y = cell_of(boxes[q].min().y(), 1, ny); y <= cell_of(boxes[q].max().y(), 1, ny); ++y)
+      for (int x = cell_of(boxes[q].min().x(), 0, nx); x <= cell_of(boxes[q].max().x(), 0, nx); ++x)
+        grid[static_cast<std::size_t>(y) * nx + x].push_back(q);
+  std::unordered_set<std::uint64_t> tested;
+  for (const auto& members : grid)
+    for (std::size_t i = 0; i < members.size(); ++i)
+      for (std::size_t j = i + 1; j < members.size(); ++j) {
+        const int a = members[i], b = members[j];
+        const Eigen::AlignedBox2d common = boxes[a].intersection(boxes[b]);
+        if (common.isEmpty() || common.volume() == 0) continue;
+        if (!tested.insert(edge_key(a, b)).second) continue;
+        double area = 0;
+        for (const Triangle& s : triangles_of(corners[a]))
+          for (const Triangle& t : triangles_of(corners[b])) area += overlap_area(s, t);
+        if (area > tolerance * std::min(areas[a], areas[b])) return {std::min(a, b), std::max(a, b)};
+      }
+  return {-1, -1};
 }
 
 }  // namespace
@@ -105,7 +210,11 @@ void validate(const QuadMesh& mesh, const ValidationOptions& options) {
     if (areas[q] < 0)
       throw Error(fmt::format("quad {} is inverted: its corners run clockwise (signed area {:.3g})",
                               q, areas[q]));
+    if (!is_simple(corners_of(mesh, q)))
+      throw Error(fmt::format("quad {} crosses itself: two of its opposite edges meet", q));
   }
+  if (const auto [a, b] = find_overlap(mesh, areas, options.max_relative_overlap); a >= 0)
+    throw Error(fmt::format("quads {} and {} overlap: the mesh covers part of the plane twice", a, b));
 
   for (std::size_t e = 0; e < topo.edges.size(); ++e) {
     const auto [a, b] = topo.edges[e];

@@ -53,12 +53,15 @@ struct ValidationOptions {
   std::vector<int> known_region_ids;
   // A quad is degenerate when its area is below this fraction of the mean quad area.
   double min_relative_area = 1e-9;
+  // Two quads overlap when their intersection exceeds this fraction of the smaller one's area.
+  double max_relative_overlap = 1e-6;
 };
 
 // Checks everything build_edge_topology checks plus: index ranges of crease edges and
-// crease vertices, sizes of quad_regions, degenerate or inverted (clockwise) quads, boundary
-// edges that are not crease edges, edges between quads of different regions that are not
-// crease edges, unknown region ids. Throws geneatlas::Error with the first problem found.
+// crease vertices, sizes of quad_regions, degenerate or inverted (clockwise) quads, quads
+// that cross themselves (a bow-tie), quads that overlap others, boundary edges that are
+// not crease edges, edges between quads of different regions that are not crease edges,
+// unknown region ids. Throws geneatlas::Error with the first problem found.
 void validate(const QuadMesh& mesh, const ValidationOptions& options = {});
 
 }  // namespace geneatlas::mesh

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/query/store_source.h"
 
@@ -48,15 +49,10 @@ PackSummary pack_section(const store::Database& db, int section, const std::file
 std::unique_ptr<PackedFileSource> open_packed_section(const store::Database& db, int section,
                                                       const std::filesystem::path& file) {
   const std::filesystem::path record_file = record_path(file);
-  std::ifstream in(record_file);
-  if (!in) throw Error(fmt::format("{}: no record {} beside it (make packed files with geneatlas pack)", file.string(),
-                                   record_file.string()));
-  nlohmann::json record;
-  try {
-    record = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(fmt::format("{}: not valid JSON ({})", record_file.string(), e.what()));
-  }
+  if (!std::filesystem::exists(record_file))
+    throw Error(fmt::format("{}: no record {} beside it (make packed files with geneatlas pack)", file.string(),
+                            record_file.string()));
+  const nlohmann::json record = read_json_file(record_file);
   const auto integer = [&](const char* key) { return record.contains(key) && record[key].is_number_integer(); };
   if (!record.is_object() || !record.contains("format") || record["format"] != kRecordFormat || !integer("section") ||
       !integer("section_changes"))

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 
 namespace geneatlas::query {
@@ -22,10 +23,7 @@ const json& require(const json& object, const char* key, const std::string& wher
 }
 
 int integer(const json& value, const std::string& where) {
-  if (!value.is_number_integer()) throw Error(fmt::format("{} must be an integer, not {}", where, value.dump().substr(0, 40)));
-  const auto v = value.get<std::int64_t>();
-  if (v < INT32_MIN || v > INT32_MAX) throw Error(fmt::format("{} = {} is out of range", where, v));
-  return static_cast<int>(v);
+  return static_cast<int>(json_integer(value, INT32_MIN, INT32_MAX, where));
 }
 
 std::string string(const json& value, const std::string& where) {

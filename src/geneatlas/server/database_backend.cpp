@@ -6,11 +6,28 @@
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "geneatlas/image/decode.h"
 #include "geneatlas/query/query.h"
 #include "geneatlas/server/http_error.h"
 #include "geneatlas/store/recount.h"
 
 namespace geneatlas::server {
+namespace {
+
+// Runs `read` on the database. A geneatlas::Error that is no HttpError comes from what
+// the database holds (damaged counts, a malformed JSON column): the server's fault, 500.
+template <class Read>
+auto from_database(Read&& read) -> decltype(read()) {
+  try {
+    return read();
+  } catch (const HttpError&) {
+    throw;
+  } catch (const Error& e) {
+    throw HttpError(500, fmt::format("the database holds damaged data: {}", e.what()));
+  }
+}
+
+}  // namespace
 
 // A pooled connection, handed back when it goes out of scope.
 class DatabaseBackend::Connection {
@@ -117,51 +134,65 @@ ImageSummary DatabaseBackend::summary(store::Database& db, const store::ImageRec
 }
 
 std::vector<GeneSummary> DatabaseBackend::genes_with_prefix(std::string_view prefix, int limit) const {
-  auto db = connect();
-  std::vector<GeneSummary> out;
-  for (const store::GeneInfo& g : db->genes_with_prefix(prefix, limit)) {
-    std::set<int> sections;
-    for (const store::ImageRecord& r : db->images(g.id))
-      if (r.section) sections.insert(*r.section);
-    out.push_back({g.name, g.aliases, {sections.begin(), sections.end()}});
-  }
-  return out;
+  return from_database([&] {
+    auto db = connect();
+    std::vector<GeneSummary> out;
+    for (const store::GeneInfo& g : db->genes_with_prefix(prefix, limit, store::Database::GeneListing::with_counted_images)) {
+      std::set<int> sections;
+      for (const store::ImageRecord& r : db->images(g.id))
+        if (r.section) sections.insert(*r.section);
+      out.push_back({g.name, g.aliases, {sections.begin(), sections.end()}});
+    }
+    return out;
+  });
 }
 
 ExpressionMap DatabaseBackend::expression(const std::string& name, int section, int level) const {
-  auto db = connect();
-  const store::GeneInfo g = gene(*db, name);
-  const auto chosen = db->chosen_image(g.id, section, store::ImagePolicy::allow_flagged);
-  if (!chosen) throw not_found(fmt::format("{} has no image at section {}", g.name, section));
-  ExpressionMap map;
-  map.image = chosen->image_id;
-  for (const store::CellCounts& c : db->image_counts(chosen->image_id, level).quads) {
-    const std::uint64_t n = store::total(c);
-    map.average.push_back(n ? std::optional<double>(store::average_level(c)) : std::nullopt);
-    map.cells.push_back(static_cast<std::uint32_t>(n));
-  }
-  return map;
+  return from_database([&] {
+    auto db = connect();
+    const store::GeneInfo g = gene(*db, name);
+    const auto chosen = db->chosen_image(g.id, section, store::ImagePolicy::allow_flagged);
+    if (!chosen) throw not_found(fmt::format("{} has no image at section {}", g.name, section));
+    ExpressionMap map;
+    map.image = chosen->image_id;
+    for (const store::CellCounts& c : db->image_counts(chosen->image_id, level).quads) {
+      const std::uint64_t n = store::total(c);
+      map.average.push_back(n ? std::optional<double>(store::average_level(c)) : std::nullopt);
+      map.cells.push_back(static_cast<std::uint32_t>(n));
+    }
+    return map;
+  });
 }
 
 std::vector<ImageSummary> DatabaseBackend::images(const std::optional<std::string>& name, std::optional<int> section) const {
-  auto db = connect();
-  std::optional<GeneId> id;
-  if (name) id = gene(*db, *name).id;
-  std::vector<ImageSummary> out;
-  for (const store::ImageRecord& r : db->images(id, section)) out.push_back(summary(*db, r));
-  return out;
+  return from_database([&] {
+    auto db = connect();
+    std::optional<GeneId> id;
+    if (name) id = gene(*db, *name).id;
+    std::vector<ImageSummary> out;
+    for (const store::ImageRecord& r : db->images(id, section)) out.push_back(summary(*db, r));
+    return out;
+  });
 }
 
 ImageSummary DatabaseBackend::image(std::int64_t id) const {
-  auto db = connect();
-  return summary(*db, record(*db, id));
+  return from_database([&] {
+    auto db = connect();
+    return summary(*db, record(*db, id));
+  });
 }
 
 cv::Mat DatabaseBackend::image_pixels(std::int64_t id) const {
   auto db = connect();
   const store::ImageRecord r = record(*db, id);
-  cv::Mat pixels = cv::imread(r.path, cv::IMREAD_COLOR);
-  if (pixels.empty()) throw not_found(fmt::format("image {}: its file {} cannot be read", id, r.path));
+  // The ingest's decoder with its limits: the file may have changed into anything.
+  cv::Mat pixels;
+  try {
+    pixels = image::load_image(r.path);
+  } catch (const Error& e) {
+    throw not_found(fmt::format("image {}: its file cannot be shown: {}", id, e.what()));
+  }
+  if (pixels.depth() == CV_16U) pixels.convertTo(pixels, CV_8U, 1.0 / 257);
   return pixels;
 }
 
@@ -216,35 +247,37 @@ DatabaseBackend::SourceLease DatabaseBackend::query_source(store::Database& db, 
 }
 
 QueryAnswer DatabaseBackend::query(const QueryRequest& request) const {
-  auto db = connect();
-  const SourceLease source = query_source(*db, request.section);
-  query::Query q;
-  q.section = request.section;
-  for (int id : request.region_ids) q.regions.push_back(source->atlas().regions[source->atlas().region_index(id)].name);
-  if (request.region_paint) q.painted.push_back(*request.region_paint);
-  switch (request.target) {
-    case QueryRequest::Target::uniform:
-      q.target = query::UniformTarget{request.uniform_level};
-      break;
-    case QueryRequest::Target::paint:
-      q.target = request.paint;
-      break;
-    case QueryRequest::Target::gene: {
-      const store::GeneInfo g = gene(*db, request.gene);
-      if (source->find_gene(g.name) < 0)
-        throw not_found(fmt::format("{} has no usable image at section {}", g.name, request.section));
-      q.target = query::GeneTarget{g.name};
-      break;
+  return from_database([&] {
+    auto db = connect();
+    const SourceLease source = query_source(*db, request.section);
+    query::Query q;
+    q.section = request.section;
+    for (int id : request.region_ids) q.regions.push_back(source->atlas().regions[source->atlas().region_index(id)].name);
+    if (request.region_paint) q.painted.push_back(*request.region_paint);
+    switch (request.target) {
+      case QueryRequest::Target::uniform:
+        q.target = query::UniformTarget{request.uniform_level};
+        break;
+      case QueryRequest::Target::paint:
+        q.target = request.paint;
+        break;
+      case QueryRequest::Target::gene: {
+        const store::GeneInfo g = gene(*db, request.gene);
+        if (source->find_gene(g.name) < 0)
+          throw not_found(fmt::format("{} has no usable image at section {}", g.name, request.section));
+        q.target = query::GeneTarget{g.name};
+        break;
+      }
     }
-  }
-  q.norm = request.norm == "chi2" ? query::Norm::chi2 : query::Norm::l1;
-  q.top_k = request.top;
-  q.exhaustive = request.exhaustive;
-  q.level = request.level;
-  QueryAnswer answer;
-  answer.engine = request.exhaustive || request.level < query::kFinestLevel ? "exhaustive" : "multi-resolution";
-  for (const query::Match& m : query::run_query(*source, q).matches) answer.results.push_back({m.gene, m.error});
-  return answer;
+    q.norm = request.norm == "chi2" ? query::Norm::chi2 : query::Norm::l1;
+    q.top_k = request.top;
+    q.exhaustive = request.exhaustive;
+    q.level = request.level;
+    QueryAnswer answer;
+    answer.engine = request.exhaustive || request.level < query::kFinestLevel ? "exhaustive" : "multi-resolution";
+    for (const query::Match& m : query::run_query(*source, q).matches) answer.results.push_back({m.gene, m.error});
+    return answer;
+  });
 }
 
 }  // namespace geneatlas::server

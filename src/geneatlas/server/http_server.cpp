@@ -1,14 +1,19 @@
 #include "geneatlas/server/http_server.h"
 
+#include <sys/socket.h>
+
 #include <atomic>
-#include <chrono>
 #include <charconv>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 
 #include <fmt/format.h>
 #include <httplib.h>
 #include <nlohmann/json.hpp>
 
+#include "geneatlas/atlas/json_input.h"
+#include "geneatlas/server/connection_gate.h"
 #include "geneatlas/server/http_error.h"
 #include "geneatlas/server/overlay.h"
 #include "geneatlas/server/query_request.h"
@@ -20,35 +25,15 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kMaxJsonDepth = 32;
+constexpr int kMaxBodyJsonDepth = 32;  // the API's bodies nest 5 deep
 constexpr int kMaxGeneResults = 200;
-
-// Bodies nested deeper than kMaxJsonDepth are refused before parsing.
-void check_json_depth(const std::string& text) {
-  int depth = 0;
-  bool in_string = false, escaped = false;
-  for (char c : text) {
-    if (in_string) {
-      if (escaped) escaped = false;
-      else if (c == '\\') escaped = true;
-      else if (c == '"') in_string = false;
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      if (++depth > kMaxJsonDepth) throw bad_request(fmt::format("request body nests deeper than {} levels", kMaxJsonDepth));
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-}
 
 json parse_body(const httplib::Request& req) {
   if (req.body.empty()) throw bad_request("request body is empty: send a JSON object");
-  check_json_depth(req.body);
   try {
-    return json::parse(req.body);
-  } catch (const json::parse_error& e) {
-    throw bad_request(fmt::format("request body is not valid JSON: {}", e.what()));
+    return parse_json(req.body, "request body", kMaxBodyJsonDepth);
+  } catch (const Error& e) {
+    throw bad_request(e.what());
   }
 }
 
@@ -73,9 +58,11 @@ std::int64_t image_id(const std::string& text) {
   return id;
 }
 
+// Text that is not UTF-8 (a file name, a value stored by an older build) is sent with
+// U+FFFD in place of the bad bytes rather than failing the whole answer.
 void send_json(httplib::Response& res, const json& body, int status = 200) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
 json image_json(const ImageSummary& image) {
@@ -118,6 +105,47 @@ std::string default_message(int status) {
   }
 }
 
+// Runs each task at once: the accept loop's "task" only hands the socket to the gate.
+class InlineQueue final : public httplib::TaskQueue {
+ public:
+  void enqueue(std::function<void()> fn) override { fn(); }
+  void shutdown() override {}
+};
+
+// cpp-httplib's server, its connections handled by a ConnectionGate (connection_gate.h):
+// cpp-httplib accepts, routes and writes answers; the gate decides when a request is
+// whole and which thread answers it.
+class GatedHttpServer final : public httplib::Server {
+ public:
+  explicit GatedHttpServer(const ConnectionLimits& limits)
+      : gate_(limits, [this](httplib::Stream& stream, bool last, bool& closed) {
+          return process_request(stream, last, closed, nullptr);
+        }) {
+    new_task_queue = [] { return new InlineQueue; };
+  }
+  void stop_gate() { gate_.stop(); }
+
+ private:
+  // cpp-httplib's accept loop calls this (through new_task_queue) for every connection.
+  bool process_and_close_socket(socket_t sock) override {
+    gate_.admit(sock);
+    return true;
+  }
+
+  ConnectionGate gate_;
+};
+
+ConnectionLimits connection_limits(const ServerOptions& options) {
+  ConnectionLimits limits;
+  limits.request_timeout_s = options.request_timeout_s;
+  limits.keep_alive_timeout_s = options.keep_alive_timeout_s;
+  limits.max_connections_per_address = options.max_connections_per_address;
+  limits.max_connections = options.max_connections;
+  limits.max_body_bytes = options.max_body_bytes;
+  limits.worker_threads = std::max(1, options.threads);
+  return limits;
+}
+
 }  // namespace
 
 bool secrets_equal(std::string_view a, std::string_view b) {
@@ -135,7 +163,7 @@ bool secrets_equal(std::string_view a, std::string_view b) {
 struct Server::Impl {
   ServerOptions options;
   SectionViews sections;
-  httplib::Server http;
+  GatedHttpServer http;
   std::shared_ptr<ExpressionBackend> backend;
   std::atomic<int> queries_in_flight{0};
   int bound_port = -1;
@@ -143,6 +171,7 @@ struct Server::Impl {
   Impl(std::vector<atlas::Atlas> atlases, ServerOptions opts, std::shared_ptr<ExpressionBackend> data)
       : options(std::move(opts)),
         sections(std::move(atlases), options.max_level, options.max_mesh_quads),
+        http(connection_limits(options)),
         backend(std::move(data)) {
     if (sections.all().empty()) throw Error("serve: no atlas sections to serve");
     for (const auto& view : sections.all()) atlas::validate(view->atlas());
@@ -184,10 +213,15 @@ struct Server::Impl {
   void routes() {
     const int max_level = options.max_level;
     http.set_payload_max_length(options.max_body_bytes);
-    http.set_read_timeout(10, 0);
-    http.set_write_timeout(30, 0);
-    const int threads = std::max(1, options.threads);
-    http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    http.set_keep_alive_max_count(static_cast<std::size_t>(connection_limits(options).max_requests_per_connection));
+    http.set_keep_alive_timeout(static_cast<time_t>(std::ceil(options.keep_alive_timeout_s)));
+    // SO_REUSEADDR (a restart may bind while old connections linger) but not cpp-httplib's
+    // default SO_REUSEPORT, which let a second server bind the same port and take half
+    // the requests.
+    http.set_socket_options([](socket_t socket) {
+      const int yes = 1;
+      ::setsockopt(socket, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    });
     http.set_default_headers({{"X-Content-Type-Options", "nosniff"},
                               {"Content-Security-Policy", "default-src 'self'; img-src 'self' data: blob:"},
                               {"Cache-Control", "no-store"}});
@@ -337,7 +371,10 @@ void Server::run() {
   impl_->http.listen_after_bind();
 }
 
-void Server::stop() { impl_->http.stop(); }
+void Server::stop() {
+  impl_->http.stop();
+  impl_->http.stop_gate();
+}
 
 int Server::port() const { return impl_->bound_port; }
 

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "geneatlas/core/text.h"
 #include "geneatlas/server/http_error.h"
 
 namespace geneatlas::server {
@@ -25,13 +26,17 @@ std::string_view content_type_of(std::string_view name) {
 std::string printable(std::string_view path) {
   std::string out;
   for (char c : path.substr(0, 80)) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) out += fmt::format("\\x{:02x}", static_cast<unsigned char>(c));
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f)
+      out += fmt::format("\\x{:02x}", static_cast<unsigned char>(c));
     else out += c;
   }
   return out;
 }
 
 void check_safe(std::string_view path) {
+  // Overlong forms such as %c0%ae ("." in two bytes) are not UTF-8, nor is anything else
+  // that names no file here.
+  if (!is_valid_utf8(path)) throw bad_request(fmt::format("asset path \"{}\" is not UTF-8 text", printable(path)));
   for (char c : path)
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f || c == '\\')
       throw bad_request(fmt::format("asset path \"{}\" has a control character or backslash", printable(path)));

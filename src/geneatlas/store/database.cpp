@@ -9,7 +9,9 @@
 #include <fmt/format.h>
 #include <sqlite3.h>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/text.h"
 #include "geneatlas/store/encoding.h"
 #include "geneatlas/store/hash.h"
 #include "geneatlas/store/schema.h"
@@ -37,11 +39,7 @@ std::string json_text(const nlohmann::json& j) { return j.dump(); }
 
 nlohmann::json parse_json_column(const std::string& text, const std::string& what) {
   if (text.empty()) return nullptr;
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(fmt::format("database column {}: invalid JSON: {}", what, e.what()));
-  }
+  return parse_json(text, fmt::format("database column {}", what));
 }
 
 // Eligibility and order of the images that may stand for a gene at a section (?1 = 1 when
@@ -397,7 +395,7 @@ std::optional<GeneInfo> Database::find_gene(std::string_view name_or_alias) cons
   return found.front();
 }
 
-std::vector<GeneInfo> Database::genes_with_prefix(std::string_view prefix, int limit) const {
+std::vector<GeneInfo> Database::genes_with_prefix(std::string_view prefix, int limit, GeneListing listing) const {
   // LIKE is case-insensitive for ASCII; escape its wildcards in the prefix.
   std::string pattern;
   for (char c : prefix) {
@@ -405,8 +403,10 @@ std::vector<GeneInfo> Database::genes_with_prefix(std::string_view prefix, int l
     pattern += c;
   }
   pattern += '%';
-  auto s = impl_->prepare("SELECT id, name FROM genes WHERE name LIKE ?1 ESCAPE '\\' ORDER BY name LIMIT ?2");
-  s->bind(1, pattern).bind(2, limit);
+  auto s = impl_->prepare(
+      "SELECT id, name FROM genes WHERE name LIKE ?1 ESCAPE '\\' AND (?3 = 0 OR EXISTS "
+      "(SELECT 1 FROM images i WHERE i.gene_id = genes.id AND i.status != 'failed')) ORDER BY name LIMIT ?2");
+  s->bind(1, pattern).bind(2, limit).bind(3, listing == GeneListing::with_counted_images ? 1 : 0);
   return impl_->collect_genes(*s);
 }
 
@@ -417,6 +417,7 @@ std::int64_t Database::add_image(const ImageEntry& e) {
   if (e.sha256.empty()) throw Error(fmt::format("{}: image without a content hash", e.path));
   if (image_with_hash(e.sha256))
     throw Error(fmt::format("{}: an image with the same content is already stored", e.path));
+  if (!is_valid_utf8(e.gene)) throw Error(fmt::format("{}: the gene name is not valid UTF-8 text", e.path));
   if (!(e.pixel_size_um > 0) || !std::isfinite(e.pixel_size_um))
     throw Error(fmt::format("{}: pixel size {} µm is not a positive number", e.path, e.pixel_size_um));
   std::optional<SectionInfo> info;

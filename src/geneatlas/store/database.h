@@ -137,7 +137,11 @@ class Database {
   void add_gene_alias(GeneId gene, std::string_view alias);
   std::vector<GeneInfo> genes() const;  // sorted by name
   std::optional<GeneInfo> find_gene(std::string_view name_or_alias) const;
-  std::vector<GeneInfo> genes_with_prefix(std::string_view prefix, int limit) const;
+  // Genes whose name starts with `prefix` (case-insensitive), by name. A failed image
+  // keeps a gene row too (its manifest's gene, or its file name's); with_counted_images
+  // lists only genes with an image that was counted (ok or flagged), as the server does.
+  enum class GeneListing { all, with_counted_images };
+  std::vector<GeneInfo> genes_with_prefix(std::string_view prefix, int limit, GeneListing listing = GeneListing::all) const;
 
   // --- images
   // Stores an image and (unless failed) its counts at the fine level and every coarser

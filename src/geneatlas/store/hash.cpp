@@ -1,9 +1,5 @@
 #include "geneatlas/store/hash.h"
 
-#include <cerrno>
-#include <cstring>
-#include <fstream>
-
 #include <fmt/format.h>
 #include <openssl/evp.h>
 
@@ -20,14 +16,6 @@ std::string sha256_hex(std::span<const std::uint8_t> bytes) {
   hex.reserve(64);
   for (unsigned int i = 0; i < size; ++i) hex += fmt::format("{:02x}", digest[i]);
   return hex;
-}
-
-std::vector<std::uint8_t> read_file_bytes(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  if (!in) throw Error(fmt::format("{}: cannot open for reading ({})", file.string(), std::strerror(errno)));
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw Error(fmt::format("{}: read error", file.string()));
-  return bytes;
 }
 
 }  // namespace geneatlas::store

@@ -5,8 +5,8 @@
 #include <cmath>
 #include <condition_variable>
 #include <deque>
-#include <fstream>
 #include <mutex>
+#include <sstream>
 #include <set>
 #include <thread>
 #include <unordered_map>
@@ -15,6 +15,8 @@
 #include <fmt/format.h>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/file_input.h"
+#include "geneatlas/core/text.h"
 #include "geneatlas/store/hash.h"
 #include "geneatlas/store/progress.h"
 
@@ -70,10 +72,18 @@ double parse_pixel_size(const std::string& text, double default_um, const std::s
   try {
     std::size_t used = 0;
     const double value = std::stod(text, &used);
-    if (used == text.size() && value > 0 && std::isfinite(value)) return value;
+    if (used == text.size() && value >= image::kMinPixelSizeUm && value <= image::kMaxPixelSizeUm) return value;
   } catch (const std::exception&) {
   }
-  throw Error(fmt::format("{}: pixel size '{}' is not a positive number of micrometres", where, text));
+  throw Error(fmt::format("{}: pixel size '{}' is not a number of micrometres in [{}, {}]", where, text,
+                          image::kMinPixelSizeUm, image::kMaxPixelSizeUm));
+}
+
+// A gene name as stored and served: UTF-8 (the API's JSON must carry it), 1 to 200 bytes.
+void check_gene_name(const std::string& gene, const std::string& where) {
+  if (gene.empty() || gene.size() > kMaxGeneNameBytes)
+    throw Error(fmt::format("{}: the gene name must have 1 to {} bytes", where, kMaxGeneNameBytes));
+  if (!is_valid_utf8(gene)) throw Error(fmt::format("{}: the gene name is not valid UTF-8 text", where));
 }
 
 // One worker's result, handed to the writer.
@@ -203,6 +213,7 @@ std::string gene_from_file_name(const std::filesystem::path& file) {
   const std::string name = file.filename().string();
   const std::string gene = name.substr(0, name.find_first_of("_."));
   if (gene.empty()) throw Error(fmt::format("{}: cannot tell the gene from the file name (expected GENE_... or GENE.ext)", file.string()));
+  check_gene_name(gene, file.string());
   return gene;
 }
 
@@ -214,27 +225,34 @@ std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>&
 }
 
 std::vector<IngestJob> read_manifest(const std::filesystem::path& csv, double default_pixel_size_um) {
-  std::ifstream in(csv);
-  if (!in) throw Error(fmt::format("{}: cannot open the manifest", csv.string()));
+  return parse_manifest(read_text_file(csv, kMaxManifestBytes), csv.parent_path(), csv.string(), default_pixel_size_um);
+}
+
+std::vector<IngestJob> parse_manifest(std::string_view text, const std::filesystem::path& base, const std::string& source,
+                                      double default_pixel_size_um) {
+  constexpr std::string_view kByteOrderMark = "\xEF\xBB\xBF";  // spreadsheets start UTF-8 CSV with it
+  if (text.starts_with(kByteOrderMark)) text.remove_prefix(kByteOrderMark.size());
+  std::istringstream in{std::string(text)};
   std::string line;
   int line_number = 0;
   std::vector<std::string> header;
   while (header.empty() && std::getline(in, line)) {
     ++line_number;
     if (line.find_first_not_of(" \t\r") != std::string::npos)
-      header = split_csv_line(line, fmt::format("{}:{}", csv.string(), line_number));
+      header = split_csv_line(line, fmt::format("{}:{}", source, line_number));
   }
   std::unordered_map<std::string, std::size_t> column;
-  for (std::size_t i = 0; i < header.size(); ++i) column[header[i]] = i;
+  for (std::size_t i = 0; i < header.size(); ++i)
+    if (!column.emplace(header[i], i).second)
+      throw Error(fmt::format("{}:{}: the header names the column '{}' twice", source, line_number, header[i].substr(0, 40)));
   for (const char* needed : {"file", "gene", "section"})
     if (!column.contains(needed))
-      throw Error(fmt::format("{}: the header must name the columns file, gene, section (missing '{}')", csv.string(), needed));
-  const auto base = csv.parent_path();
+      throw Error(fmt::format("{}: the header must name the columns file, gene, section (missing '{}')", source, needed));
   std::vector<IngestJob> jobs;
   while (std::getline(in, line)) {
     ++line_number;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    const std::string where = fmt::format("{}:{}", csv.string(), line_number);
+    const std::string where = fmt::format("{}:{}", source, line_number);
     const auto fields = split_csv_line(line, where);
     if (fields.size() != header.size())
       throw Error(fmt::format("{}: {} fields, the header has {}", where, fields.size(), header.size()));
@@ -245,6 +263,7 @@ std::vector<IngestJob> read_manifest(const std::filesystem::path& csv, double de
     if (const auto pixels = column.find("pixel_size_um"); pixels != column.end())
       job.pixel_size_um = parse_pixel_size(fields[pixels->second], default_pixel_size_um, where);
     if (job.gene.empty()) job.gene = gene_from_file_name(job.file);
+    check_gene_name(job.gene, where);
     jobs.push_back(std::move(job));
   }
   return jobs;
@@ -256,6 +275,9 @@ void check_jobs(const std::vector<IngestJob>& jobs, const std::vector<SectionInf
   std::unordered_map<std::string, std::size_t> seen;
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     const IngestJob& job = jobs[i];
+    const std::string which = fmt::format("image {} ({})", i + 1, job.file.string());
+    check_gene_name(job.gene, which);
+    image::check_pixel_size(job.pixel_size_um, which);
     if (job.section && !known.contains(*job.section)) {
       std::string names;
       for (int n : known) names += (names.empty() ? "" : ", ") + std::to_string(n);

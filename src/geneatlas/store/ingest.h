@@ -13,6 +13,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "geneatlas/image/pixel_size.h"
@@ -35,7 +36,7 @@ struct IngestJob {
 using ImageProcessor = std::function<ImageEntry(const IngestJob& job, std::span<const std::uint8_t> bytes)>;
 
 // The gene a file name names: its name up to the first '_' or '.', e.g. "Npy_s06_2.png"
-// and "Npy.png" both name Npy. Throws geneatlas::Error when that is empty.
+// and "Npy.png" both name Npy. Throws geneatlas::Error when that is empty or not UTF-8.
 std::string gene_from_file_name(const std::filesystem::path& file);
 
 // One job per file, gene from its name; `section` for all (absent: found by the processor)
@@ -43,17 +44,26 @@ std::string gene_from_file_name(const std::filesystem::path& file);
 std::vector<IngestJob> jobs_from_files(const std::vector<std::filesystem::path>& files, std::optional<int> section,
                                        double pixel_size_um = image::kDefaultPixelSizeUm);
 
-// A CSV manifest with a header naming the columns file, gene, section (any order; quoted
-// fields allowed; an empty section means "find it", an empty gene "from the file name"),
-// and optionally pixel_size_um (µm per pixel; empty: `default_pixel_size_um`). Relative
-// file paths are relative to the manifest's folder. Throws geneatlas::Error naming the
-// line for a missing column, a bad section number, a pixel size that is not a positive
-// number or a wrong field count.
+// Gene names are UTF-8 text of 1 to this many bytes.
+inline constexpr std::size_t kMaxGeneNameBytes = 200;
+inline constexpr std::uint64_t kMaxManifestBytes = std::uint64_t{256} << 20;
+
+// A CSV manifest with a header naming the columns file, gene, section (any order, each
+// once; quoted fields allowed; a leading UTF-8 byte order mark ignored; an empty section
+// means "find it", an empty gene "from the file name"), and optionally pixel_size_um (µm
+// per pixel; empty: `default_pixel_size_um`). Relative file paths are relative to the
+// manifest's folder. Throws geneatlas::Error naming the line for a missing or repeated
+// column, a bad section number, a pixel size outside image::kMinPixelSizeUm ..
+// kMaxPixelSizeUm, a gene name that is not UTF-8 or a wrong field count.
 std::vector<IngestJob> read_manifest(const std::filesystem::path& csv,
                                      double default_pixel_size_um = image::kDefaultPixelSizeUm);
+// The same for the manifest's text; `base` resolves relative paths, `source` names it.
+std::vector<IngestJob> parse_manifest(std::string_view text, const std::filesystem::path& base, const std::string& source,
+                                      double default_pixel_size_um = image::kDefaultPixelSizeUm);
 
 // Throws geneatlas::Error, before anything is processed, when a job names a section that
-// `sections` lacks or the same file appears twice (both with their positions).
+// `sections` lacks, has a pixel size out of range or a gene name that is not UTF-8 text,
+// or the same file appears twice (both with their positions).
 void check_jobs(const std::vector<IngestJob>& jobs, const std::vector<SectionInfo>& sections);
 
 struct IngestOptions {

@@ -133,7 +133,8 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
   return [models, fitters, options](const IngestJob& job, std::span<const std::uint8_t> bytes) {
     ImageEntry e;
     const auto start = std::chrono::steady_clock::now();
-    const cv::Mat pixels = image::decode_image(bytes, job.file.string());
+    image::check_pixel_size(job.pixel_size_um, job.file.string());
+    const cv::Mat pixels = image::decode_image(bytes, job.file.string(), options.decode);
     e.width = pixels.cols;
     e.height = pixels.rows;
     e.timings["decode"] = seconds_since(start);

@@ -17,12 +17,14 @@
 #include "geneatlas/atlas/atlas.h"
 #include "geneatlas/fit/fitter.h"
 #include "geneatlas/image/analysis.h"
+#include "geneatlas/image/decode.h"
 #include "geneatlas/store/ingest.h"
 #include "geneatlas/subdiv/hierarchy.h"
 
 namespace geneatlas::store {
 
 struct ProcessorOptions {
+  image::DecodeLimits decode;  // checked from each image's header before it is decoded
   image::AnalysisOptions analysis;
   fit::FitOptions fit;
 };
@@ -66,7 +68,8 @@ QuadCounting count_analysis(const image::ImageAnalysis& analysis, const subdiv::
 // The processor for `sections` (level-0 atlases; at least one). Per-section precomputation
 // (fitters, level-5 topology) happens here, once; the processor is then called from
 // several threads. Each image is analysed at its job's pixel size (options.analysis's
-// pixel_size_um is not used).
+// pixel_size_um is not used); a job whose pixel size is outside image::kMinPixelSizeUm ..
+// kMaxPixelSizeUm fails.
 ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, ProcessorOptions options = {});
 
 }  // namespace geneatlas::store

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/file_input.h"
 #include "geneatlas/fit/alignment.h"
 #include "geneatlas/fit/fitter.h"
 #include "geneatlas/fit/from_image.h"
@@ -56,7 +57,8 @@ RecountResult recount_image(Database& db, std::int64_t image_id, const Positions
     throw Error(fmt::format("{}: the file has changed since it was ingested (content hash differs)", name));
   image::AnalysisOptions analysis_options = options.analysis;
   analysis_options.pixel_size_um = old.pixel_size_um;  // as the ingest analysed it
-  const image::ImageAnalysis analysis = image::analyze_image(image::decode_image(bytes, old.path), analysis_options);
+  image::check_pixel_size(old.pixel_size_um, name);   // stored by an older, unchecked ingest
+  const image::ImageAnalysis analysis = image::analyze_image(image::decode_image(bytes, old.path, options.decode), analysis_options);
 
   std::vector<std::string> flags;
   for (const auto& issue : analysis.segmentation.quality.issues) {

@@ -237,9 +237,27 @@ SparseMatrix compose(const OneStepMasks& masks, int num_child_vertices, const Sp
 
 }  // namespace
 
-Hierarchy::Hierarchy(const mesh::QuadMesh& m0, int max_level) {
+std::uint64_t Hierarchy::estimated_bytes(const mesh::QuadMesh& m0, int max_level) {
+  // Level j+1 has nv + ne + nf vertices, 2 ne + 4 nf edges and 4 nf quads; a planar mesh
+  // has at most about nv + nf edges (Euler), which stands for level 0's.
+  double nv = m0.num_vertices(), nf = m0.num_quads(), ne = nv + nf, bytes = 0;
+  for (int k = 0; k <= max_level; ++k) {
+    bytes += nf * (sizeof(mesh::Quad) + sizeof(std::array<int, 4>) + sizeof(int)) +
+             ne * (sizeof(mesh::EdgePair) + sizeof(std::uint8_t)) + nv * (sizeof(VertexRule) + 2 * sizeof(double));
+    const double next_nv = nv + ne + nf, next_ne = 2 * ne + 4 * nf;
+    nv = next_nv, ne = next_ne, nf *= 4;
+  }
+  return static_cast<std::uint64_t>(std::min(bytes, 1e19));
+}
+
+Hierarchy::Hierarchy(const mesh::QuadMesh& m0, int max_level, std::uint64_t max_bytes) {
   if (max_level < 0 || max_level > 8)
     throw Error(fmt::format("subdivision level {} is outside [0, 8]", max_level));
+  if (const std::uint64_t bytes = estimated_bytes(m0, max_level); bytes > max_bytes)
+    throw Error(fmt::format("level {} of a mesh of {} quads has {} quads and needs about {:.1f} GB, more than the "
+                            "limit of {:.1f} GB; refused before subdividing",
+                            max_level, m0.num_quads(), static_cast<std::uint64_t>(m0.num_quads()) << (2 * max_level),
+                            bytes / 1e9, max_bytes / 1e9));
   levels_.reserve(max_level + 1);
   levels_.push_back(level_zero(m0));
   for (int k = 1; k <= max_level; ++k) levels_.push_back(refine_topology(levels_.back()));

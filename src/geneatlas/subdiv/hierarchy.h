@@ -36,10 +36,19 @@ struct Level {
   int num_edges() const { return static_cast<int>(edges.size()); }
 };
 
+// Default limit on the memory of a hierarchy (estimated_bytes), checked before it is built.
+inline constexpr std::uint64_t kMaxHierarchyBytes = 4'000'000'000;
+
 class Hierarchy {
  public:
   // Validates the mesh topology (throws geneatlas::Error) and builds levels 0..max_level.
-  Hierarchy(const mesh::QuadMesh& m0, int max_level);
+  // Throws geneatlas::Error before building anything when estimated_bytes exceeds
+  // `max_bytes` (each level has four times the quads of the one before).
+  Hierarchy(const mesh::QuadMesh& m0, int max_level, std::uint64_t max_bytes = kMaxHierarchyBytes);
+
+  // Bytes the topology of levels 0..max_level of `m0` and one set of positions per level
+  // take, from the counts of level 0 (within a few percent of the allocations).
+  static std::uint64_t estimated_bytes(const mesh::QuadMesh& m0, int max_level);
 
   int max_level() const { return static_cast<int>(levels_.size()) - 1; }
   const Level& level(int k) const { return levels_.at(k); }

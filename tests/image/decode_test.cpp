@@ -1,5 +1,6 @@
 #include "geneatlas/image/decode.h"
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <zlib.h>
@@ -196,7 +197,9 @@ TEST(Decode, GreyWithAlphaAndGreySavedAsColourDecodeAsGrey) {
   for (const std::string ext : {".png", ".tif", ".jpg"}) {
     const cv::Mat decoded = decode_image(encode(as_colour, ext), "x");
     ASSERT_EQ(decoded.type(), CV_8UC1) << ext;
-    if (ext != ".jpg") EXPECT_EQ(cv::norm(decoded, grey, cv::NORM_INF), 0) << ext;
+    if (ext != ".jpg") {
+      EXPECT_EQ(cv::norm(decoded, grey, cv::NORM_INF), 0) << ext;
+    }
   }
   // Transparent means bare slide: white.
   EXPECT_EQ(cv::countNonZero(decode_image(grey_alpha_png(grey, 0), "x") != 255), 0);
@@ -210,25 +213,34 @@ TEST(Decode, GreyWithAlphaAndGreySavedAsColourDecodeAsGrey) {
 }
 
 // libjpeg decodes a stream damaged in the middle into wrong pixels and only warns; the
-// image was analysed and stored as flagged. Now the warning is an error.
+// image was analysed and stored as flagged. Now its warning is an error. (JPEG has no
+// checksum: damage that happens to form valid codes to the end cannot be told; random
+// bytes did so once in ten places of this image, and are left out.)
 TEST(Decode, JpegCorruptedMidStreamIsRefused) {
   auto spec = test::typical_section(700, 450, 53);
   const std::vector<std::uint8_t> good = encode(test::draw_section(spec).image, ".jpg", {cv::IMWRITE_JPEG_QUALITY, 90});
   ASSERT_EQ(decode_image(good, "x").type(), CV_8UC3);
-  std::mt19937 rng(7);
-  int refused = 0;
-  for (int trial = 0; trial < 10; ++trial) {
-    auto bad = good;
-    const std::size_t at = bad.size() / 3 + trial * bad.size() / 30;
-    for (std::size_t i = at; i < at + 64; ++i) bad[i] = static_cast<std::uint8_t>(rng());
+  const auto expect_refused = [](const std::vector<std::uint8_t>& bad, const std::string& what) {
     try {
       decode_image(bad, "damaged.jpg");
+      ADD_FAILURE() << what << ": decoded";
     } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("damaged.jpg: JPEG data is corrupt"), std::string::npos) << e.what();
-      ++refused;
+      EXPECT_NE(std::string(e.what()).find("damaged.jpg: JPEG data is corrupt"), std::string::npos) << what << ": " << e.what();
     }
+  };
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 5; ++trial) {
+    const std::size_t at = good.size() / 3 + trial * good.size() / 10;
+    auto garbage = good, zeros = good, lost = good, marker = good;
+    for (std::size_t i = at; i < at + 64; ++i) garbage[i] = static_cast<std::uint8_t>(rng());
+    std::fill(zeros.begin() + at, zeros.begin() + at + 512, 0);
+    lost.erase(lost.begin() + at, lost.begin() + at + 1000);  // a chunk lost in transfer
+    marker[at] = 0xFF, marker[at + 1] = 0xD0;  // a stray restart marker
+    expect_refused(garbage, fmt::format("64 random bytes at {}", at));
+    expect_refused(zeros, fmt::format("512 zero bytes at {}", at));
+    expect_refused(lost, fmt::format("1000 bytes lost at {}", at));
+    expect_refused(marker, fmt::format("a marker at {}", at));
   }
-  EXPECT_EQ(refused, 10);
 }
 
 TEST(Decode, SixteenBitTiffAnalysesLikeEightBit) {

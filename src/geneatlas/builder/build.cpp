@@ -36,11 +36,11 @@ BuildResult build_variant(const cv::Mat& cleaned, const cv::Mat& labels, const s
   fit_crease_curves(m0, network, options.fit);
   smooth_interior(m0, options.fit.interior_smoothing_rounds);
   for (double& v : m0.vertices.reshaped()) v = round_to(v, 0.01);
-  // Where a fitted curve makes a quad invert at a finer level, fall back to the traced
-  // positions around it.
+  // Where a fitted curve makes a quad cross itself, or invert at a finer level, fall back
+  // to the traced positions around it.
   std::optional<subdiv::Hierarchy> check(std::in_place, m0, options.check_level);
-  std::vector<int> bad = quads_inverted_below(*check, m0.vertices, options.check_level);
-  // Repairs, each kept only when it leaves fewer inverted quads: (0) the traced (unfitted)
+  std::vector<int> bad = bad_quads_below(*check, m0.vertices, options.check_level);
+  // Repairs, each kept only when it leaves fewer bad quads: (0) the traced (unfitted)
   // positions around the bad quads; (1) their crease vertices that are only sharp corners
   // (two crease edges) become smooth crease points, since a sharp corner whose fan holds
   // the wrong number of quads for its angle folds under the corner rule; (2, 3) evened-out
@@ -67,7 +67,7 @@ BuildResult build_variant(const cv::Mat& cleaned, const cv::Mat& labels, const s
       even_out_corner_fans(candidate, corners);
     }
     for (double& v : candidate.vertices.reshaped()) v = round_to(v, 0.01);
-    std::vector<int> still_bad = quads_inverted_below(candidate_check ? *candidate_check : *check, candidate.vertices, options.check_level);
+    std::vector<int> still_bad = bad_quads_below(candidate_check ? *candidate_check : *check, candidate.vertices, options.check_level);
     if (still_bad.size() < bad.size()) {
       m0 = std::move(candidate);
       bad = std::move(still_bad);

@@ -194,7 +194,7 @@ void even_out_corner_fans(mesh::QuadMesh& m0, const std::vector<int>& corners) {
   }
 }
 
-std::vector<int> quads_inverted_below(const subdiv::Hierarchy& hierarchy, const Positions& level0, int max_level) {
+std::vector<int> bad_quads_below(const subdiv::Hierarchy& hierarchy, const Positions& level0, int max_level) {
   GENEATLAS_ASSERT(hierarchy.max_level() >= max_level, "hierarchy too shallow for the check");
   std::set<int> bad;
   Positions p = level0;
@@ -205,9 +205,15 @@ std::vector<int> quads_inverted_below(const subdiv::Hierarchy& hierarchy, const 
       const auto& quad = level.quads[q];
       const double area = signed_quad_area(p.row(quad[0]).transpose(), p.row(quad[1]).transpose(),
                                            p.row(quad[2]).transpose(), p.row(quad[3]).transpose());
-      if (!(area > 0)) bad.insert(q >> (2 * k));
+      const auto corner = [&](int i) -> Vec2 { return p.row(quad[i]).transpose(); };
+      if (!(area > 0) || (k == 0 && !mesh::is_simple_quad({corner(0), corner(1), corner(2), corner(3)})))
+        bad.insert(q >> (2 * k));
     }
   }
+  mesh::QuadMesh placed;
+  placed.vertices = level0;
+  placed.quads = hierarchy.level(0).quads;
+  for (const auto& [a, b] : mesh::overlapping_quads(placed)) bad.insert({a, b});
   return {bad.begin(), bad.end()};
 }
 

@@ -34,7 +34,10 @@ void smooth_interior(mesh::QuadMesh& m0, int rounds);
 // crease vertex expect; used to repair quads that invert below level 0.
 void even_out_corner_fans(mesh::QuadMesh& m0, const std::vector<int>& corners);
 
-// `hierarchy` is built from m0's topology to at least max_level; `level0` are positions.
-std::vector<int> quads_inverted_below(const subdiv::Hierarchy& hierarchy, const Positions& level0, int max_level);
+// The level-0 quads that cross themselves (mesh::is_simple_quad), overlap another
+// (mesh::overlapping_quads) or whose descendants invert (area <= 0) at some level up to
+// max_level. `hierarchy` is built from m0's
+// topology to at least max_level; `level0` are positions.
+std::vector<int> bad_quads_below(const subdiv::Hierarchy& hierarchy, const Positions& level0, int max_level);
 
 }  // namespace geneatlas::builder

@@ -35,7 +35,7 @@ struct Quality {
   std::string worst_curve;    // the boundary with the largest mean distance
   double worst_curve_mean_um = 0;
   int quads = 0;
-  int inverted_quads = 0;     // level-0 quads with an inverted descendant up to level 6
+  int inverted_quads = 0;     // level-0 quads crossing themselves or with an inverted descendant up to level 6
   int level = 5;
 };
 

@@ -284,7 +284,8 @@ cv::Mat decode_image(std::span<const std::uint8_t> bytes, const std::string& nam
   } else {
     const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<std::uint8_t*>(bytes.data()));
     try {
-      image = cv::imdecode(buffer, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+      // Unchanged: with its alpha channel (composited below) and its depth.
+      image = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
     } catch (const cv::Exception& e) {
       fail(name, fmt::format("{} decoder failed: {}", format_name(header.format), e.what()));
     }

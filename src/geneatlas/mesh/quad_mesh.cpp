@@ -42,11 +42,6 @@ bool segments_meet(const Vec2& p, const Vec2& q, const Vec2& r, const Vec2& s) {
          (d4 == 0 && on_segment(r, s, q));
 }
 
-// A quad is simple when its opposite edges share no point (a bow-tie's cross).
-bool is_simple(const Corners& c) {
-  return !segments_meet(c[0], c[1], c[2], c[3]) && !segments_meet(c[1], c[2], c[3], c[0]);
-}
-
 // Two counter-clockwise triangles covering a simple counter-clockwise quad: split along
 // the diagonal from its reflex corner, if it has one (that diagonal lies inside).
 std::array<Triangle, 2> triangles_of(const Corners& c) {
@@ -78,19 +73,25 @@ double overlap_area(const Triangle& a, const Triangle& b) {
   return area;
 }
 
-// The first pair of quads whose interiors overlap by more than `tolerance` times the
-// smaller one's area, found through a uniform grid of about one quad per cell; {-1, -1}
-// when none do. Quads sharing an edge or a corner overlap by rounding error only.
-std::pair<int, int> find_overlap(const QuadMesh& mesh, const std::vector<double>& areas, double tolerance) {
+}  // namespace
+
+std::vector<std::pair<int, int>> overlapping_quads(const QuadMesh& mesh, double max_relative_overlap) {
   const int n = mesh.num_quads();
+  std::vector<std::pair<int, int>> found;
+  if (n == 0) return found;
   std::vector<Corners> corners(n);
   Eigen::AlignedBox2d all;
   std::vector<Eigen::AlignedBox2d> boxes(n);
+  std::vector<double> areas(n);
   for (int q = 0; q < n; ++q) {
     corners[q] = corners_of(mesh, q);
     for (const Vec2& c : corners[q]) boxes[q].extend(c);
     all.extend(boxes[q]);
+    areas[q] = signed_quad_area(corners[q][0], corners[q][1], corners[q][2], corners[q][3]);
   }
+  // The clipping needs counter-clockwise simple quads; others are refused for that anyway.
+  const auto usable = [&](int q) { return areas[q] > 0 && is_simple_quad(corners[q]); };
+  if (!(all.volume() > 0)) return found;
   const double cell = std::sqrt(all.volume() / n);
   const auto cells_across = [&](int axis) {
     return static_cast<int>(std::clamp(std::ceil(all.sizes()[axis] / cell), 1.0, static_cast<double>(n)));
@@ -112,17 +113,20 @@ std::pair<int, int> find_overlap(const QuadMesh& mesh, const std::vector<double>
       for (std::size_t j = i + 1; j < members.size(); ++j) {
         const int a = members[i], b = members[j];
         const Eigen::AlignedBox2d common = boxes[a].intersection(boxes[b]);
-        if (common.isEmpty() || common.volume() == 0) continue;
+        if (common.isEmpty() || common.volume() == 0 || !usable(a) || !usable(b)) continue;
         if (!tested.insert(edge_key(a, b)).second) continue;
         double area = 0;
         for (const Triangle& s : triangles_of(corners[a]))
           for (const Triangle& t : triangles_of(corners[b])) area += overlap_area(s, t);
-        if (area > tolerance * std::min(areas[a], areas[b])) return {std::min(a, b), std::max(a, b)};
+        if (area > max_relative_overlap * std::min(areas[a], areas[b])) found.emplace_back(std::min(a, b), std::max(a, b));
       }
-  return {-1, -1};
+  std::sort(found.begin(), found.end());
+  return found;
 }
 
-}  // namespace
+bool is_simple_quad(const std::array<Vec2, 4>& c) {
+  return !segments_meet(c[0], c[1], c[2], c[3]) && !segments_meet(c[1], c[2], c[3], c[0]);
+}
 
 EdgeTopology build_edge_topology(const QuadMesh& mesh) {
   const int nv = mesh.num_vertices();
@@ -210,11 +214,13 @@ void validate(const QuadMesh& mesh, const ValidationOptions& options) {
     if (areas[q] < 0)
       throw Error(fmt::format("quad {} is inverted: its corners run clockwise (signed area {:.3g})",
                               q, areas[q]));
-    if (!is_simple(corners_of(mesh, q)))
-      throw Error(fmt::format("quad {} crosses itself: two of its opposite edges meet", q));
   }
-  if (const auto [a, b] = find_overlap(mesh, areas, options.max_relative_overlap); a >= 0)
-    throw Error(fmt::format("quads {} and {} overlap: the mesh covers part of the plane twice", a, b));
+  for (int q = 0; q < mesh.num_quads(); ++q)
+    if (!is_simple_quad(corners_of(mesh, q)))
+      throw Error(fmt::format("quad {} crosses itself: two of its opposite edges meet", q));
+  if (const auto overlaps = overlapping_quads(mesh, options.max_relative_overlap); !overlaps.empty())
+    throw Error(fmt::format("quads {} and {} overlap: the mesh covers part of the plane twice", overlaps[0].first,
+                            overlaps[0].second));
 
   for (std::size_t e = 0; e < topo.edges.size(); ++e) {
     const auto [a, b] = topo.edges[e];

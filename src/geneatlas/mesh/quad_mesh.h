@@ -11,6 +11,7 @@
 // - quad_regions[q] is an id from the atlas's region table.
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "geneatlas/core/geometry.h"
@@ -56,6 +57,16 @@ struct ValidationOptions {
   // Two quads overlap when their intersection exceeds this fraction of the smaller one's area.
   double max_relative_overlap = 1e-6;
 };
+
+// Whether a quad's corners (in order) form a simple polygon: no two opposite edges meet
+// (a bow-tie's do, whatever its signed area).
+bool is_simple_quad(const std::array<Vec2, 4>& corners);
+
+// Every pair {a < b} of quads whose intersection exceeds `max_relative_overlap` times the
+// smaller one's area, sorted; found through a uniform grid of about one quad per cell.
+// Quads that share an edge or a corner overlap by rounding error only. Quads that are not
+// counter-clockwise and simple are left out (validate refuses them before).
+std::vector<std::pair<int, int>> overlapping_quads(const QuadMesh& mesh, double max_relative_overlap = 1e-6);
 
 // Checks everything build_edge_topology checks plus: index ranges of crease edges and
 // crease vertices, sizes of quad_regions, degenerate or inverted (clockwise) quads, quads

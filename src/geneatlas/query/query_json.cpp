@@ -33,9 +33,11 @@ std::string string(const json& value, const std::string& where) {
 
 void check_keys(const json& object, std::initializer_list<const char*> known, const std::string& where) {
   if (!object.is_object()) throw Error(fmt::format("{} must be a JSON object", where));
-  for (const auto& [key, value] : object.items())
+  for (const auto& item : object.items()) {
+    const std::string& key = item.key();  // (clang 14 cannot capture a structured binding)
     if (std::none_of(known.begin(), known.end(), [&](const char* k) { return key == k; }))
       throw Error(fmt::format("{}: unknown key \"{}\"", where, key.substr(0, 40)));
+  }
 }
 
 }  // namespace json_fields

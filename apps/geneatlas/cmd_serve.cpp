@@ -42,15 +42,16 @@ void add_serve_command(CLI::App& app) {
     server::OpenedDatabase data;
     if (db.empty()) data.sections = atlas::atlas_set_or_default(atlas_path);
     else data = server::open_database(db);
-    server::Server server(std::move(data.sections), options, data.backend);
-    const int port = server.bind();
-    // SIGINT and SIGTERM are taken by one thread (every other thread, the request pool
-    // included, starts with them blocked), which stops the server outside signal context.
+    // SIGINT and SIGTERM are taken by one thread (every other thread, the server's
+    // connection and request threads included, starts with them blocked, so they are
+    // blocked before the server starts any), which stops the server outside signal context.
     sigset_t stop_signals;
     sigemptyset(&stop_signals);
     sigaddset(&stop_signals, SIGINT);
     sigaddset(&stop_signals, SIGTERM);
     pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+    server::Server server(std::move(data.sections), options, data.backend);
+    const int port = server.bind();
     std::thread stopper([&] {
       int signal = 0;
       sigwait(&stop_signals, &signal);

@@ -305,8 +305,6 @@ TEST(DatabaseBackendDamage, BadTextIsServedReplacedAndDamagedCountsAre500) {
   const auto folder = std::filesystem::temp_directory_path() / fmt::format("geneatlas_server_damage_{}", ::getpid());
   const auto file = make_database(folder);
   tamper(file, "UPDATE genes SET name = CAST(X'67FFFE' AS TEXT) WHERE name = 'Gad1'");
-  tamper(file, "UPDATE counts SET data = X'00' WHERE image_id = (SELECT i.id FROM images i JOIN genes g ON "
-               "g.id = i.gene_id WHERE g.name = 'Npy')");
   OpenedDatabase data = open_database(file);
   ServerOptions options;
   options.port = 0;
@@ -320,6 +318,8 @@ TEST(DatabaseBackendDamage, BadTextIsServedReplacedAndDamagedCountsAre500) {
     EXPECT_EQ(r->status, 200) << path << ": " << r->body;
     EXPECT_NE(r->body.find("g\xEF\xBF\xBD\xEF\xBF\xBD"), std::string::npos) << "U+FFFD for each bad byte: " << r->body;
   }
+  tamper(file, "UPDATE counts SET data = X'00' WHERE image_id = (SELECT i.id FROM images i JOIN genes g ON "
+               "g.id = i.gene_id WHERE g.name = 'Npy')");
   const auto counts = c.Get("/api/genes/Npy/expression?section=6&level=0");
   ASSERT_TRUE(counts);
   EXPECT_EQ(counts->status, 500) << counts->body;

@@ -13,6 +13,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "geneatlas/core/error.h"
 #include "geneatlas/server/overlay.h"
 #include "server/fake_backend.h"
 #include "server/running_server.h"

@@ -1,6 +1,10 @@
 // Bounded load on loopback (issue 19): while 64 slow clients trickle header lines and a
 // burst of 2,000 queries arrives on 16 connections, /api/health keeps answering within
 // 100 ms, and every query answer equals the one given without load.
+// The project's headers first: httplib.h's <resolv.h> defines _res, which breaks Eigen's.
+#include "server/fake_backend.h"
+#include "server/running_server.h"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -13,9 +17,6 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 #include <nlohmann/json.hpp>
-
-#include "server/fake_backend.h"
-#include "server/running_server.h"
 
 namespace geneatlas::server {
 namespace {

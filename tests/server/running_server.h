@@ -6,9 +6,10 @@
 #include <string_view>
 #include <thread>
 
-#include <httplib.h>
-
+// Before httplib.h: it brings <resolv.h>, whose _res macro breaks Eigen's headers.
 #include "geneatlas/server/http_server.h"
+
+#include <httplib.h>
 
 namespace geneatlas::test {
 

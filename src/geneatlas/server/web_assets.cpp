@@ -22,7 +22,7 @@ std::string_view content_type_of(std::string_view name) {
   return "application/octet-stream";
 }
 
-// Quoted for an error message, cut short and with control characters escaped.
+// Quoted for an error message, cut short, with control characters and non-ASCII bytes escaped.
 std::string printable(std::string_view path) {
   std::string out;
   for (char c : path.substr(0, 80)) {

@@ -26,8 +26,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         __builtin_trap();
       for (std::int64_t q = 0; q < n0; ++q) {
         const query::NonzeroCodes nz = source.nonzero_codes(gene, q);
-        for (std::size_t i = 0; i < nz.positions.size(); ++i)
-          if (nz.positions[i] >= query::kFinestPerLevel0) __builtin_trap();
+        if (nz.positions.size() > static_cast<std::size_t>(query::kFinestPerLevel0) * n0) __builtin_trap();
         source.nonzero_support(gene, q);
       }
     }

@@ -1,4 +1,5 @@
 // `serve`: the HTTP API and the web page over an atlas set (and, with --db, a database).
+#include <malloc.h>
 #include <pthread.h>
 
 #include <csignal>
@@ -38,6 +39,11 @@ void add_serve_command(CLI::App& app) {
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();
   cmd->callback([] {
+    // glibc gives each request thread its own malloc arena, each keeping the freed copies
+    // of the large answers it sent (a level-4 mesh is ~10 MB): on the small demo database
+    // RSS rose to 590 MB and wandered; with 2 arenas it stays at 186 MB, at the same speed
+    // (docs/http_api.md). The caches themselves are bounded (152 MB with one arena).
+    mallopt(M_ARENA_MAX, 2);
     if (!db.empty() && !atlas_path.empty()) throw Error("serve: give --db or --atlas, not both (a database has its own atlas)");
     server::OpenedDatabase data;
     if (db.empty()) data.sections = atlas::atlas_set_or_default(atlas_path);

@@ -51,3 +51,14 @@ add_test(NAME cli_ingest_of_a_missing_image_fails
          COMMAND sh -c "rm -f missing.db && $<TARGET_FILE:geneatlas> ingest --db missing.db ${CMAKE_CURRENT_BINARY_DIR}/Npy_absent.png"
          WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(cli_ingest_of_a_missing_image_fails PROPERTIES WILL_FAIL TRUE)
+# The analysis runs at both ends of the accepted pixel sizes (1e-300 and 1e308 crashed).
+add_test(NAME cli_pixel_size_bounds_image
+         COMMAND geneatlas phantom --section 6 --pixel-size 10 --out ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.png)
+set_tests_properties(cli_pixel_size_bounds_image PROPERTIES FIXTURES_SETUP pixel_size_bounds_image)
+foreach(pixel_size 0.2 50)
+  add_test(NAME cli_analyze_at_pixel_size_${pixel_size}
+           COMMAND geneatlas analyze ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.png
+                   --out-dir ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_${pixel_size} --pixel-size ${pixel_size})
+  set_tests_properties(cli_analyze_at_pixel_size_${pixel_size} PROPERTIES FIXTURES_REQUIRED pixel_size_bounds_image
+                       PASS_REGULAR_EXPRESSION "wrote .*pixel_size_${pixel_size}")
+endforeach()

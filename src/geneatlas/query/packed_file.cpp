@@ -233,10 +233,15 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
     fail("bad summary level mask");
   with_counts_ = (h.flags & kWithCounts) != 0;
   const Layout l = layout(static_cast<int>(h.num_level0_quads), summary_levels_, with_counts_);
-  if (l.gene_bytes != h.gene_bytes || h.names_offset + h.names_bytes > map_bytes_ ||
+  // Each region lies inside the file; compared without sums that could wrap around.
+  const auto inside = [this](std::uint64_t offset, std::uint64_t bytes) {
+    return offset <= map_bytes_ && bytes <= map_bytes_ - offset;
+  };
+  const std::uint64_t support_bytes = support_bytes_per_gene(h.num_level0_quads);
+  if (l.gene_bytes != h.gene_bytes || !inside(h.names_offset, h.names_bytes) || !inside(h.data_offset, 0) ||
+      h.num_genes > (map_bytes_ - h.data_offset) / (h.gene_bytes + support_bytes) ||
       h.supports_offset != h.data_offset + h.num_genes * h.gene_bytes ||
-      h.sparse_offset != h.supports_offset + h.num_genes * support_bytes_per_gene(h.num_level0_quads) ||
-      h.sparse_offset + h.sparse_bytes > map_bytes_)
+      h.sparse_offset != h.supports_offset + h.num_genes * support_bytes || !inside(h.sparse_offset, h.sparse_bytes))
     fail("truncated or inconsistent layout");
   const auto* names = reinterpret_cast<const char*>(map_ + h.names_offset);
   for (std::uint64_t at = 0; at < h.names_bytes;) {
@@ -246,7 +251,8 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
     at = static_cast<std::uint64_t>(end - names) + 1;
   }
   if (names_.size() != h.num_genes) fail("gene name count differs from the header");
-  if (h.order_offset % 4 != 0 || h.order_offset + h.num_level0_quads * sizeof(std::int32_t) > h.data_offset)
+  if (h.order_offset % 4 != 0 || h.order_offset > h.data_offset ||
+      h.num_level0_quads * sizeof(std::int32_t) > h.data_offset - h.order_offset)
     fail("truncated or inconsistent layout");
   const auto n0 = static_cast<std::int32_t>(h.num_level0_quads);
   std::vector<std::int32_t> order(n0);
@@ -274,6 +280,14 @@ PackedFileSource::PackedFileSource(atlas::Atlas atlas, const std::filesystem::pa
     std::memcpy(&last, index.offsets + n0 * sizeof(std::uint32_t), sizeof last);
     if (first != 0 || position % 8 != 0 || position + std::uint64_t{last} * 3 > h.sparse_bytes)
       fail(fmt::format("gene {}: sparse level-5 codes outside the file", g));
+    // Each level-0 quad's codes start where the previous one's end (a count per quad).
+    std::uint32_t previous = 0;
+    for (std::int32_t at = 1; at <= n0; ++at) {
+      std::uint32_t offset = 0;
+      std::memcpy(&offset, index.offsets + at * sizeof(std::uint32_t), sizeof offset);
+      if (offset < previous) fail(fmt::format("gene {}: the offsets of its level-5 codes decrease", g));
+      previous = offset;
+    }
   }
   build_quad_major_level0(with_counts_);
 }

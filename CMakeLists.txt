@@ -11,6 +11,11 @@ endif()
 
 option(GENEATLAS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GENEATLAS_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(GENEATLAS_BUILD_PYTHON "Build the Python module (python/, pybind11)" ON)
+if(GENEATLAS_BUILD_PYTHON)
+  # The Python module links the static module libraries into a shared object.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
@@ -25,7 +30,7 @@ include(cmake/GeneatlasModule.cmake)
 
 # Modules, lowest layer first (docs/ARCHITECTURE.md). A module folder that does not
 # exist yet is skipped, so layers can land one at a time.
-set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store query server)
+set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store query server tables)
 foreach(module IN LISTS GENEATLAS_MODULES)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/geneatlas/${module}/CMakeLists.txt)
     add_subdirectory(src/geneatlas/${module})
@@ -33,6 +38,9 @@ foreach(module IN LISTS GENEATLAS_MODULES)
 endforeach()
 
 add_subdirectory(apps/geneatlas)
+if(GENEATLAS_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(GENEATLAS_BUILD_TESTS)
   enable_testing()

@@ -10,8 +10,7 @@
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
-#include "geneatlas/fit/fitter.h"
-#include "geneatlas/fit/from_image.h"
+#include "geneatlas/fit/image_fit.h"
 #include "geneatlas/fit/output.h"
 #include "geneatlas/image/analysis.h"
 #include "geneatlas/image/decode.h"
@@ -42,39 +41,19 @@ void run_fit(const FitArguments& args) {
   analysis_options.pixel_size_um = args.pixel_size_um;
   analysis_options.find_internal_edges = args.internal_weight > 0;
   const image::ImageAnalysis analysis = image::analyze_image(picture, analysis_options);
-  const fit::FitImage input = fit::fit_image(analysis);
   fit::FitOptions options;
   options.internal_weight = args.internal_weight;
-
-  std::vector<fit::Fitter> fitters;
-  for (atlas::Atlas& section : atlas::atlas_set_or_default(args.atlas))
-    if (args.section == "auto" || std::to_string(section.section) == args.section)
-      fitters.emplace_back(std::move(section), options);
-  if (fitters.empty()) throw Error(fmt::format("--section {}: no such section in the atlas set", args.section));
-
-  const fit::SectionChoice choice = fit::fit_best_section(fitters, input);
-  fit::FitResult result = choice.best;
-  for (const image::QualityIssue& issue : analysis.segmentation.quality.issues) {
-    result.flagged = true;
-    result.reasons.push_back("image: " + issue.reason);
-  }
-  nlohmann::json json = fit::to_json(result);
-  json["image"]["file"] = args.image;
-  json["image"]["pixel_size_um"] = args.pixel_size_um;
-  if (fitters.size() > 1) {
-    nlohmann::json candidates = nlohmann::json::array();
-    for (std::size_t i = 0; i < fitters.size(); ++i)
-      candidates.push_back({{"section", fitters[i].atlas().section},
-                            {"error_affine", choice.affine_errors[i]},
-                            {"error", choice.errors[i]}});
-    json["section_choice"] = {{"by", "error_affine"}, {"margin", choice.margin}, {"candidates", candidates}};
+  const std::vector<fit::Fitter> fitters =
+      fit::section_fitters(atlas::atlas_set_or_default(args.atlas), args.section, options);
+  const fit::ImageFit fitted = fit::fit_analysed_image(fitters, analysis, args.image);
+  const fit::FitResult& result = fitted.result;
+  if (fitters.size() > 1)
     std::cerr << fmt::format("section {} chosen: affine error {:.2f}%, {:.2f} points below the next section\n",
-                             result.section, 100 * result.error_affine, 100 * choice.margin);
-  }
+                             result.section, 100 * result.error_affine, 100 * fitted.choice.margin);
   std::ofstream file(args.out);
-  file << json.dump(2) << '\n';
+  file << fitted.record.dump(2) << '\n';
   if (!file) throw Error(fmt::format("{}: cannot write the fit", args.out));
-  const fit::Fitter& fitter = fitters[choice.best_index];
+  const fit::Fitter& fitter = fitters[fitted.fitter_index];
   if (!args.overlay.empty()) write_image(args.overlay, fit::draw_overlay(fitter, result, as_bgr8(picture)));
   if (!args.labels.empty()) write_image(args.labels, fit::label_image(fitter, result));
   std::cerr << fmt::format("section {}: error {:.2f}% (affine {:.2f}%){}; wrote {}\n", result.section,

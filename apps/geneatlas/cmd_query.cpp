@@ -1,9 +1,7 @@
 // `query`: which genes of a section show a pattern in a region (paper sec. 4.2-4.3).
 #include <chrono>
-#include <fstream>
 #include <iostream>
 #include <memory>
-#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,78 +9,36 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
-#include "geneatlas/core/error.h"
 #include "geneatlas/query/packed_from_store.h"
 #include "geneatlas/query/query.h"
-#include "geneatlas/query/query_json.h"
+#include "geneatlas/query/query_arguments.h"
 #include "geneatlas/query/store_source.h"
 
 namespace geneatlas::cli {
 namespace {
 
-nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(fmt::format("cannot open paint file {}", path));
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(fmt::format("{}: not valid JSON ({})", path, e.what()));
-  }
-}
-
-// A paint file holds one object of the HTTP API's query body (docs/http_api.md), read by
-// the same parser: `name` is its name there, errors name the file and the field.
-template <typename Paint>
-Paint read_paint_file(const std::string& path, const std::string& name,
-                      Paint (*from_json)(const nlohmann::json&, const std::string&, const std::optional<query::PaintBounds>&)) {
-  const nlohmann::json json = read_json_file(path);
-  try {
-    return from_json(json, name, std::nullopt);
-  } catch (const Error& e) {
-    throw Error(fmt::format("{}: {}", path, e.what()));
-  }
-}
-
-query::Target parse_target(const std::string& text) {
-  if (text.rfind("gene:", 0) == 0) return query::GeneTarget{text.substr(5)};
-  if (text.rfind("paint:", 0) == 0)
-    return read_paint_file(text.substr(6), "target.paint", query::painted_target_from_json);
-  return query::UniformTarget{query::parse_level(text)};
-}
-
-struct QueryArguments {
-  std::string db, packed, paint, target = "high", norm = "l1";
-  std::vector<std::string> regions;
-  int section = 0, top = 10, level = query::kFinestLevel;
-  bool exhaustive = false, json = false, store_summaries = false;
+struct QueryCommand {
+  query::QueryArguments query;
+  std::string db, packed;
+  bool json = false, store_summaries = false;
 };
 
-void run(const QueryArguments& args) {
-  query::Query q;
-  q.section = args.section;
-  q.regions = args.regions;
-  if (!args.paint.empty()) q.painted.push_back(read_paint_file(args.paint, "region_paint", query::painted_region_from_json));
-  if (q.regions.empty() && q.painted.empty()) throw Error("give a region: --region NAME or --paint FILE");
-  q.target = parse_target(args.target);
-  if (args.norm == "l1") q.norm = query::Norm::l1;
-  else if (args.norm == "chi2") q.norm = query::Norm::chi2;
-  else throw Error(fmt::format("unknown norm \"{}\": use l1 or chi2", args.norm));
-  q.top_k = args.top;
-  q.exhaustive = args.exhaustive;
-  q.level = args.level;
+void run(const QueryCommand& command) {
+  const query::QueryArguments& args = command.query;
+  const query::Query q = query::make_query(args);
 
-  if (args.store_summaries) {
-    store::Database db = store::Database::open(args.db, store::OpenMode::read_write);
+  if (command.store_summaries) {
+    store::Database db = store::Database::open(command.db, store::OpenMode::read_write);
     std::cerr << fmt::format("stored query summaries of {} images\n", query::store_query_summaries(db));
   }
   const auto start = std::chrono::steady_clock::now();
   std::unique_ptr<query::DatabaseStore> store;
   std::unique_ptr<query::PackedFileSource> packed;
-  if (args.packed.empty()) {
-    store = std::make_unique<query::DatabaseStore>(args.db);
+  if (command.packed.empty()) {
+    store = std::make_unique<query::DatabaseStore>(command.db);
   } else {
-    const store::Database db = store::Database::open(args.db, store::OpenMode::read_only);
-    packed = query::open_packed_section(db, args.section, args.packed);
+    const store::Database db = store::Database::open(command.db, store::OpenMode::read_only);
+    packed = query::open_packed_section(db, args.section, command.packed);
   }
   const auto opened = std::chrono::steady_clock::now();
   const query::QueryResult result = packed ? query::run_query(*packed, q) : query::run_query(*store, q);
@@ -90,7 +46,7 @@ void run(const QueryArguments& args) {
   const double open_ms = std::chrono::duration<double, std::milli>(opened - start).count();
   const double query_ms = std::chrono::duration<double, std::milli>(done - opened).count();
 
-  if (args.json) {
+  if (command.json) {
     nlohmann::json out;
     out["section"] = args.section;
     out["norm"] = args.norm;
@@ -120,10 +76,11 @@ void run(const QueryArguments& args) {
 
 void add_query_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("query", "Rank the genes of a section by how well they match a pattern in a region");
-  static QueryArguments args;
-  cmd->add_option("--db", args.db, "Expression database (geneatlas ingest)")->required()->check(CLI::ExistingFile);
+  static QueryCommand command;
+  query::QueryArguments& args = command.query;
+  cmd->add_option("--db", command.db, "Expression database (geneatlas ingest)")->required()->check(CLI::ExistingFile);
   cmd->add_option("--section", args.section, "Atlas section")->required();
-  cmd->add_option("--packed", args.packed, "Search this packed file of the section (geneatlas pack) instead of the database")
+  cmd->add_option("--packed", command.packed, "Search this packed file of the section (geneatlas pack) instead of the database")
       ->check(CLI::ExistingFile);
   cmd->add_option("--region", args.regions, "Region name, acronym or covered structure (repeatable)");
   cmd->add_option("--paint", args.paint,
@@ -139,11 +96,11 @@ void add_query_command(CLI::App& app) {
                   "Compare level-J quads (0..5; default 5, the paper's): below 5 each quad's cells are summed "
                   "over its part of the region (a full scan)")
       ->check(CLI::Range(0, query::kFinestLevel));
-  cmd->add_flag("--json", args.json, "Print {\"results\": [{\"gene\", \"error\"}], ...} as JSON");
-  cmd->add_flag("--store-summaries", args.store_summaries,
+  cmd->add_flag("--json", command.json, "Print {\"results\": [{\"gene\", \"error\"}], ...} as JSON");
+  cmd->add_flag("--store-summaries", command.store_summaries,
                 "First store the query's band sums in the database (opened read-write), so that it opens "
                 "without reading level-5 data");
-  cmd->callback([] { run(args); });
+  cmd->callback([] { run(command); });
 }
 
 const CommandRegistrar query_registrar{60, add_query_command};

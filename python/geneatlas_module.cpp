@@ -73,7 +73,7 @@ Positions positions_from(const py::array_t<double, py::array::c_style | py::arra
 
 template <std::size_t N>
 py::array_t<std::int32_t> index_array(const std::vector<std::array<int, N>>& rows) {
-  auto out = matrix<std::int32_t>(rows.size(), N);
+  py::array_t<std::int32_t> out = matrix<std::int32_t>(rows.size(), N);
   auto view = out.mutable_unchecked<2>();
   for (std::size_t i = 0; i < rows.size(); ++i)
     for (std::size_t j = 0; j < N; ++j) view(i, j) = rows[i][j];

@@ -265,7 +265,7 @@ def demo_image(db):
 
 def without_timings(value):
     if isinstance(value, dict):
-        return {k: without_timings(v) for k, v in value.items() if k not in ("timings_ms", "times", "file")}
+        return {k: without_timings(v) for k, v in value.items() if k not in ("timings_ms", "seconds", "file")}
     if isinstance(value, list):
         return [without_timings(v) for v in value]
     return value
@@ -294,7 +294,8 @@ def test_fit_and_analyze_are_the_cli_s_and_release_the_gil(db, tmp_path):
     with open(out_dir / "cells.csv", newline="") as f:
         cells = list(csv.DictReader(f))
     assert len(analysis["cells"]) == len(cells) > 0
-    np.testing.assert_allclose(analysis["cells"]["x"], [float(c["x"]) for c in cells], atol=1e-3)
+    for axis in ("x", "y"):  # cells.csv has two decimals
+        np.testing.assert_allclose(analysis["cells"][axis], [float(c[axis]) for c in cells], rtol=0, atol=0.0051)
     assert list(analysis["cells"]["level"]) == [c["level"] for c in cells]
     assert analysis["boundary"].shape == analysis["normals"].shape
 

@@ -141,13 +141,16 @@ class PyDatabase {
 
   std::string file() const { return db_->file().string(); }
 
+  // Runs `read(db)` without the GIL, one call at a time (one SQLite connection).
+  template <typename Read>
+  auto with_db(Read&& read) {
+    py::gil_scoped_release release;
+    std::lock_guard lock(mutex_);
+    return read(*db_);
+  }
+
   py::list sections() {
-    std::vector<store::SectionInfo> infos;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard lock(mutex_);
-      infos = db_->sections();
-    }
+    const auto infos = with_db([](const store::Database& db) { return db.sections(); });
     py::list out;
     for (const auto& s : infos) {
       py::dict d;
@@ -162,12 +165,7 @@ class PyDatabase {
   }
 
   py::list genes() {
-    std::vector<store::GeneInfo> infos;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard lock(mutex_);
-      infos = db_->genes();
-    }
+    const auto infos = with_db([](const store::Database& db) { return db.genes(); });
     py::list out;
     for (const auto& g : infos) {
       py::dict d;
@@ -180,19 +178,15 @@ class PyDatabase {
   }
 
   py::list images(const std::optional<std::string>& gene, std::optional<int> section) {
-    std::vector<store::ImageRecord> records;
-    std::map<std::int64_t, std::string> gene_names;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard lock(mutex_);
+    const auto records = with_db([&](const store::Database& db) {
       std::optional<GeneId> gene_id;
       if (gene) {
-        const auto info = db_->find_gene(*gene);
-        if (!info) throw Error(fmt::format("{}: no gene '{}'", file(), *gene));
+        const auto info = db.find_gene(*gene);
+        if (!info) throw Error(fmt::format("{}: no gene '{}'", db.file().string(), *gene));
         gene_id = info->id;
       }
-      records = db_->images(gene_id, section);
-    }
+      return db.images(gene_id, section);
+    });
     py::list out;
     for (const auto& r : records) {
       py::dict d;
@@ -216,18 +210,12 @@ class PyDatabase {
   }
 
   atlas::Atlas section_atlas(int section) {
-    py::gil_scoped_release release;
-    std::lock_guard lock(mutex_);
-    return db_->section_atlas(section);
+    return with_db([&](const store::Database& db) { return db.section_atlas(section); });
   }
 
   py::array_t<std::uint32_t> counts(const std::string& gene, int section, int level, bool include_flagged) {
-    store::CountGrid grid;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard lock(mutex_);
-      grid = db_->gene_counts(gene, section, level, image_policy(include_flagged));
-    }
+    const store::CountGrid grid = with_db(
+        [&](const store::Database& db) { return db.gene_counts(gene, section, level, image_policy(include_flagged)); });
     auto out = matrix<std::uint32_t>(grid.quads.size(), store::kNumLevels);
     std::uint32_t* data = out.mutable_data();
     for (const store::CellCounts& c : grid.quads) data = std::copy(c.begin(), c.end(), data);
@@ -242,12 +230,7 @@ class PyDatabase {
     options.level = level;
     options.quads_level = quads;
     options.policy = image_policy(include_flagged);
-    std::vector<tables::TableRow> rows;
-    {
-      py::gil_scoped_release release;
-      std::lock_guard lock(mutex_);
-      rows = tables::region_table(*db_, options);
-    }
+    const auto rows = with_db([&](const store::Database& db) { return tables::region_table(db, options); });
     const std::size_t n = rows.size();
     auto column = [&]<typename T>(auto value) {
       py::array_t<T> out(n);
@@ -304,17 +287,11 @@ class PyDatabase {
     if (py::isinstance<py::str>(target)) args.target = target.cast<std::string>();
     else args.target_object = from_python(target);
 
-    query::QueryResult result;
-    {
-      py::gil_scoped_release release;
+    const query::QueryResult result = with_db([&](const store::Database& db) {
       const query::Query q = query::make_query(args);
-      std::lock_guard lock(mutex_);
-      if (packed) {
-        result = query::run_query(*query::open_packed_section(*db_, section, *packed), q);
-      } else {
-        result = query::run_query(query_store(section), q);
-      }
-    }
+      return packed ? query::run_query(*query::open_packed_section(db, section, *packed), q)
+                    : query::run_query(query_store(section), q);
+    });
     py::list out;
     for (const query::Match& m : result.matches) {
       py::dict d;

@@ -156,6 +156,26 @@ TEST_F(RegionTableTest, QuadRowsAddUpToTheirRegionsRows) {
   }
 }
 
+TEST_F(RegionTableTest, FlaggedImagesAreUsedOnlyWhenAskedFor) {
+  std::set<std::string> flagged;  // genes whose only image at the section is flagged
+  for (const store::ImageRecord& image : db_->images({}, kSection))
+    if (image.status == store::ImageStatus::flagged && !db_->chosen_image(db_->find_gene(image.gene)->id, kSection))
+      flagged.insert(image.gene);
+  ASSERT_FALSE(flagged.empty()) << "the small demo has an image flagged by its fit";
+  TableOptions options;
+  options.section = kSection;
+  for (const TableRow& row : region_table(*db_, options)) EXPECT_FALSE(flagged.contains(row.gene)) << row.gene;
+  options.policy = store::ImagePolicy::allow_flagged;
+  std::set<std::string> seen;
+  for (const TableRow& row : region_table(*db_, options))
+    if (flagged.contains(row.gene)) {
+      EXPECT_EQ(row.status, "flagged");
+      EXPECT_EQ(db_->image(row.image_id).status, store::ImageStatus::flagged);
+      seen.insert(row.gene);
+    }
+  EXPECT_EQ(seen, flagged);
+}
+
 TEST_F(RegionTableTest, CsvHasOneHeaderAndOneLinePerRowWithQuotedText) {
   TableOptions options;
   options.section = kSection;

@@ -100,7 +100,7 @@ TEST(MakeGene, EveryProgrammeKindOccursAndSeedsAreDeterministic) {
     EXPECT_EQ(to_json(gene, generator.facts().region_acronyms),
               to_json(make_gene(seed, generator.facts()), generator.facts().region_acronyms));
   }
-  EXPECT_EQ(kinds.size(), 7u);
+  EXPECT_EQ(kinds.size(), 8u);  // the six programmes, absent, and layer (the test atlas has CB)
   EXPECT_GT(mixes, 60);
 }
 

@@ -222,6 +222,62 @@ TEST(Phantom, CellDensityIsPhysical) {
   EXPECT_NEAR(ratio, 2.0, 0.15);
 }
 
+TEST(Phantom, DenseLayersArePackedAndTheirMarkersExpressThem) {
+  // The test atlas's CB holds the Purkinje and granular layers (150-365 µm deep, 2,700 and
+  // 6,400 cells per mm² against 4,000 elsewhere); a gene marking the granular layer
+  // expresses in its cells whatever its responsive fraction.
+  std::uint64_t marker = 0;
+  for (std::uint64_t g = 1; g < 500 && !marker; ++g) {
+    const Gene gene = make_gene(g, generator().facts());
+    // A marker (appended last) whose other programmes are confined to regions other than CB.
+    const bool elsewhere = std::all_of(gene.programmes.begin(), gene.programmes.end() - 1, [&](const Programme& p) {
+      return !p.region_indices.empty() && p.region_indices[0] != label_of(generator(), "CB") - 1 &&
+             p.kind != ProgrammeKind::kGradient;
+    });
+    if (marks_layer(gene, DenseLayer::kCerebellarGranule) && gene.programmes.back().amplitude > 0.7 && elsewhere)
+      marker = g;
+  }
+  ASSERT_NE(marker, 0u);
+  const Phantom p = generator().generate(small_options(3, marker));
+  const int cb = label_of(generator(), "CB"), fibres = label_of(generator(), "fiber tracts");
+  double cb_cells = 0, cb_expressing = 0, other_cells = 0, other_expressing = 0;
+  for (const Cell& c : p.truth.cells) {
+    const int l = p.labels.at<std::uint16_t>(static_cast<int>(c.pixel.y()), static_cast<int>(c.pixel.x()));
+    if (l == fibres) continue;
+    (l == cb ? cb_cells : other_cells) += 1;
+    (l == cb ? cb_expressing : other_expressing) += c.level != ExpressionLevel::kNone;
+  }
+  const double cb_area = cv::countNonZero(p.labels == cb), other_area = cv::countNonZero((p.labels != cb) & (p.labels != fibres) & (p.mask > 0));
+  EXPECT_GT(cb_cells / cb_area, 1.15 * other_cells / other_area);
+  EXPECT_GT(cb_expressing / cb_cells, 0.3);
+  EXPECT_GT(cb_expressing / cb_cells, other_expressing / other_cells + 0.2);
+}
+
+TEST(Phantom, ACropIsAPhantomOfItsOwn) {
+  const Phantom full = generator().generate(small_options(4, busy_gene()));
+  const cv::Rect rect = region_crop_rect(full, "CB", cv::Size(200, 150));
+  const Phantom crop = crop_phantom(full, rect);
+  EXPECT_EQ(fnv1a(crop.image), fnv1a(full.image(rect).clone()));
+  std::size_t inside = 0;
+  for (const Cell& c : full.truth.cells) inside += rect.contains(cv::Point(static_cast<int>(c.pixel.x()), static_cast<int>(c.pixel.y())));
+  EXPECT_EQ(crop.truth.cells.size(), inside);
+  long counted = 0;
+  for (const auto& q : crop.truth.quad_counts) counted += q[0] + q[1] + q[2] + q[3];
+  EXPECT_EQ(counted, static_cast<long>(inside));
+  // The pixel map follows: a crop cell lies in its quad of the deformed mesh in crop pixels.
+  const auto& level = generator().hierarchy().level(generator().count_level());
+  const Positions px = viz::to_pixels(generator().hierarchy().positions(crop.truth.m0_deformed_um, generator().count_level()),
+                                      crop.truth.pixel_map);
+  for (std::size_t i = 0; i < crop.truth.cells.size(); i += 97) {
+    const Cell& c = crop.truth.cells[i];
+    std::array<Vec2, 4> corners;
+    for (int k = 0; k < 4; ++k) corners[k] = px.row(level.quads[c.quad][k]).transpose();
+    EXPECT_TRUE(subdiv::quad_contains(corners, c.pixel)) << i;
+  }
+  EXPECT_THROW(crop_phantom(full, cv::Rect(-1, 0, 10, 10)), Error);
+  EXPECT_THROW(region_crop_rect(full, "no such region", cv::Size(10, 10)), Error);
+}
+
 TEST(Phantom, AGeneKeepsItsAnatomicalPatternAcrossMice) {
   const std::uint64_t gene = busy_gene();
   auto fractions = [&](std::uint64_t seed) {

@@ -11,6 +11,10 @@ namespace {
 
 constexpr double kPi = 3.141592653589793;
 constexpr std::uint64_t kGeneStream = 0x67656e65;  // "gene"
+// Layer markers are drawn on their own stream, so the other programmes of a gene seed are
+// those it had before dense layers existed.
+constexpr std::uint64_t kLayerGeneStream = 0x6c617972;  // "layr"
+constexpr double kLayerMarkerChance = 0.25;
 constexpr double kLaminarEdgeUm = 40;              // soft edge of a cortical band
 constexpr double kCellSpread = 0.3;                // sd of log expression between cells
 // Cortical bands (µm below the pia), roughly layers 2/3, 4, 5 and 6 of mouse isocortex.
@@ -125,6 +129,7 @@ Programme draw_programme(Rng& rng, ProgrammeKind kind, const AnatomyFacts& facts
         p.region_factors.push_back(0.8 + 0.4 * unit_double(mix64(draw ^ name_hash(facts.region_acronyms[r]))));
       break;
     }
+    case ProgrammeKind::kLayer:
     case ProgrammeKind::kAbsent:
       break;
   }
@@ -143,6 +148,16 @@ const char* level_name(ExpressionLevel level) {
   return "?";
 }
 
+const char* layer_name(DenseLayer layer) {
+  switch (layer) {
+    case DenseLayer::kNone: return "none";
+    case DenseLayer::kDentateGranule: return "dentate granule";
+    case DenseLayer::kPurkinje: return "Purkinje";
+    case DenseLayer::kCerebellarGranule: return "cerebellar granule";
+  }
+  return "?";
+}
+
 const char* programme_name(ProgrammeKind kind) {
   switch (kind) {
     case ProgrammeKind::kRegion: return "region";
@@ -151,6 +166,7 @@ const char* programme_name(ProgrammeKind kind) {
     case ProgrammeKind::kSparse: return "sparse";
     case ProgrammeKind::kHotspot: return "hotspot";
     case ProgrammeKind::kUbiquitous: return "ubiquitous";
+    case ProgrammeKind::kLayer: return "layer";
     case ProgrammeKind::kAbsent: return "absent";
   }
   return "?";
@@ -182,7 +198,24 @@ Gene make_gene(std::uint64_t gene_seed, const AnatomyFacts& facts) {
     gene.programmes.push_back(draw_programme(rng, kind, facts, regions));
   }
   gene.responsive_fraction = rng.uniform(0.6, 0.95);
+  std::vector<DenseLayer> layers;
+  for (int l = 0; l < kDenseLayers; ++l)
+    if (facts.layer_present[l]) layers.push_back(static_cast<DenseLayer>(l));
+  Rng layer_rng(stream_seed(gene_seed, kLayerGeneStream));
+  if (!layers.empty() && layer_rng.chance(kLayerMarkerChance)) {
+    Programme p;
+    p.kind = ProgrammeKind::kLayer;
+    p.layer = layers[layer_rng.below(static_cast<int>(layers.size()))];
+    p.amplitude = layer_rng.uniform(0.3, 1.0);
+    gene.programmes.push_back(p);
+  }
   return gene;
+}
+
+bool marks_layer(const Gene& gene, DenseLayer layer) {
+  if (layer == DenseLayer::kNone) return false;
+  return std::any_of(gene.programmes.begin(), gene.programmes.end(),
+                     [&](const Programme& p) { return p.kind == ProgrammeKind::kLayer && p.layer == layer; });
 }
 
 double propensity(const Gene& gene, const AnatomicalPoint& point, std::uint64_t cell_key) {
@@ -218,6 +251,9 @@ double propensity(const Gene& gene, const AnatomicalPoint& point, std::uint64_t 
         break;
       case ProgrammeKind::kUbiquitous:
         value = std::min(1.0, p.amplitude * p.region_factors[point.region_index]);
+        break;
+      case ProgrammeKind::kLayer:
+        value = point.layer == p.layer ? p.amplitude : 0;
         break;
       case ProgrammeKind::kAbsent:
         break;
@@ -261,6 +297,7 @@ nlohmann::json to_json(const Gene& gene, const std::vector<std::string>& region_
         j["region_factors"] = factors;
         break;
       }
+      case ProgrammeKind::kLayer: j["layer"] = layer_name(p.layer); break;
       case ProgrammeKind::kAbsent: break;
     }
     programmes.push_back(j);

@@ -5,6 +5,7 @@
 // A gene is a mix of one to three programmes (or `absent` alone). Each programme gives a
 // cell a propensity in [0, 1]; the mix combines them as 1 - prod(1 - p_i). A cell's level
 // follows from its propensity times a log-normal cell-to-cell factor (expression_level).
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -19,6 +20,12 @@ namespace geneatlas::phantom {
 enum class ExpressionLevel : std::uint8_t { kNone = 0, kLow = 1, kMedium = 2, kHigh = 3 };
 const char* level_name(ExpressionLevel level);
 
+// The cell-dense layers a phantom draws (docs/phantoms.md, "Dense layers"): in HPF the
+// dentate granule band, in CB the Purkinje layer and the granular layer under it.
+enum class DenseLayer : std::int8_t { kNone = -1, kDentateGranule = 0, kPurkinje = 1, kCerebellarGranule = 2 };
+inline constexpr int kDenseLayers = 3;
+const char* layer_name(DenseLayer layer);
+
 enum class ProgrammeKind {
   kRegion,      // on in one to three regions
   kGradient,    // rising along a direction, in one region or the whole brain
@@ -26,6 +33,7 @@ enum class ProgrammeKind {
   kSparse,      // scattered single cells, in one region or the whole brain
   kHotspot,     // a Gaussian spot inside one region
   kUbiquitous,  // everywhere, with mild differences between regions
+  kLayer,       // every cell of one dense layer (a cell-type marker: Prox1, Pcp2, ...)
   kAbsent,      // nowhere
 };
 const char* programme_name(ProgrammeKind kind);
@@ -41,6 +49,7 @@ struct Programme {
   double radius_um = 0;              // hotspot: Gaussian sigma
   double fraction = 0;               // sparse: fraction of cells switched on
   std::vector<double> region_factors;  // ubiquitous: per region multiplier
+  DenseLayer layer = DenseLayer::kNone;  // layer: which one
 };
 
 // What the programmes need to know about the atlas (precomputed once per atlas).
@@ -53,6 +62,7 @@ struct AnatomyFacts {
   // Per region: bounding box and a few sample points (level-0 quad centres) inside it.
   std::vector<Vec2> region_min, region_max;
   std::vector<std::vector<Vec2>> region_samples;
+  std::array<bool, kDenseLayers> layer_present{};  // the dense layers this atlas has
 };
 
 struct Gene {
@@ -69,7 +79,12 @@ struct AnatomicalPoint {
   Vec2 atlas_um = Vec2::Zero();  // undeformed atlas position
   int region_index = -1;
   double cortical_depth_um = 0;  // distance to the outer surface (used inside the cortex)
+  DenseLayer layer = DenseLayer::kNone;
 };
+
+// Whether a layer programme of `gene` is on in `layer`: a marker gene is expressed by every
+// cell of its layer, so those cells skip the gene's responsive fraction.
+bool marks_layer(const Gene& gene, DenseLayer layer);
 
 // Propensity in [0, 1]; `cell_key` is the cell's own random word (sparse programmes pick
 // cells by it).

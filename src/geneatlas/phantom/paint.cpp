@@ -13,12 +13,10 @@ namespace geneatlas::phantom {
 namespace {
 
 constexpr double kPi = 3.141592653589793;
-// BGR. Slide white, tissue OD per unit tone (pale violet-grey, RGB ~ 196 186 204), and
-// precipitate OD per unit (NBT/BCIP purple-blue, RGB ~ 62 50 112 at OD 1).
+// BGR slide white.
 constexpr double kPaper[3] = {246, 248, 249};
-constexpr double kTissueOd[3] = {0.203, 0.296, 0.243};
-constexpr double kStainOd[3] = {0.803, 1.609, 1.394};
-constexpr int kTissueSteps = 1024;  // table entries per unit OD
+constexpr double kContaminationOd = 0.55;  // mean OD of one unit of contamination
+constexpr int kTissueSteps = 1024;  // table entries per unit of mean OD
 constexpr int kStainSteps = 512;
 constexpr double kMaxTissueOd = 2.0, kMaxStainOd = 6.0;
 constexpr int kTissueEntries = static_cast<int>(kMaxTissueOd * kTissueSteps) + 1;
@@ -30,16 +28,18 @@ constexpr int kRowPadding = 64;  // row buffers run past the width up to a latti
 
 double hash_signed(std::uint64_t h) { return unit_double(h) * 2 - 1; }
 
-// Exponentials as tables: OD -> transmitted light per channel (times the slide white for
-// the tissue), channel c at c * entries.
+// Exponentials as tables: mean OD -> transmitted light per channel (times the slide white
+// for the tissue), channel c at c * entries.
 struct LightTables {
   std::vector<float> tissue, stain;
-  LightTables() : tissue(3 * kTissueEntries), stain(3 * kStainEntries) {
+  LightTables(const Colour& tissue_colour, const Colour& stain_colour)
+      : tissue(3 * kTissueEntries), stain(3 * kStainEntries) {
     for (int c = 0; c < 3; ++c) {
       for (int i = 0; i < kTissueEntries; ++i)
-        tissue[c * kTissueEntries + i] = static_cast<float>(kPaper[c] * std::exp(-kTissueOd[c] * i / kTissueSteps));
+        tissue[c * kTissueEntries + i] =
+            static_cast<float>(kPaper[c] * std::pow(10.0, -tissue_colour[c] * i / kTissueSteps));
       for (int i = 0; i < kStainEntries; ++i)
-        stain[c * kStainEntries + i] = static_cast<float>(std::exp(-kStainOd[c] * i / kStainSteps));
+        stain[c * kStainEntries + i] = static_cast<float>(std::pow(10.0, -stain_colour[c] * i / kStainSteps));
     }
   }
 };
@@ -177,7 +177,9 @@ struct RowInputs {
   const float* base;    // tissue tone with the coarse texture
   const float* detail;  // strength of the fine texture
   const float* light;   // illumination
+  const float* edge;    // edge shading factor of the tone
   const float* stain;   // precipitate OD
+  const float* tint;    // tissue-coloured stamps' OD (non-expressing cells)
   const std::uint8_t* tissue;  // 255 on tissue, else 0
 };
 
@@ -192,6 +194,7 @@ struct RowScratch {
 // Outside `active` the row is bare slide (no tissue, no stain) and fine, base, detail and
 // stain are not read there. The noise and index loops vectorise; the table look-ups
 // and the byte stores stay scalar.
+// `strength` is the mean OD of tissue of tone 1.
 void draw_row(int width, Span active, std::uint64_t seed, std::uint64_t first_pixel, float strength,
               const RowInputs& in, const LightTables& tables, RowScratch& scratch, std::uint8_t* out) {
   float* grain = scratch.grain.data();
@@ -208,9 +211,11 @@ void draw_row(int width, Span active, std::uint64_t seed, std::uint64_t first_pi
   }
   // Local pointers: values read through `in` inside the loops would stop vectorisation.
   const float *base = in.base, *detail = in.detail, *fine = in.fine, *light = in.light, *stain = in.stain;
+  const float *edge = in.edge, *tint = in.tint;
   const std::uint8_t* mask = in.tissue;
   for (int x = active.begin; x < active.end; ++x) {
-    const float tissue = strength * (base[x] * (1.0f + 0.06f * grain[x]) + detail[x] * fine[x]);
+    const float tissue =
+        strength * edge[x] * (base[x] * (1.0f + 0.06f * grain[x]) + detail[x] * fine[x]) + tint[x];
     const int ti = std::clamp(static_cast<int>(tissue * kTissueSteps), 0, kTissueEntries - 1);
     // The mask is 0 or 255: a multiplier of 0 or 1 (a branch would stop vectorisation).
     tissue_index[x] = ti * (mask[x] >> 7);
@@ -264,7 +269,8 @@ void add_contamination(std::vector<Stamp>& stamps, Rng& rng, bool heavy, double 
     const Vec2 centre(rng.uniform(0, canvas.width), rng.uniform(0, canvas.height));
     const double spread_um = heavy ? rng.uniform(150, 900) : rng.uniform(60, 400);
     const double spread = spread_um / pixel_size_um;
-    const double strength = heavy ? rng.uniform(0.3, 0.9) : rng.uniform(0.08, 0.35);
+    // Mean OD (the same splotches as when ODs were natural-log units of a purple-blue).
+    const double strength = (heavy ? rng.uniform(0.3, 0.9) : rng.uniform(0.08, 0.35)) * kContaminationOd;
     // A random walk of bumps of mixed sizes: irregular splotches and streaks, not discs.
     const int blobs = heavy ? 40 + rng.below(60) : 10 + rng.below(30);
     Vec2 at = centre;
@@ -282,10 +288,38 @@ void add_contamination(std::vector<Stamp>& stamps, Rng& rng, bool heavy, double 
       const Vec2 grain_at = centre + spread * 0.7 * Vec2(rng.normal(), rng.normal());
       // Peak drawn before radius: the order in which earlier versions (GCC evaluating
       // call arguments right to left) drew them, so their images are kept.
-      const double peak = rng.uniform(0.2, 0.9);
+      const double peak = rng.uniform(0.2, 0.9) * kContaminationOd;
       stamps.push_back({grain_at, rng.uniform(0.6, 2.2), peak, Stamp::Shape::kCell});
     }
   }
+}
+
+double peak_fraction(double radius_um, double pixel_um, double smoothing_um) {
+  const double radius = radius_um / pixel_um;
+  const int half = static_cast<int>(std::ceil(radius + 3 * smoothing_um / pixel_um)) + 2;
+  const int side = 2 * half + 1;
+  constexpr int kOffsets = 6;
+  double sum = 0;
+  std::vector<float> band(static_cast<std::size_t>(side) * side);
+  std::vector<Span> spans(side, Span{side, 0});
+  for (int i = 0; i < kOffsets; ++i)
+    for (int j = 0; j < kOffsets; ++j) {
+      std::fill(band.begin(), band.end(), 0.0f);
+      const Stamp s{Vec2(half + (i + 0.5) / kOffsets, half + (j + 0.5) / kOffsets), radius, 1.0};
+      draw_stamp(band.data(), spans.data(), side, 0, side, s);
+      cv::Mat image(side, side, CV_32F, band.data()), smoothed;
+      cv::GaussianBlur(image, smoothed, cv::Size(), smoothing_um / pixel_um);
+      double peak = 0;
+      cv::minMaxLoc(smoothed, nullptr, &peak);
+      sum += peak;
+    }
+  return sum / (kOffsets * kOffsets);
+}
+
+Colour stain_colour(double hue) {
+  Colour c;
+  for (int i = 0; i < 3; ++i) c[i] = kMeanStainColour[i] + hue * kStainHueAxis[i];
+  return c;
 }
 
 cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueLook& look,
@@ -354,20 +388,41 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
     for (int b = first; b <= last; ++b) band_stamps[fill[b]++] = static_cast<int>(i);
   }
 
+  // Edge shading from the distance to non-tissue, at half resolution (the fade spans tens
+  // of pixels): a factor per half-resolution pixel, 255 = none.
+  cv::Mat edge_shade;
+  if (options.edge_fade > 0) {
+    cv::Mat small, distance;
+    cv::resize(tissue_mask, small, cv::Size((width + 1) / 2, (height + 1) / 2), 0, 0, cv::INTER_AREA);
+    cv::distanceTransform(small > 127, distance, cv::DIST_L2, cv::DIST_MASK_3);
+    cv::Mat lut(1, 256, CV_8U);
+    for (int d = 0; d < 256; ++d)
+      lut.at<std::uint8_t>(d) = cv::saturate_cast<std::uint8_t>(
+          255 * (1 - options.edge_fade * std::exp(-2.0 * d / options.edge_width_px)));
+    cv::Mat steps;
+    distance.convertTo(steps, CV_8U);  // half pixels, saturating at 255
+    cv::LUT(steps, lut, edge_shade);
+  }
+
   cv::Mat image(size, CV_8UC3);
-  std::vector<float> stain_band(static_cast<std::size_t>(kBandRows) * width);
+  std::vector<float> stain_band(static_cast<std::size_t>(kBandRows) * width),
+      tint_band(static_cast<std::size_t>(kBandRows) * width);
   std::vector<float> fine_values(width + kRowPadding), base_values(width + kRowPadding),
-      detail_values(width + kRowPadding), light_values(width + kRowPadding);
+      detail_values(width + kRowPadding), light_values(width + kRowPadding), edge_values(width, 1.0f);
   RowScratch scratch(width);
-  static const LightTables tables;
-  const float strength = static_cast<float>(options.stain_strength);
+  const LightTables tables(options.tissue_colour, options.stain_colour);
+  const float strength = static_cast<float>(options.tissue_od);
   std::array<Span, kBandRows> stain_spans;
   for (int band = 0; band < bands; ++band) {
     const int first_row = band * kBandRows, end_row = std::min(height, first_row + kBandRows);
     std::fill(stain_band.begin(), stain_band.end(), 0.0f);
+    std::fill(tint_band.begin(), tint_band.end(), 0.0f);
     stain_spans.fill({width, 0});
-    for (int i = band_offsets[band]; i < band_offsets[band + 1]; ++i)
-      draw_stamp(stain_band.data(), stain_spans.data(), width, first_row, end_row, stamps[band_stamps[i]]);
+    for (int i = band_offsets[band]; i < band_offsets[band + 1]; ++i) {
+      const Stamp& stamp = stamps[band_stamps[i]];
+      float* target = stamp.absorber == Stamp::Absorber::kStain ? stain_band.data() : tint_band.data();
+      draw_stamp(target, stain_spans.data(), width, first_row, end_row, stamp);
+    }
     for (int y = first_row; y < end_row; ++y) {
       // The columns with tissue or stain.
       const std::uint8_t* tissue_row = tissue_mask.ptr<std::uint8_t>(y);
@@ -384,9 +439,14 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
       base.expand_row(y, base_values.data(), active.begin, active.end);
       detail.expand_row(y, detail_values.data(), active.begin, active.end);
       light.expand_row(y, light_values.data(), 0, width);
+      if (!edge_shade.empty()) {
+        const std::uint8_t* shade = edge_shade.ptr<std::uint8_t>(y / 2);
+        for (int x = active.begin; x < active.end; ++x) edge_values[x] = shade[x >> 1] * (1.0f / 255.0f);
+      }
+      const std::size_t band_row = static_cast<std::size_t>(y - first_row) * width;
       draw_row(width, active, seed, static_cast<std::uint64_t>(y) * width, strength,
-               {fine_values.data(), base_values.data(), detail_values.data(), light_values.data(),
-                stain_band.data() + static_cast<std::size_t>(y - first_row) * width, tissue_row},
+               {fine_values.data(), base_values.data(), detail_values.data(), light_values.data(), edge_values.data(),
+                stain_band.data() + band_row, tint_band.data() + band_row, tissue_row},
                tables, scratch, image.ptr<std::uint8_t>(y));
     }
   }

@@ -32,9 +32,45 @@ enum Stream : std::uint64_t {
   kTearStream,
   kMissingStream,
   kArtefactChoiceStream,
+  kLayerCellStream,
 };
-constexpr double kCellRadiusUm[2] = {5.0, 6.6};          // 3-4 px across at 3.3 µm/px
-constexpr double kLevelPeakOd[4] = {0, 0.35, 0.62, 1.0};  // none, low, medium, high
+// The figures below are measured on real Allen ISH images by bench/phantom/real_calibration
+// (docs/phantoms.md, "Calibrated on real images").
+//
+// How a cell looks: its radius, and for a non-expressing cell the median of the faint
+// tissue-coloured OD it adds (log-normal between cells, sd kFaintSpread of the log).
+struct CellLook {
+  double radius_um[2];
+  double faint_median_od;
+};
+constexpr CellLook kOrdinaryCell = {{5.0, 7.5}, 0.06};
+constexpr double kFaintSpread = 0.5;
+// The mean OD an expressing cell shows above the tissue at 2 µm resolution (its peak once
+// smoothed by a Gaussian of kLevelSmoothingUm), at kLevelPixelUm: low and medium uniform
+// inside the bands of image analysis (0.25, 0.375, 0.5), high log-uniform (real high cells
+// reach 1.5: q90 of real peaks >= 0.5 is 1.48). The stamp's central OD is this over
+// peak_fraction at kLevelPixelUm, so the same cell imaged at coarser pixels shows less.
+constexpr double kLevelOd[4][2] = {{0, 0}, {0.26, 0.36}, {0.39, 0.49}, {0.52, 1.5}};
+constexpr double kLevelPixelUm = 3.3, kLevelSmoothingUm = 2.0;
+// Slide-wide draws: unstained tissue OD (log-uniform), stain hue along kStainHueAxis, edge
+// shading (fade at the edge and its 1/e width).
+constexpr double kTissueOdRange[2] = {0.015, 0.085};
+constexpr double kStainHueRange[2] = {-0.144, 0.088}, kStainHueSd = 0.057;
+constexpr double kEdgeFadeRange[2] = {0.4, 0.7}, kEdgeWidthUmRange[2] = {40, 80};
+constexpr double kMedianTissueOd = 0.039;
+// Dense layers: cells per mm² of the layer, their look, and where the layer lies.
+struct LayerLook {
+  double density_per_mm2;
+  CellLook cell;
+};
+constexpr LayerLook kLayerLooks[kDenseLayers] = {
+    {6400, {{5.0, 6.6}, 0.15}},   // dentate granule
+    {2700, {{8.0, 10.0}, 0.06}},  // Purkinje
+    {6400, {{4.0, 5.5}, 0.15}},   // cerebellar granule
+};
+constexpr double kDentateThicknessUm = 55, kDentateOpeningRad = 110 * 3.141592653589793 / 180;
+constexpr double kDentateAxesShare = 0.28;  // semi-axes: this share of HPF's extent
+constexpr double kPurkinjeDepthUm[2] = {150, 165}, kGranuleDepthUm[2] = {165, 365};
 constexpr double kDepthCellUm = 10;                       // cortical depth grid spacing
 constexpr int kRasterLevel = 3;                           // mesh level of the label image
 // Mask values while a phantom is made: tissue, and torn or missing parts (tissue or not),
@@ -225,11 +261,14 @@ PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
   const int hole = index_of(find_any(atlas_, {"VS", "ventricular systems"}));
   const int fibres = index_of(find_any(atlas_, {"fiber tracts", "fibre tracts"}));
   const int cerebellum = index_of(find_any(atlas_, {"CB", "Cerebellum"}));
+  cerebellum_region_ = cerebellum;
+  hippocampus_region_ = index_of(find_any(atlas_, {"HPF", "Hippocampal formation"}));
   facts_.region_is_hole.assign(n, 0);
   if (hole >= 0) facts_.region_is_hole[hole] = 1;
 
   // Region roles and looks. Tissue tone varies a little between regions (a fixed function
-  // of the region id), the cerebellum is darker (dense granule cells), fibre tracts paler.
+  // of the region id); fibre tracts are paler (real: the palest 5% of tissue blocks are at
+  // 0.59 of the median); the cerebellum's dark granular layer is its dense layer.
   region_density_.assign(n, 1.0);
   region_tone_.resize(n);
   region_grain_.resize(n);
@@ -243,10 +282,9 @@ PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
     region_density_[hole] = 0;
   }
   if (fibres >= 0) {
-    region_tone_[fibres] = 0.8;
+    region_tone_[fibres] = 0.6;
     region_density_[fibres] = 0.6;
   }
-  if (cerebellum >= 0) region_tone_[cerebellum] = 1.22;
 
   // Bounding boxes and sample points (level-0 quad centres) per region.
   const mesh::QuadMesh& m0 = atlas_.mesh;
@@ -264,6 +302,20 @@ PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
       facts_.region_max[r] = facts_.region_max[r].cwiseMax(m0.vertex(v));
     }
     facts_.region_samples[r].push_back(centre);
+  }
+
+  // Dense layers: the dentate band about HPF's sample centroid, the cerebellar layers by
+  // depth below the brain's surface.
+  if (hippocampus_region_ >= 0 && !facts_.region_samples[hippocampus_region_].empty()) {
+    const auto& samples = facts_.region_samples[hippocampus_region_];
+    dentate_centre_ = Vec2::Zero();
+    for (const Vec2& v : samples) dentate_centre_ += v / static_cast<double>(samples.size());
+    dentate_axes_ = kDentateAxesShare * (facts_.region_max[hippocampus_region_] - facts_.region_min[hippocampus_region_]);
+    facts_.layer_present[static_cast<int>(DenseLayer::kDentateGranule)] = true;
+  }
+  if (cerebellum_region_ >= 0) {
+    facts_.layer_present[static_cast<int>(DenseLayer::kPurkinje)] = true;
+    facts_.layer_present[static_cast<int>(DenseLayer::kCerebellarGranule)] = true;
   }
 
   // The layered region: the isocortex by name, else the tissue region with the longest
@@ -308,6 +360,49 @@ double PhantomGenerator::cortical_depth(const Vec2& atlas_um) const {
   const double fx = std::clamp(gx - x, 0.0, 1.0), fy = std::clamp(gy - y, 0.0, 1.0);
   const auto at = [&](int yy, int xx) { return static_cast<double>(depth_um_.at<float>(yy, xx)); };
   return (1 - fy) * ((1 - fx) * at(y, x) + fx * at(y, x + 1)) + fy * ((1 - fx) * at(y + 1, x) + fx * at(y + 1, x + 1));
+}
+
+DenseLayer PhantomGenerator::layer_at(const Vec2& atlas_um, int region) const {
+  if (region == hippocampus_region_ && facts_.layer_present[static_cast<int>(DenseLayer::kDentateGranule)]) {
+    const Vec2 u = (atlas_um - dentate_centre_).cwiseQuotient(dentate_axes_);
+    const double radial = (u.norm() - 1) * dentate_axes_.minCoeff();  // ~ µm from the arc
+    // The C opens anteriorly (-x): no band within half the opening of the -x direction.
+    const double from_anterior = std::abs(std::atan2(u.y(), -u.x()));
+    if (std::abs(radial) < 0.5 * kDentateThicknessUm && from_anterior > 0.5 * kDentateOpeningRad)
+      return DenseLayer::kDentateGranule;
+    return DenseLayer::kNone;
+  }
+  if (region == cerebellum_region_) {
+    const double depth = cortical_depth(atlas_um);
+    if (depth >= kPurkinjeDepthUm[0] && depth < kPurkinjeDepthUm[1]) return DenseLayer::kPurkinje;
+    if (depth >= kGranuleDepthUm[0] && depth < kGranuleDepthUm[1]) return DenseLayer::kCerebellarGranule;
+  }
+  return DenseLayer::kNone;
+}
+
+bool PhantomGenerator::quad_may_hold(const std::array<Vec2, 4>& rest_corners, int region, DenseLayer layer) const {
+  if (layer == DenseLayer::kDentateGranule) {
+    if (region != hippocampus_region_) return false;
+    double lo = 1e300, hi = -1e300;
+    bool open_side = true;
+    for (const Vec2& c : rest_corners) {
+      const Vec2 u = (c - dentate_centre_).cwiseQuotient(dentate_axes_);
+      const double radial = (u.norm() - 1) * dentate_axes_.minCoeff();
+      lo = std::min(lo, radial);
+      hi = std::max(hi, radial);
+      open_side = open_side && std::abs(std::atan2(u.y(), -u.x())) <= 0.5 * kDentateOpeningRad;
+    }
+    return !open_side && hi > -0.5 * kDentateThicknessUm && lo < 0.5 * kDentateThicknessUm;
+  }
+  if (region != cerebellum_region_) return false;
+  const double* band = layer == DenseLayer::kPurkinje ? kPurkinjeDepthUm : kGranuleDepthUm;
+  double lo = 1e300, hi = -1e300;
+  for (const Vec2& c : rest_corners) {
+    const double d = cortical_depth(c);
+    lo = std::min(lo, d);
+    hi = std::max(hi, d);
+  }
+  return hi >= band[0] && lo < band[1];
 }
 
 Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* times) const {
@@ -436,7 +531,11 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* ti
   clock = std::clock();
   truth.gene = make_gene(options.gene_seed, facts_);
   Rng stain_rng(stream_seed(options.seed, kStainStream));
-  truth.stain_strength = stain_rng.uniform(0.85, 1.15);
+  const double tissue_od = kTissueOdRange[0] * std::pow(kTissueOdRange[1] / kTissueOdRange[0], stain_rng.uniform());
+  truth.stain_strength = tissue_od / kMedianTissueOd;
+  const double stain_hue = std::clamp(stain_rng.normal(0, kStainHueSd), kStainHueRange[0], kStainHueRange[1]);
+  const double edge_fade = stain_rng.uniform(kEdgeFadeRange[0], kEdgeFadeRange[1]);
+  const double edge_width_um = stain_rng.uniform(kEdgeWidthUmRange[0], kEdgeWidthUmRange[1]);
   const double spacing = std::sqrt(1e6 / options.cell_density_per_mm2) / ps;  // px
   const double min_distance2 = (0.6 * spacing) * (0.6 * spacing);
   const Vec2 px_lo = pixels_k.colwise().minCoeff().transpose(), px_hi = pixels_k.colwise().maxCoeff().transpose();
@@ -494,34 +593,102 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* ti
   const auto located = std::count_if(site_quad.begin(), site_quad.end(), [](int q) { return q >= 0; });
   truth.cells.reserve(located);
   std::vector<Stamp> stamps;
-  stamps.reserve(located + 1000);  // the expressing cells and some contamination
+  stamps.reserve(located + located / 4 + 1000);  // every cell, the dense layers' extra ones and some contamination
   truth.quad_counts.assign(level.num_quads(), {0, 0, 0, 0});
+  // A cell at pixel p of quad q: its level from the gene, and its stamp (precipitate when
+  // it expresses, else the faint tissue-coloured soma).
+  // peak_fraction at the ends of a look's radius range (linear in between).
+  struct Fractions {
+    double at_min, at_max;
+  };
+  auto fractions_of = [](const CellLook& look) {
+    return Fractions{peak_fraction(look.radius_um[0], kLevelPixelUm, kLevelSmoothingUm),
+                     peak_fraction(look.radius_um[1], kLevelPixelUm, kLevelSmoothingUm)};
+  };
+  auto add_cell = [&](const Vec2& p, int q, const AnatomicalPoint& anatomy, std::uint64_t expression_key,
+                      const CellLook& look, const Fractions& fractions) {
+    const double p_express = propensity(truth.gene, anatomy, expression_key);
+    KeyedDraws cell_rng(expression_key + 1);
+    const double normal = cell_rng.normal();
+    const double responsive = marks_layer(truth.gene, anatomy.layer) ? 0.0 : cell_rng.uniform();
+    const ExpressionLevel lvl = expression_level(truth.gene, p_express, normal, responsive);
+    truth.cells.push_back({p, lvl, q});
+    const int level_index = static_cast<int>(lvl);
+    ++truth.quad_counts[q][3 - level_index];  // {high, medium, low, none}
+    const double radius_um = cell_rng.uniform(look.radius_um[0], look.radius_um[1]);
+    const double radius = radius_um / ps;
+    if (lvl != ExpressionLevel::kNone) {
+      const double lo = kLevelOd[level_index][0], hi = kLevelOd[level_index][1];
+      const double u = cell_rng.uniform();
+      const double shown = lvl == ExpressionLevel::kHigh ? lo * std::pow(hi / lo, u) : lo + u * (hi - lo);
+      const double t = (radius_um - look.radius_um[0]) / (look.radius_um[1] - look.radius_um[0]);
+      const double od = shown / (fractions.at_min + t * (fractions.at_max - fractions.at_min));
+      stamps.push_back({p, radius, od, Stamp::Shape::kCell, Stamp::Absorber::kStain});
+    } else {
+      const double od = look.faint_median_od * std::exp(kFaintSpread * cell_rng.normal());
+      stamps.push_back({p, radius, od, Stamp::Shape::kCell, Stamp::Absorber::kTissue});
+    }
+  };
+  auto removed = [&](const Vec2& p) {
+    const int px = static_cast<int>(std::floor(p.x())), py = static_cast<int>(std::floor(p.y()));
+    return px < 0 || py < 0 || px >= width || py >= height || phantom.mask.at<std::uint8_t>(py, px) == kRemoved;
+  };
+  auto anatomy_of = [&](const Vec2& p, int q) {
+    AnatomicalPoint anatomy;
+    const Vec2 uv = subdiv::bilinear_coordinates(corners_of(level, pixels_k, q), p);
+    anatomy.atlas_um = subdiv::bilinear_point(corners_of(level, rest_positions_, q), uv);
+    anatomy.region_index = quad_region_[q];
+    if (anatomy.region_index == facts_.cortex_region) anatomy.cortical_depth_um = cortical_depth(anatomy.atlas_um);
+    anatomy.layer = layer_at(anatomy.atlas_um, anatomy.region_index);
+    return anatomy;
+  };
+  const Fractions ordinary_fractions = fractions_of(kOrdinaryCell);
   for (std::size_t site = 0; site < sites.size(); ++site) {
     const int q = site_quad[site];
     if (q < 0) continue;
     const int region = quad_region_[q];
     if (unit_double(mix64(site_key(site) ^ 0x64656e73)) >= region_density_[region]) continue;
     const Vec2& p = sites[site];
-    const int px = static_cast<int>(std::floor(p.x())), py = static_cast<int>(std::floor(p.y()));
-    if (px < 0 || py < 0 || px >= width || py >= height || phantom.mask.at<std::uint8_t>(py, px) == kRemoved) continue;
-
-    AnatomicalPoint anatomy;
-    const Vec2 uv = subdiv::bilinear_coordinates(corners_of(level, pixels_k, q), p);
-    anatomy.atlas_um = subdiv::bilinear_point(corners_of(level, rest_positions_, q), uv);
-    anatomy.region_index = region;
-    if (region == facts_.cortex_region) anatomy.cortical_depth_um = cortical_depth(anatomy.atlas_um);
-    const std::uint64_t expression_key = mix64(expression_seed ^ mix64(site));
-    const double p_express = propensity(truth.gene, anatomy, expression_key);
-    KeyedDraws cell_rng(expression_key + 1);
-    const double normal = cell_rng.normal();
-    const ExpressionLevel lvl = expression_level(truth.gene, p_express, normal, cell_rng.uniform());
-    truth.cells.push_back({p, lvl, q});
-    const int level_index = static_cast<int>(lvl);
-    ++truth.quad_counts[q][3 - level_index];  // {high, medium, low, none}
-    if (lvl != ExpressionLevel::kNone) {
-      const double radius = cell_rng.uniform(kCellRadiusUm[0], kCellRadiusUm[1]) / ps;
-      const double peak = kLevelPeakOd[level_index] * cell_rng.uniform(0.88, 1.12) * truth.stain_strength;
-      stamps.push_back({p, radius, peak, Stamp::Shape::kCell});
+    if (removed(p)) continue;
+    const AnatomicalPoint anatomy = anatomy_of(p, q);
+    if (anatomy.layer != DenseLayer::kNone) continue;  // the layer's own sites replace it
+    add_cell(p, q, anatomy, mix64(expression_seed ^ mix64(site)), kOrdinaryCell, ordinary_fractions);
+  }
+  // Dense layers: a jittered grid of their own density over the quads that may hold them,
+  // each site claimed by the lowest-numbered quad containing it.
+  for (int l = 0; l < kDenseLayers; ++l) {
+    if (!facts_.layer_present[l]) continue;
+    const DenseLayer layer = static_cast<DenseLayer>(l);
+    const LayerLook& look = kLayerLooks[l];
+    const Fractions fractions = fractions_of(look.cell);
+    const double layer_spacing = std::sqrt(1e6 / look.density_per_mm2) / ps;
+    const int layer_columns = static_cast<int>((px_hi.x() - px_lo.x()) / layer_spacing) + 1;
+    const int layer_rows = static_cast<int>((px_hi.y() - px_lo.y()) / layer_spacing) + 1;
+    const std::uint64_t layer_seed = stream_seed(options.seed, kLayerCellStream) ^ mix64(static_cast<std::uint64_t>(l) + 1);
+    std::vector<std::uint8_t> claimed(static_cast<std::size_t>(layer_columns) * layer_rows, 0);
+    auto index_along = [&](double v, double origin, int count) {
+      return std::clamp(static_cast<int>(std::floor((v - origin) / layer_spacing)), 0, count - 1);
+    };
+    for (int q = 0; q < level.num_quads(); ++q) {
+      if (!quad_may_hold(corners_of(level, rest_positions_, q), quad_region_[q], layer)) continue;
+      const std::array<Vec2, 4> corners = corners_of(level, pixels_k, q);
+      const Vec2 qlo = corners[0].cwiseMin(corners[1]).cwiseMin(corners[2]).cwiseMin(corners[3]);
+      const Vec2 qhi = corners[0].cwiseMax(corners[1]).cwiseMax(corners[2]).cwiseMax(corners[3]);
+      for (int j = index_along(qlo.y(), px_lo.y(), layer_rows); j <= index_along(qhi.y(), px_lo.y(), layer_rows); ++j)
+        for (int i = index_along(qlo.x(), px_lo.x(), layer_columns); i <= index_along(qhi.x(), px_lo.x(), layer_columns);
+             ++i) {
+          const std::size_t site = static_cast<std::size_t>(j) * layer_columns + i;
+          if (claimed[site]) continue;
+          // Jittered within the middle half of its grid cell: packed, rarely on top of each other.
+          KeyedDraws draws(mix64(layer_seed ^ mix64(site)));
+          const Vec2 p = px_lo + layer_spacing * Vec2(i + 0.25 + 0.5 * draws.uniform(), j + 0.25 + 0.5 * draws.uniform());
+          if (!subdiv::quad_contains(corners, p)) continue;
+          claimed[site] = 1;
+          if (removed(p)) continue;
+          const AnatomicalPoint anatomy = anatomy_of(p, q);
+          if (anatomy.layer != layer) continue;
+          add_cell(p, q, anatomy, mix64(expression_seed ^ mix64(layer_seed ^ site)), look.cell, fractions);
+        }
     }
   }
   if (art.missing_piece || art.bad || art.tear) cv::threshold(phantom.mask, phantom.mask, kTissue - 1, kTissue, cv::THRESH_BINARY);
@@ -543,7 +710,10 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* ti
   }
   ComposeOptions compose_options;
   compose_options.texture_seed = stream_seed(options.seed, kTextureStream);
-  compose_options.stain_strength = truth.stain_strength;
+  compose_options.tissue_od = tissue_od;
+  compose_options.stain_colour = stain_colour(stain_hue);
+  compose_options.edge_fade = edge_fade;
+  compose_options.edge_width_px = edge_width_um / ps;
   compose_options.uneven_illumination = art.illumination;
   compose_options.illumination_seed = stream_seed(options.seed, kIlluminationStream);
   phantom.image = compose(phantom.labels, phantom.mask, look, stamps, compose_options);
@@ -557,6 +727,49 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* ti
   }
   if (times) times->drawing_s = seconds_since(clock);
   return phantom;
+}
+
+// ---------------------------------------------------------------------------------------
+// Crops
+
+Phantom crop_phantom(const Phantom& phantom, cv::Rect rect) {
+  const cv::Rect whole(0, 0, phantom.image.cols, phantom.image.rows);
+  if (rect.area() <= 0 || (rect & whole) != rect)
+    throw Error(fmt::format("crop {}x{} at ({}, {}) is not inside the {}x{} phantom", rect.width, rect.height, rect.x,
+                            rect.y, whole.width, whole.height));
+  Phantom out;
+  out.image = phantom.image(rect).clone();
+  out.labels = phantom.labels(rect).clone();
+  out.mask = phantom.mask(rect).clone();
+  out.truth = phantom.truth;
+  PhantomTruth& t = out.truth;
+  const Vec2 origin(rect.x, rect.y);
+  t.pixel_map.offset -= origin;
+  t.cells.clear();
+  t.quad_counts.assign(phantom.truth.quad_counts.size(), {0, 0, 0, 0});
+  for (const Cell& c : phantom.truth.cells) {
+    const Vec2 p = c.pixel - origin;
+    if (p.x() < 0 || p.y() < 0 || p.x() >= rect.width || p.y() >= rect.height) continue;
+    t.cells.push_back({p, c.level, c.quad});
+    ++t.quad_counts[c.quad][3 - static_cast<int>(c.level)];
+  }
+  t.tissue_area_um2 = cv::countNonZero(out.mask) * t.pixel_size_um * t.pixel_size_um;
+  return out;
+}
+
+cv::Rect region_crop_rect(const Phantom& phantom, const std::string& acronym, cv::Size size) {
+  const auto& names = phantom.truth.region_acronyms;
+  const auto it = std::find(names.begin(), names.end(), acronym);
+  if (it == names.end()) throw Error(fmt::format("no region '{}' in atlas '{}'", acronym, phantom.truth.atlas_name));
+  const cv::Mat region = phantom.labels == static_cast<std::uint16_t>(1 + (it - names.begin()));
+  const cv::Moments m = cv::moments(region, true);
+  if (m.m00 <= 0) throw Error(fmt::format("region '{}' is not in the phantom's image", acronym));
+  if (size.width > phantom.image.cols || size.height > phantom.image.rows || size.width <= 0 || size.height <= 0)
+    throw Error(fmt::format("a {}x{} crop does not fit the {}x{} phantom", size.width, size.height, phantom.image.cols,
+                            phantom.image.rows));
+  const int x = std::clamp(static_cast<int>(std::lround(m.m10 / m.m00 - 0.5 * size.width)), 0, phantom.image.cols - size.width);
+  const int y = std::clamp(static_cast<int>(std::lround(m.m01 / m.m00 - 0.5 * size.height)), 0, phantom.image.rows - size.height);
+  return {x, y, size.width, size.height};
 }
 
 // ---------------------------------------------------------------------------------------

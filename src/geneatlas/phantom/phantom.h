@@ -85,7 +85,10 @@ struct PhantomTruth {
   Positions m0_deformed_um;  // affine(warp(M0)): the true M0 of this image, atlas frame
   Gene gene;
   Artefacts artefacts;
-  double stain_strength = 1;  // slide-wide stain factor (tissue and cells alike)
+  // Slide-wide tissue tint: the unstained tissue's mean OD over 0.039, the median of the
+  // real images (measured 0.014-0.087). The cells' ODs do not follow it: their levels are
+  // absolute ODs above the tissue (docs/phantoms.md).
+  double stain_strength = 1;
   std::vector<Cell> cells;
   int count_level = 5;
   int raster_level = 3;  // mesh level the label image (and so the mask) is drawn from
@@ -130,6 +133,10 @@ class PhantomGenerator {
 
  private:
   double cortical_depth(const Vec2& atlas_um) const;
+  // The dense layer at an undeformed atlas position of region index `region`.
+  DenseLayer layer_at(const Vec2& atlas_um, int region) const;
+  // Whether the quad with these undeformed corners may hold part of `layer`.
+  bool quad_may_hold(const std::array<Vec2, 4>& rest_corners, int region, DenseLayer layer) const;
 
   atlas::Atlas atlas_;
   int count_level_;
@@ -142,11 +149,23 @@ class PhantomGenerator {
   std::vector<double> region_density_;  // cell density factor per region index
   std::vector<double> region_tone_;     // tissue stain factor per region index
   std::vector<double> region_grain_;    // fine texture strength per region index
+  int hippocampus_region_ = -1, cerebellum_region_ = -1;
+  // The dentate granule band: a C-shaped elliptic arc in HPF (atlas frame).
+  Vec2 dentate_centre_ = Vec2::Zero(), dentate_axes_ = Vec2::Ones();
   // Distance to the outer surface of the undeformed brain, on a coarse grid.
   cv::Mat depth_um_;
   Vec2 depth_origin_ = Vec2::Zero();
   double depth_cell_um_ = 10;
 };
+
+// The part `rect` (pixels) of a phantom, as a phantom of its own: image, labels and mask
+// cropped, the pixel map moved, the cells inside kept (shifted) and the per-quad counts
+// and tissue area recounted. A crop of a region is what a microscope's field shows: mostly
+// tissue, often no glass. Throws geneatlas::Error when `rect` is empty or not inside.
+Phantom crop_phantom(const Phantom& phantom, cv::Rect rect);
+// The rectangle of `size` centred on the pixels of the region named `acronym` (moved to
+// lie inside the image); throws geneatlas::Error naming an unknown region or one not drawn.
+cv::Rect region_crop_rect(const Phantom& phantom, const std::string& acronym, cv::Size size);
 
 // Truth as JSON (keys in docs/phantoms.md); `image_file` is recorded when given.
 nlohmann::json truth_to_json(const Phantom& phantom, const std::string& image_file = "");

@@ -1,4 +1,5 @@
 // `phantom` and `phantom library`: synthetic ISH section images with ground truth.
+#include <cstdio>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -49,7 +50,7 @@ void add_common_options(CLI::App* cmd, PhantomArguments& args) {
 void add_phantom_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("phantom", "Make a synthetic ISH section image with its ground truth");
   static PhantomArguments args;
-  static std::string out, truth, mask;
+  static std::string out, truth, mask, crop;
   add_common_options(cmd, args);
   cmd->add_option("--gene-seed", args.options.gene_seed, "Seed of the gene (its expression programmes)");
   cmd->add_option("--seed", args.options.seed, "Seed of the mouse, slide and artefacts");
@@ -60,6 +61,8 @@ void add_phantom_command(CLI::App& app) {
                   "none, all, random, or a comma list of illumination,dust,stains,bubbles,tear,missing")
       ->capture_default_str();
   cmd->add_flag("--bad", args.bad, "A deliberately bad image: heavy contamination, half the brain missing");
+  cmd->add_option("--crop", crop,
+                  "Only the field around a region, REGION:WIDTHxHEIGHT (e.g. HPF:700x470): mostly tissue, little or no glass");
 
   auto* library = cmd->add_subcommand("library", "Write a gene library: N phantom genes of one section and manifest.csv");
   static PhantomArguments library_args;
@@ -86,7 +89,15 @@ void add_phantom_command(CLI::App& app) {
     args.options.artefacts = phantom::Artefacts::parse(args.artefacts, args.options.seed);
     args.options.artefacts.bad = args.options.artefacts.bad || args.bad;
     const phantom::PhantomGenerator generator(section_atlas(args));
-    const phantom::Phantom result = generator.generate(args.options);
+    phantom::Phantom result = generator.generate(args.options);
+    if (!crop.empty()) {
+      const auto colon = crop.rfind(':');
+      int w = 0, h = 0;
+      char x = 0;
+      if (colon == std::string::npos || std::sscanf(crop.c_str() + colon + 1, "%d%c%d", &w, &x, &h) != 3 || x != 'x')
+        throw CLI::ValidationError("--crop", fmt::format("'{}' is not REGION:WIDTHxHEIGHT", crop));
+      result = phantom::crop_phantom(result, phantom::region_crop_rect(result, crop.substr(0, colon), cv::Size(w, h)));
+    }
     phantom::write_phantom(result, out, truth, mask.empty() ? std::nullopt : std::optional<std::filesystem::path>(mask));
     std::cerr << "wrote " << out << " (" << result.image.cols << " x " << result.image.rows << " px, "
               << result.truth.cells.size() << " cells) and " << truth << '\n';

@@ -15,3 +15,9 @@ target_link_libraries(geneatlas_image_phantom_score PUBLIC geneatlas_image_synth
 target_include_directories(geneatlas_image_phantom_score PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 geneatlas_add_test(image_phantom_test SOURCES phantom_test.cpp
   DEPS geneatlas_image_phantom_score geneatlas_phantom_fixture)
+
+# Scores against Allen's expression masks of real ISH crops, shared with bench/image.
+add_library(geneatlas_image_real_score STATIC real_score.cpp)
+target_link_libraries(geneatlas_image_real_score PUBLIC geneatlas::image)
+target_include_directories(geneatlas_image_real_score PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+geneatlas_add_test(image_real_test SOURCES real_test.cpp DEPS geneatlas_image_real_score geneatlas_image_synthetic)

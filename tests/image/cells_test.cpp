@@ -90,27 +90,133 @@ std::vector<Vec2> grid_in_tissue(const test::SyntheticSection& section, int step
   return points;
 }
 
-TEST(Cells, OnlyBluePurpleSpecksAreCells) {
+TEST(Cells, SpecksOfAnotherColourThanTheStainAreNotCells) {
   auto spec = test::typical_section(700, 450, 9);
   spec.expressing_per_mm2 = 0;
   const auto section = test::draw_section(spec);
-  const std::vector<Vec2> specks = grid_in_tissue(section, 20, 10);
-  const auto detected = [&](const cv::Vec3d& absorption) {
+  // Stain-coloured specks on a grid teach the image its stain; sparser specks of another
+  // colour sit between them.
+  const std::vector<Vec2> stained = grid_in_tissue(section, 20, 10);
+  std::vector<Vec2> others;
+  for (const Vec2& p : grid_in_tissue(section, 40, 20)) others.push_back(p);  // 14 px from any
+  const auto found = [&](const cv::Vec3d& absorption) {
     cv::Mat image = section.image.clone();
-    for (const Vec2& p : specks) stamp(image, p, 1.7, 0.4, absorption);
-    std::vector<test::TrueCell> truth;
-    for (const Vec2& p : specks) truth.push_back({p, CellLevel::high, 0.4});
-    return test::score_cells(analyze_image(image).cells.cells, truth, kMatchPx).matched;
+    for (const Vec2& p : stained) stamp(image, p, 1.7, 0.45, spec.cell_absorption);
+    for (const Vec2& p : others) stamp(image, p, 1.7, 0.45, absorption);
+    const auto cells = analyze_image(image).cells.cells;
+    std::vector<test::TrueCell> a, b;
+    for (const Vec2& p : stained) a.push_back({p, CellLevel::medium, 0.45});
+    for (const Vec2& p : others) b.push_back({p, CellLevel::medium, 0.45});
+    return std::pair{test::score_cells(cells, a, kMatchPx).matched,
+                     test::score_cells(cells, b, kMatchPx).matched};
   };
-  const int stain = detected(spec.cell_absorption);  // blue-purple: absorbs red most
-  const int brown = detected({1.4, 1.0, 0.6});       // dust: absorbs blue most
-  const int grey = detected({1.0, 1.0, 1.0});        // debris
-  std::printf("%zu specks found as cells: stain-coloured %d, brown %d, grey %d\n", specks.size(),
-              stain, brown, grey);
-  ASSERT_GT(specks.size(), 200u);
-  EXPECT_GE(stain, 0.95 * specks.size());
-  EXPECT_LE(brown, 0.02 * specks.size());
-  EXPECT_LE(grey, 0.02 * specks.size());
+  const auto [stain_with_brown, brown] = found({1.4, 1.0, 0.6});  // dust: absorbs blue most
+  const auto [stain_with_grey, grey] = found({1.0, 1.0, 1.0});    // debris
+  std::printf("%zu stain specks found %d / %d; %zu others found: brown %d, grey %d\n",
+              stained.size(), stain_with_brown, stain_with_grey, others.size(), brown, grey);
+  ASSERT_GT(others.size(), 40u);
+  EXPECT_GE(stain_with_brown, 0.95 * stained.size());
+  EXPECT_GE(stain_with_grey, 0.95 * stained.size());
+  EXPECT_LE(brown, 0.05 * others.size());
+  EXPECT_LE(grey, 0.05 * others.size());
+}
+
+TEST(Cells, StainColourIsLearntSoDabAndGreyImagesCount) {
+  auto dab = test::typical_section(700, 450, 11);
+  dab.cell_absorption = {1.4, 1.0, 0.6};  // brown: absorbs blue most
+  expect_cells_match(test::draw_section(dab), "DAB-brown cells");
+  // A grey image weighs the channels by luminance, not equally: the cells' OD reads up to
+  // 13% above its colour mean, so levels near a threshold move; detection does not.
+  auto grey = test::typical_section(700, 450, 12);
+  grey.grey = true;
+  const auto section = test::draw_section(grey);
+  const auto s = test::score_cells(analyze_image(section.image).cells.cells, section.cells, kMatchPx);
+  std::printf("grey image: F1 %.4f, level accuracy %.4f\n", s.f1(), s.level_accuracy());
+  EXPECT_GE(s.f1(), 0.9);
+  EXPECT_GE(s.level_accuracy(), 0.8);
+}
+
+// The band between two ellipses around the section's centre: a granule layer.
+double band_radius(const cv::Mat& image, const Vec2& p) {
+  return std::hypot((p.x() - 0.45 * image.cols) / 1.6, p.y() - 0.55 * image.rows);
+}
+constexpr double kBandInner = 60, kBandOuter = 68;
+
+// Cells of radius 1.5 px packed closer than their diameter (2.6 px apart, hexagonal) in the
+// band, as in a granule layer where the peaks of touching cells merge. Returns the centres.
+std::vector<Vec2> stamp_dense_band(cv::Mat& image, const test::SyntheticSection& section,
+                                   double od, const cv::Vec3d& absorption) {
+  constexpr double kSpacing = 2.6;
+  std::vector<Vec2> centres;
+  int row = 0;
+  for (double y = 0; y < image.rows; y += kSpacing * 0.866, ++row)
+    for (double x = row % 2 ? kSpacing / 2 : 0; x < image.cols; x += kSpacing) {
+      const Vec2 p(x, y);
+      const double r = band_radius(image, p);
+      if (r < kBandInner || r > kBandOuter ||
+          !section.tissue_mask.at<std::uint8_t>(static_cast<int>(y), static_cast<int>(x)))
+        continue;
+      stamp(image, p, 1.5, od, absorption);
+      centres.push_back(p);
+    }
+  return centres;
+}
+
+TEST(Cells, DenseLayerIsCountedFromItsIntegratedSignalButItsTintIsNot) {
+  auto spec = test::typical_section(700, 450, 13);
+  spec.expressing_per_mm2 = 0;
+  const auto section = test::draw_section(spec);
+  // Isolated cells like the layer's, away from it, to learn one cell's signal from.
+  cv::Mat base = section.image.clone();
+  for (const Vec2& p : grid_in_tissue(section, 24, 10))
+    if (std::abs(band_radius(base, p) - 0.5 * (kBandInner + kBandOuter)) > 20)
+      stamp(base, p, 1.5, 0.6, spec.cell_absorption);
+  const ImageAnalysis plain = analyze_image(base);
+
+  cv::Mat tinted = base.clone();
+  const auto band = stamp_dense_band(tinted, section, 0.12, spec.tissue_absorption);
+  const ImageAnalysis with_tint = analyze_image(tinted);
+  cv::Mat stained = base.clone();
+  stamp_dense_band(stained, section, 0.6, spec.cell_absorption);
+  const ImageAnalysis with_stain = analyze_image(stained);
+
+  const auto extra = [&](const ImageAnalysis& a) {
+    return static_cast<long>(a.cells.cells.size()) - static_cast<long>(plain.cells.cells.size());
+  };
+  std::printf("band of %zu packed cells: tinted adds %ld cells, stained adds %ld (%d estimated)\n",
+              band.size(), extra(with_tint), extra(with_stain), with_stain.cells.estimated_cells);
+  ASSERT_GT(band.size(), 500u);
+  EXPECT_LE(std::abs(extra(with_tint)), 0.02 * band.size());
+  EXPECT_NEAR(extra(with_stain), static_cast<double>(band.size()), 0.2 * band.size());
+  EXPECT_GT(with_stain.cells.estimated_cells, 0.2 * band.size());
+  for (const Cell& c : with_stain.cells.cells)
+    if (c.estimated) {
+      EXPECT_GE(band_radius(stained, c.position), kBandInner - 4) << "estimated inside the band";
+      EXPECT_LE(band_radius(stained, c.position), kBandOuter + 4) << "estimated inside the band";
+    }
+}
+
+TEST(Cells, EdgeShadingAndOpaqueInkAreNotCells) {
+  auto spec = test::typical_section(700, 450, 14);
+  spec.expressing_per_mm2 = 300;
+  const auto section = test::draw_section(spec);
+  const ImageAnalysis plain = analyze_image(section.image);
+  cv::Mat image = section.image.clone();
+  // A dark rim 2 px wide just inside every edge of the tissue (outline and ventricle).
+  cv::Mat inner, rim;
+  cv::erode(section.tissue_mask, inner, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  rim = section.tissue_mask & ~inner;
+  image.setTo(cv::Scalar(150, 140, 150), rim);
+  // Black ink blots on the tissue.
+  const auto blots = grid_in_tissue(section, 90, 30);
+  for (const Vec2& p : blots) stamp(image, p, 5, 2.2, {1, 1, 1});
+  const ImageAnalysis shaded = analyze_image(image);
+  const long extra =
+      static_cast<long>(shaded.cells.cells.size()) - static_cast<long>(plain.cells.cells.size());
+  std::printf("rim of %d px and %zu ink blots add %ld cells\n", cv::countNonZero(rim), blots.size(),
+              extra);
+  ASSERT_GT(blots.size(), 5u);
+  EXPECT_LE(extra, 5);
 }
 
 TEST(Cells, FaintCellPressedAgainstADarkOneIsFound) {
@@ -120,10 +226,10 @@ TEST(Cells, FaintCellPressedAgainstADarkOneIsFound) {
   cv::Mat image = section.image.clone();
   std::vector<test::TrueCell> faint;
   for (const Vec2& p : grid_in_tissue(section, 16, 10)) {
-    stamp(image, p, 1.7, 0.8, spec.cell_absorption);  // high
+    stamp(image, p, 1.7, 1.1, spec.cell_absorption);  // high
     const Vec2 beside = p + Vec2(3.4, 0.8);           // touching: 3.5 px apart, 3.4 px wide
-    stamp(image, beside, 1.7, 0.18, spec.cell_absorption);  // low
-    faint.push_back({beside, CellLevel::low, 0.18});
+    stamp(image, beside, 1.7, 0.33, spec.cell_absorption);  // low
+    faint.push_back({beside, CellLevel::low, 0.33});
   }
   const auto found = test::score_cells(analyze_image(image).cells.cells, faint, kMatchPx);
   AnalysisOptions plain;  // peaks of the smoothed OD alone

@@ -33,15 +33,16 @@ TEST(Report, WritesOverlaysCellListAndSummary) {
   std::ifstream csv(dir / "cells.csv");
   std::string line;
   ASSERT_TRUE(std::getline(csv, line));
-  EXPECT_EQ(line, "x,y,level");
+  EXPECT_EQ(line, "x,y,level,estimated");
   std::size_t rows = 0;
   while (std::getline(csv, line)) {
-    const auto comma = line.rfind(',');
-    const std::string level = line.substr(comma + 1);
+    const auto last = line.rfind(','), before = line.rfind(',', last - 1);
+    const std::string level = line.substr(before + 1, last - before - 1);
     EXPECT_TRUE(level == "high" || level == "medium" || level == "low") << line;
     const Cell& cell = a.cells.cells[rows++];
     EXPECT_NEAR(std::stod(line.substr(0, line.find(','))), cell.position.x(), 0.01);
     EXPECT_EQ(level, to_string(cell.level));
+    EXPECT_EQ(line.substr(last + 1), cell.estimated ? "1" : "0");
   }
   EXPECT_EQ(rows, a.cells.cells.size());
 

@@ -46,6 +46,20 @@ TEST(Segmentation, TypicalSectionMatchesTruth) {
       << "the ventricle is a hole in the tissue, not in the outline";
 }
 
+TEST(Segmentation, CropInsideTheSectionIsAllTissue) {
+  const auto section = draw_section(typical_section());
+  // A field of view inside the brain, away from the ventricle: no glass in it.
+  const cv::Rect field(300, 330, 400, 140);  // 0.61 mm²
+  ASSERT_EQ(cv::countNonZero(section.tissue_mask(field)), field.area());
+  const Segmentation s = analyze_image(section.image(field).clone()).segmentation;
+  const double share = cv::countNonZero(s.tissue) / static_cast<double>(field.area());
+  std::printf("crop without glass: glass visible %d, tissue %.3f of the frame; %s\n",
+              s.glass_visible, share, issues(s).c_str());
+  EXPECT_FALSE(s.glass_visible);
+  EXPECT_FALSE(s.quality.has(QualityFlag::no_tissue));
+  EXPECT_GE(share, 0.98);
+}
+
 TEST(Segmentation, AreasAreInSquareMicrometresOfTheGivenPixelSize) {
   const auto section = draw_section(typical_section(700, 450, 12));
   AnalysisOptions fine, coarse;

@@ -179,14 +179,20 @@ SyntheticSection draw_section(const SectionSpec& spec) {
                             : pick < spec.level_mix[0] + spec.level_mix[1] ? CellLevel::medium
                                                                            : CellLevel::high;
     const double t = unit(rng);
-    const double od = level == CellLevel::low      ? 0.08 + 0.05 * t
-                      : level == CellLevel::medium ? 0.32 + 0.08 * t
-                                                   : 0.6 + 0.3 * t;
+    // The peak OD a measurement at the cell's scale sees (inside the level's band of
+    // CellOptions: 0.25 / 0.33 / 0.42); the disc is drawn darker by the share of it that
+    // the optics' blur and a 2 µm smoothing take from a disc of this diameter.
+    const double peak = level == CellLevel::low      ? 0.27 + 0.04 * t
+                        : level == CellLevel::medium ? 0.35 + 0.04 * t
+                                                     : 0.46 + 0.24 * t;
     const double diameter = 3.0 + unit(rng) * (kMaxDiameter - 3.0);
+    const double smoothing_px = 2.0 / spec.pixel_size_um;
+    const double spread2 = spec.blur_px * spec.blur_px + smoothing_px * smoothing_px;
+    const double od = peak / (1 - std::exp(-0.25 * diameter * diameter / (2 * spread2)));
     add_disc(cell_od, p, 0.5 * diameter, od);
     buckets[static_cast<std::size_t>(gy) * grid_cols + gx].push_back(
         static_cast<int>(out.cells.size()));
-    out.cells.push_back({p, level, od});
+    out.cells.push_back({p, level, peak});
   }
   if (spec.blur_px > 0) {
     cv::GaussianBlur(tissue_od, tissue_od, cv::Size(0, 0), spec.blur_px);

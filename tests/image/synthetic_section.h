@@ -29,7 +29,7 @@ struct Ellipse {
 struct TrueCell {
   Vec2 position;  // pixels
   CellLevel level;
-  double od;  // central OD of the cell above the tissue
+  double od;  // peak OD of the cell above the tissue, as seen at the cell's scale
 };
 
 struct SectionSpec {

@@ -40,7 +40,7 @@ ImageAnalysis analyze_image(const cv::Mat& image, const AnalysisOptions& options
   a.boundary = outer_boundary(a.segmentation, options.pixel_size_um, options.boundary);
   a.times.boundary = clock.lap();
   a.cells =
-      detect_cells(a.flat.od, a.segmentation.mask, options.pixel_size_um, options.cells, image);
+      detect_cells(a.flat.od, a.segmentation.tissue, options.pixel_size_um, options.cells, image);
   for (const Cell& cell : a.cells.cells) ++a.counts[static_cast<int>(cell.level)];
   a.counts[0] = std::lround(estimate_none_cells(a.segmentation.tissue_area_um2,
                                                 static_cast<int>(a.cells.cells.size()),

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <optional>
+#include <tuple>
 
 #include "geneatlas/core/error.h"
 #include "geneatlas/image/optical_density.h"
@@ -26,49 +27,51 @@ const char* to_string(CellLevel level) {
 
 namespace {
 
-// Unstained tissue OD on a grid of blocks, bilinearly interpolated between block centres.
+// Unstained tissue OD: a quantile of the tissue's smoothed OD in a square window around
+// each node of a coarse grid, bilinear between the nodes. Nodes whose window holds too
+// little tissue take the median of the others.
 class ReferenceField {
  public:
-  ReferenceField(const cv::Mat& smoothed, const cv::Mat& tissue, int block_px,
+  ReferenceField(const cv::Mat& smoothed, const cv::Mat& tissue, double pixel_size_um,
                  const CellOptions& options)
-      : block_(block_px),
-        cols_((smoothed.cols + block_px - 1) / block_px),
-        rows_((smoothed.rows + block_px - 1) / block_px),
+      : step_(std::max(2, static_cast<int>(std::lround(options.reference_step_um / pixel_size_um)))),
+        cols_(smoothed.cols / step_ + 1),
+        rows_(smoothed.rows / step_ + 1),
         values_(static_cast<std::size_t>(cols_) * rows_, 0.0f) {
+    const int half = std::max(step_, static_cast<int>(std::lround(
+                                         0.5 * options.reference_window_um / pixel_size_um)));
+    // About 24 x 24 samples per window whatever the pixel size.
+    const int stride = std::max(1, (2 * half + 1) / 24);
     std::vector<char> valid(values_.size(), 0);
-    std::vector<float> samples, block_values;
-    for (int by = 0; by < rows_; ++by)
-      for (int bx = 0; bx < cols_; ++bx) {
+    std::vector<float> samples, node_values;
+    for (int gy = 0; gy < rows_; ++gy)
+      for (int gx = 0; gx < cols_; ++gx) {
         samples.clear();
         int visited = 0;
-        const int y_end = std::min(smoothed.rows, (by + 1) * block_px),
-                  x_end = std::min(smoothed.cols, (bx + 1) * block_px);
-        for (int y = by * block_px; y < y_end; y += 2) {
+        const int cx = gx * step_, cy = gy * step_;
+        for (int y = std::max(0, cy - half); y <= std::min(smoothed.rows - 1, cy + half);
+             y += stride) {
           const float* s = smoothed.ptr<float>(y);
           const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
-          for (int x = bx * block_px; x < x_end; x += 2, ++visited)
+          for (int x = std::max(0, cx - half); x <= std::min(smoothed.cols - 1, cx + half);
+               x += stride, ++visited)
             if (t[x]) samples.push_back(s[x]);
         }
-        if (samples.empty() || samples.size() * 4 < static_cast<std::size_t>(visited)) continue;
-        const std::size_t i = static_cast<std::size_t>(by) * cols_ + bx;
+        if (samples.size() * 10 < static_cast<std::size_t>(visited) || samples.size() < 8) continue;
+        const std::size_t i = static_cast<std::size_t>(gy) * cols_ + gx;
         values_[i] = static_cast<float>(quantile(samples, options.reference_quantile));
         valid[i] = 1;
-        block_values.push_back(values_[i]);
+        node_values.push_back(values_[i]);
       }
-    global_ = quantile(block_values, 0.5);
-    const auto lo = static_cast<float>(global_ - options.reference_max_deviation_od);
-    const auto hi = static_cast<float>(global_ + options.reference_max_deviation_od);
+    global_ = quantile(node_values, 0.5);
     for (std::size_t i = 0; i < values_.size(); ++i)
-      values_[i] = valid[i] ? std::clamp(values_[i], lo, hi) : static_cast<float>(global_);
+      if (!valid[i]) values_[i] = static_cast<float>(global_);
   }
 
   double global() const { return global_; }
-  float nearest(int x, int y) const {
-    return values_[static_cast<std::size_t>(y / block_) * cols_ + x / block_];
-  }
   double at(double x, double y) const {
-    const double u = std::clamp(x / block_ - 0.5, 0.0, cols_ - 1.0),
-                 v = std::clamp(y / block_ - 0.5, 0.0, rows_ - 1.0);
+    const double u = std::clamp(x / step_, 0.0, cols_ - 1.0),
+                 v = std::clamp(y / step_, 0.0, rows_ - 1.0);
     const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
     const int u1 = std::min(u0 + 1, cols_ - 1), v1 = std::min(v0 + 1, rows_ - 1);
     const double fu = u - u0, fv = v - v0;
@@ -78,9 +81,18 @@ class ReferenceField {
     return (1 - fv) * ((1 - fu) * value(u0, v0) + fu * value(u1, v0)) +
            fv * ((1 - fu) * value(u0, v1) + fu * value(u1, v1));
   }
+  // The whole field at full resolution (CV_32F, `size`).
+  cv::Mat image(cv::Size size) const {
+    cv::Mat grid(rows_, cols_, CV_32F, const_cast<float*>(values_.data()));
+    cv::Mat full;
+    // Node k sits at pixel k * step: an affine warp of the grid puts each node there.
+    const cv::Mat scale = (cv::Mat_<double>(2, 3) << step_, 0, 0, 0, step_, 0);
+    cv::warpAffine(grid, full, scale, size, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    return full;
+  }
 
  private:
-  int block_, cols_, rows_;
+  int step_, cols_, rows_;
   std::vector<float> values_;
   double global_ = 0;
 };
@@ -116,6 +128,143 @@ CellLevel level_of(double signal, const CellOptions& options) {
   return CellLevel::low;
 }
 
+double degrees_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const double norms = a.norm() * b.norm();
+  if (norms <= 0) return 180;
+  return std::acos(std::clamp(a.dot(b) / norms, -1.0, 1.0)) * 180 / M_PI;
+}
+
+struct Candidate {
+  Vec2 position;
+  int x, y;
+  double signal;
+  Eigen::Vector3d colour = Eigen::Vector3d::Zero();  // OD added to the unstained tissue, B G R
+};
+
+// The stain's colour: the component-wise median of the unit colours of the strongest
+// candidates (the high ones, or the strongest fifth when fewer), and the colour test's
+// limit on this image. Zero when there are too few.
+std::pair<Eigen::Vector3d, double> learn_stain(const std::vector<Candidate>& candidates,
+                                               const CellOptions& options) {
+  std::vector<const Candidate*> strong;
+  for (const Candidate& c : candidates)
+    if (c.signal >= options.high_od && c.colour.norm() > 0) strong.push_back(&c);
+  if (static_cast<int>(strong.size()) < options.min_cells_for_colour) {
+    strong.clear();
+    for (const Candidate& c : candidates)
+      if (c.colour.norm() > 0) strong.push_back(&c);
+    std::sort(strong.begin(), strong.end(),
+              [](const Candidate* a, const Candidate* b) { return a->signal > b->signal; });
+    strong.resize(std::min(strong.size(), std::max<std::size_t>(options.min_cells_for_colour,
+                                                                strong.size() / 5)));
+  }
+  if (static_cast<int>(strong.size()) < options.min_cells_for_colour) return {{0, 0, 0}, 0};
+  Eigen::Vector3d stain;
+  std::vector<float> channel(strong.size());
+  for (int c = 0; c < 3; ++c) {
+    for (std::size_t i = 0; i < strong.size(); ++i)
+      channel[i] = static_cast<float>(strong[i]->colour[c] / strong[i]->colour.norm());
+    stain[c] = quantile(channel, 0.5);
+  }
+  if (stain.norm() <= 0) return {{0, 0, 0}, 0};
+  stain.normalize();
+  std::vector<float> deviations;
+  for (const Candidate* c : strong)
+    deviations.push_back(static_cast<float>(degrees_between(c->colour, stain)));
+  return {stain, std::max(options.stain_angle_deg, 2.5 * quantile(deviations, 0.5))};
+}
+
+// Pixels within `distance_px` of non-tissue (outline, holes, tears), CV_8U 255.
+cv::Mat edge_band(const cv::Mat& tissue, double distance_px) {
+  // The image border is not an edge of the tissue: it is replicated outward first.
+  const cv::Mat inside = tissue != 0;
+  cv::Mat framed, distance;
+  cv::copyMakeBorder(inside, framed, 1, 1, 1, 1, cv::BORDER_REPLICATE);
+  cv::distanceTransform(framed, distance, cv::DIST_L2, 3);
+  return (distance(cv::Rect(1, 1, tissue.cols, tissue.rows)) <= distance_px) & inside;
+}
+
+// Adds estimated cells to the dense areas: connected areas of signal >= low_od of at least
+// dense_min_cells cell areas. Each holds round(integrated signal / one isolated cell's)
+// cells, at most one per cell area; the detected peaks inside count toward it and the rest
+// are placed on its pixels in order of signal, spread over the whole range. They take the
+// level of the median signal of the area's detected peaks (the cells' centres: its pixels
+// include the gaps between them).
+void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double diameter_px,
+                          const std::vector<Vec2>& off_colour, const CellOptions& options,
+                          CellDetection& detection) {
+  cv::Mat above = (signal >= options.low_od) & allowed, labels, stats, centroids;
+  const int count = cv::connectedComponentsWithStats(above, labels, stats, centroids, 8, CV_32S);
+  if (count <= 1) return;
+  const double cell_area_px = std::max(1.0, M_PI * 0.25 * diameter_px * diameter_px);
+  const auto label_at = [&](const Vec2& p) {
+    return labels.at<int>(std::clamp(static_cast<int>(std::lround(p.y())), 0, labels.rows - 1),
+                          std::clamp(static_cast<int>(std::lround(p.x())), 0, labels.cols - 1));
+  };
+  std::vector<int> peaks(count, 0), rejected(count, 0);
+  for (const Cell& c : detection.cells) ++peaks[label_at(c.position)];
+  for (const Vec2& p : off_colour) ++rejected[label_at(p)];
+  // One cell's integrated signal: over a disc of one diameter's radius around each peak
+  // that is alone in its area, so that its flanks below low_od count as in a dense area.
+  const int reach = std::max(1, static_cast<int>(std::lround(diameter_px)));
+  std::vector<float> singles;
+  for (const Cell& c : detection.cells) {
+    const int cx = std::clamp(static_cast<int>(std::lround(c.position.x())), 0, signal.cols - 1),
+              cy = std::clamp(static_cast<int>(std::lround(c.position.y())), 0, signal.rows - 1);
+    if (peaks[labels.at<int>(cy, cx)] != 1) continue;
+    double sum = 0;
+    for (int y = std::max(0, cy - reach); y <= std::min(signal.rows - 1, cy + reach); ++y)
+      for (int x = std::max(0, cx - reach); x <= std::min(signal.cols - 1, cx + reach); ++x)
+        if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= reach * reach)
+          sum += std::max(0.0f, signal.at<float>(y, x));
+    singles.push_back(static_cast<float>(sum));
+  }
+  if (singles.size() < 5) return;  // nothing to learn one cell's signal from
+  const double unit = std::max(quantile(singles, 0.5), options.low_od * cell_area_px);
+  detection.cell_integrated_od = unit;
+  const cv::Mat disc =
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * (reach / 2) + 1, 2 * (reach / 2) + 1});
+  for (int label = 1; label < count; ++label) {
+    const int area = stats.at<int>(label, cv::CC_STAT_AREA);
+    if (area < options.dense_min_cells * cell_area_px || peaks[label] < 2 ||
+        rejected[label] > peaks[label])
+      continue;
+    const cv::Rect box(stats.at<int>(label, cv::CC_STAT_LEFT), stats.at<int>(label, cv::CC_STAT_TOP),
+                       stats.at<int>(label, cv::CC_STAT_WIDTH),
+                       stats.at<int>(label, cv::CC_STAT_HEIGHT));
+    const cv::Rect grown = (box + cv::Size(2 * reach, 2 * reach) - cv::Point(reach, reach)) &
+                           cv::Rect(0, 0, signal.cols, signal.rows);
+    cv::Mat member = labels(grown) == label, flank;
+    cv::dilate(member, flank, disc);
+    double integrated = 0;
+    std::vector<std::pair<float, cv::Point>> pixels;
+    for (int y = 0; y < grown.height; ++y)
+      for (int x = 0; x < grown.width; ++x) {
+        const float s = signal.at<float>(grown.y + y, grown.x + x);
+        if (flank.at<std::uint8_t>(y, x)) integrated += std::max(0.0f, s);
+        if (member.at<std::uint8_t>(y, x)) pixels.push_back({s, {grown.x + x, grown.y + y}});
+      }
+    if (detection.dense_areas.empty()) detection.dense_areas = cv::Mat::zeros(signal.size(), CV_8U);
+    detection.dense_areas(grown).setTo(255, member);
+    std::vector<float> peak_signals;
+    for (const Cell& c : detection.cells)
+      if (!c.estimated && label_at(c.position) == label) peak_signals.push_back(c.signal_od);
+    const double level_signal = quantile(peak_signals, 0.5);
+    const long cells = std::min(std::lround(integrated / unit),
+                                static_cast<long>(area / cell_area_px));
+    const long missing = cells - peaks[label];
+    if (missing <= 0) continue;
+    std::sort(pixels.begin(), pixels.end(),
+              [](const auto& a, const auto& b) { return a.first > b.first; });
+    for (long k = 0; k < missing; ++k) {
+      const auto& [s, p] = pixels[static_cast<std::size_t>(
+          (k + 0.5) * static_cast<double>(pixels.size()) / static_cast<double>(missing))];
+      detection.cells.push_back({Vec2(p.x, p.y), level_of(level_signal, options), s, true});
+    }
+    detection.estimated_cells += static_cast<int>(missing);
+  }
+}
+
 }  // namespace
 
 CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double pixel_size_um,
@@ -131,37 +280,44 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
   const double sigma = std::max(0.5, 0.2 * diameter_px);
   cv::Mat smoothed;
   cv::GaussianBlur(flat_od, smoothed, cv::Size(0, 0), sigma, sigma, cv::BORDER_REPLICATE);
-  const int block_px =
-      std::max(8, static_cast<int>(std::lround(options.reference_block_um / pixel_size_um)));
-  const ReferenceField reference(smoothed, tissue, block_px, options);
+  // Opaque material (ink, black debris) and its surroundings are never stain.
+  cv::Mat allowed = (tissue != 0) & (smoothed <= options.max_stain_od);
+  cv::erode(allowed, allowed,
+            cv::getStructuringElement(cv::MORPH_ELLIPSE,
+                                      {2 * static_cast<int>(std::ceil(diameter_px)) + 1,
+                                       2 * static_cast<int>(std::ceil(diameter_px)) + 1}));
+  allowed |= (tissue != 0) & (smoothed <= 0.5 * options.max_stain_od);
+  const ReferenceField reference(smoothed, tissue, pixel_size_um, options);
   detection.reference_od = reference.global();
+  const cv::Mat edges = edge_band(tissue, options.edge_band_um / pixel_size_um);
 
   // Peaks are sought on the smoothed OD minus part of its surround (a difference of
   // Gaussians): the flank of a darker neighbour is a slope there, not a plateau, so a
   // fainter cell pressed against it keeps a peak of its own. The surround is blurred in
-  // strips of rows into one small reused buffer: a second full-size buffer cost more in
-  // page faults than the blur itself.
+  // strips of rows into one small reused buffer.
   const double surround_sigma = options.surround_sigma_diameters * diameter_px;
   const auto surround_weight = static_cast<float>(options.surround_weight);
   const int r = std::max(1, static_cast<int>(std::lround(0.3 * diameter_px)));
-  // Colour of the unstained tissue: blue minus red OD, median over tissue pixels well
-  // below the cell threshold.
   std::optional<ChannelOd> colour;
-  double tissue_blue_minus_red = 0;
+  Eigen::Vector3d unstained = Eigen::Vector3d::Zero();  // OD of unstained tissue, B G R
   if (!image.empty() && image.channels() == 3) {
     GENEATLAS_ASSERT(image.size() == flat_od.size(), "image and OD sizes differ");
     colour.emplace(image);
-    std::vector<float> samples;
+    std::array<std::vector<float>, 3> samples;
     const int stride = std::max(1, static_cast<int>(std::sqrt(flat_od.total() / 100000.0)));
     for (int y = 0; y < smoothed.rows; y += stride)
       for (int x = 0; x < smoothed.cols; x += stride)
         if (tissue.at<std::uint8_t>(y, x) &&
-            smoothed.at<float>(y, x) - reference.nearest(x, y) < 0.5 * options.low_od)
-          samples.push_back(static_cast<float>(colour->blue_minus_red(x, y)));
-    tissue_blue_minus_red = quantile(samples, 0.5);
+            smoothed.at<float>(y, x) - reference.at(x, y) < 0.5 * options.low_od) {
+          const Eigen::Vector3d od = colour->mean_od(x, y);
+          for (int c = 0; c < 3; ++c) samples[c].push_back(static_cast<float>(od[c]));
+        }
+    for (int c = 0; c < 3; ++c) unstained[c] = quantile(samples[c], 0.5);
   }
-  // A loose pre-test against the nearest block keeps the exact (interpolated) test rare.
-  const auto loose = static_cast<float>(0.8 * options.low_od);
+  const cv::Mat reference_image = reference.image(flat_od.size());
+  const cv::Mat signal = smoothed - reference_image;
+  const float edge_threshold = static_cast<float>(2 * options.low_od);
+  std::vector<Candidate> candidates;
   constexpr int kStripRows = 64;
   cv::Mat strip;
   for (int y0 = r; y0 < smoothed.rows - r; y0 += kStripRows) {
@@ -175,24 +331,40 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
     const cv::Mat& surround = surround_weight > 0 ? strip : rows;
     for (int y = y0; y < y1; ++y) {
       const float* s = smoothed.ptr<float>(y);
-      const std::uint8_t* t = tissue.ptr<std::uint8_t>(y);
+      const float* signal_row = signal.ptr<float>(y);
+      const std::uint8_t* ok = allowed.ptr<std::uint8_t>(y);
+      const std::uint8_t* edge = edges.ptr<std::uint8_t>(y);
       for (int x = r; x < smoothed.cols - r; ++x) {
-        if (!t[x] || s[x] - reference.nearest(x, y) < loose ||
+        if (!ok[x] || signal_row[x] < 0.9 * options.low_od ||
+            (edge[x] && signal_row[x] < edge_threshold) ||
             !is_peak(smoothed, surround, y0 - r, surround_weight, x, y, r))
           continue;
         const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
         const double py =
             y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
-        const double signal = s[x] - reference.at(px, py);
-        if (signal < options.low_od) continue;
-        if (colour && colour->blue_minus_red(x, y, r) - tissue_blue_minus_red >
-                          -options.min_red_excess * signal)
-          continue;
-        detection.cells.push_back(
-            {Vec2(px, py), level_of(signal, options), static_cast<float>(signal)});
+        const double value = s[x] - reference.at(px, py);
+        if (value < options.low_od) continue;
+        Candidate c{Vec2(px, py), x, y, value};
+        if (colour) c.colour = colour->mean_od(x, y, r) - unstained;
+        candidates.push_back(c);
       }
     }
   }
+  if (colour) {
+    std::tie(detection.stain, detection.stain_angle_limit_deg) = learn_stain(candidates, options);
+  }
+  std::vector<Vec2> off_colour;
+  for (const Candidate& c : candidates) {
+    if (detection.stain.norm() > 0 &&
+        degrees_between(c.colour, detection.stain) > detection.stain_angle_limit_deg) {
+      off_colour.push_back(c.position);
+      continue;
+    }
+    detection.cells.push_back(
+        {c.position, level_of(c.signal, options), static_cast<float>(c.signal), false});
+  }
+  detection.rejected_by_colour = static_cast<int>(off_colour.size());
+  estimate_dense_areas(signal, allowed, diameter_px, off_colour, options, detection);
   return detection;
 }
 

@@ -1,16 +1,18 @@
 #pragma once
 // Expressing cells: detection, expression level, and the estimate of non-expressing
-// ("none") cells per area (the paper's sec. 4.1).
+// ("none") cells per area (the paper's sec. 4.1). Built for real ISH/IHC sections of any
+// chromogen (docs/image_analysis.md, "Cells"), with one set of parameters for every image.
 //
 // A stained cell is a small dark peak of the flattened OD image (sought on a difference of
-// Gaussians, so that a faint cell pressed against a dark one keeps its peak), blue-purple
-// like the NBT/BCIP precipitate on colour images (brown dust is not). Its signal is the peak
-// OD (Gaussian-smoothed at the cell scale) minus the OD of the unstained tissue around
-// it: the lower quantile of tissue OD in blocks of about 100 µm, clamped near the
-// image-wide unstained level so that a dense patch of cells does not raise its own
-// reference. Because both terms come from the same image after flattening, a brighter or
-// dimmer slide, or a tissue tint that differs between slides, does not shift the levels.
-// Thresholds are in OD units (mean over the colour channels) above that reference.
+// Gaussians, so that a faint cell pressed against a dark one keeps its peak). Its signal is
+// the peak OD (Gaussian-smoothed at the cell scale) minus the local reference for unstained
+// tissue: a low quantile of the tissue's OD in a window a few cell layers wide, so that the
+// non-specific tint of a cell-dense layer raises its own reference while a truly stained
+// band, darker than its surroundings by more than any tint, stands out. The stain's colour
+// is learnt from the image's strongest cells; a candidate of another colour (dust, debris)
+// is not a cell. Where stained cells touch (a granule layer), the count comes from the
+// area's integrated signal divided by one isolated cell's, with estimated positions.
+#include <Eigen/Core>
 #include <array>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -27,24 +29,35 @@ const char* to_string(CellLevel level);
 struct Cell {
   Vec2 position;  // pixels, y down (boundary.h's convention), sub-pixel
   CellLevel level = CellLevel::low;
-  float signal_od = 0;  // OD above the unstained tissue
+  float signal_od = 0;     // OD above the unstained tissue
+  bool estimated = false;  // placed inside a dense area from its integrated signal
 };
 
 struct CellOptions {
-  double cell_diameter_um = 11.5;  // typical stained cell body, ~3.5 px at 3.3 µm/px
-  double low_od = 0.05;            // signal at least this: a detected (low) cell
-  double medium_od = 0.21;
-  double high_od = 0.35;
+  double cell_diameter_um = 10;  // a neuron's soma; sets the smoothing and the peak window
+  // Signal (mean OD over the colour channels above the local reference) of each level.
+  // low_od lies above the tint of non-expressing cell-dense layers (under 0.2 on the Allen
+  // sections, docs/image_analysis.md); high_od below the peaks of the strongest expression
+  // (Prox1's dentate granule cells: median 0.52), so that it is high in every section.
+  double low_od = 0.25;
+  double medium_od = 0.33;
+  double high_od = 0.42;
   double surround_weight = 6;              // peaks on smoothed + w (smoothed - surround)
-  double surround_sigma_diameters = 0.35; // the surround's Gaussian sigma, in cell diameters
-  // Colour test (colour images only): the OD a cell adds must be larger in red than in
-  // blue by at least this fraction of its mean. The NBT/BCIP precipitate of ISH is
-  // blue-purple (it absorbs red far more than blue); brown dust and grey debris on the
-  // tissue are not. Set to a large negative value to switch the test off (another stain).
-  double min_red_excess = 0.2;
-  double reference_block_um = 100;           // blocks for the unstained tissue level
-  double reference_quantile = 0.2;           // of the tissue OD in a block
-  double reference_max_deviation_od = 0.03;  // local reference within this of the image-wide one
+  double surround_sigma_diameters = 0.35;  // the surround's Gaussian sigma, in cell diameters
+  // Reference for unstained tissue: this quantile of the tissue's smoothed OD in a window
+  // of reference_window_um, on a grid of reference_step_um (bilinear between nodes).
+  double reference_window_um = 150;
+  double reference_step_um = 50;
+  double reference_quantile = 0.3;
+  // Colour test (colour images): the OD a candidate adds to the unstained tissue must point
+  // within this many degrees of the stain's colour learnt from the image's strongest cells,
+  // or within 2.5 times their own median deviation from it where the stain varies more.
+  double stain_angle_deg = 8;
+  int min_cells_for_colour = 20;  // fewer strong candidates: no colour can be learnt, no test
+  double max_stain_od = 1.5;      // darker is opaque (ink, debris): no chromogen gets there
+  double edge_band_um = 10;       // within this of non-tissue, a cell needs twice low_od
+  // Dense areas: a connected area above low_od of at least dense_min_cells cell areas.
+  double dense_min_cells = 10;
   // Cells per mm² of section, expressing or not. Default from the description of the
   // images in issue 4 (about 4,000 cells/mm² in a 20 µm section); see docs/image_analysis.md.
   double density_per_mm2 = 4000;
@@ -52,11 +65,20 @@ struct CellOptions {
 
 struct CellDetection {
   std::vector<Cell> cells;
-  double reference_od = 0;  // image-wide unstained tissue level (flattened OD)
+  double reference_od = 0;  // image-wide unstained tissue level (median of the reference grid)
+  // Unit vector (B, G, R) of the stain's OD learnt from the image; zero when none was learnt
+  // (grey image, or too few strong cells).
+  Eigen::Vector3d stain = Eigen::Vector3d::Zero();
+  double stain_angle_limit_deg = 0;  // the colour test's limit on this image
+  int rejected_by_colour = 0;
+  double cell_integrated_od = 0;  // one isolated cell's integrated signal (OD x px)
+  int estimated_cells = 0;        // of cells, placed inside dense areas
+  cv::Mat dense_areas;            // CV_8U, 255 in the dense areas counted by their signal
 };
 
-// Detects cells inside `tissue` (CV_8U, non-zero = tissue) on the flattened OD image.
-// `image`: the decoded image the OD came from, for the colour test (empty or grey: none).
+// Detects cells inside `tissue` (CV_8U, non-zero = tissue, holes excluded) on the flattened
+// OD image. `image`: the decoded image the OD came from, for the colour test (empty or
+// grey: none).
 CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double pixel_size_um,
                            const CellOptions& options = {}, const cv::Mat& image = {});
 

@@ -95,20 +95,15 @@ ChannelOd::ChannelOd(const cv::Mat& bgr) : bgr_(bgr), lut_(od_lookup(bgr.depth()
                    "8 or 16 bit BGR image expected");
 }
 
-double ChannelOd::blue_minus_red(int x, int y, int r) const {
-  double sum = 0;
+Eigen::Vector3d ChannelOd::mean_od(int x, int y, int r) const {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   int count = 0;
   for (int yy = std::max(0, y - r); yy <= std::min(bgr_.rows - 1, y + r); ++yy)
-    for (int xx = std::max(0, x - r); xx <= std::min(bgr_.cols - 1, x + r); ++xx, ++count) {
-      if (bgr_.depth() == CV_8U) {
-        const auto& p = bgr_.at<cv::Vec3b>(yy, xx);
-        sum += lut_[p[0]] - lut_[p[2]];
-      } else {
-        const auto& p = bgr_.at<cv::Vec3w>(yy, xx);
-        sum += lut_[p[0]] - lut_[p[2]];
-      }
-    }
-  return count ? sum / count : 0;
+    for (int xx = std::max(0, x - r); xx <= std::min(bgr_.cols - 1, x + r); ++xx, ++count)
+      for (int c = 0; c < 3; ++c)
+        sum[c] += lut_[bgr_.depth() == CV_8U ? bgr_.at<cv::Vec3b>(yy, xx)[c]
+                                             : bgr_.at<cv::Vec3w>(yy, xx)[c]];
+  return count ? Eigen::Vector3d(sum / count) : sum;
 }
 
 cv::Mat raw_optical_density(const cv::Mat& image) {

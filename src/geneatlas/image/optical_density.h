@@ -21,9 +21,9 @@ cv::Mat raw_optical_density(const cv::Mat& image);
 class ChannelOd {
  public:
   explicit ChannelOd(const cv::Mat& bgr);
-  // OD of blue minus OD of red, averaged over the (2r+1)^2 window around (x, y) (clamped
-  // to the image).
-  double blue_minus_red(int x, int y, int r = 0) const;
+  // OD of each channel (B, G, R), averaged over the (2r+1)^2 window around (x, y)
+  // (clamped to the image).
+  Eigen::Vector3d mean_od(int x, int y, int r = 0) const;
 
  private:
   const cv::Mat& bgr_;

@@ -78,20 +78,28 @@ cv::Mat boundary_overlay(const cv::Mat& image, const ImageAnalysis& analysis) {
 
 cv::Mat cells_overlay(const cv::Mat& image, const ImageAnalysis& analysis) {
   cv::Mat picture = display_bgr8(image);
-  const double radius = 9.0 / analysis.pixel_size_um;  // 9 µm circles
+  if (!analysis.cells.dense_areas.empty()) {
+    std::vector<std::vector<cv::Point>> dense;
+    cv::findContours(analysis.cells.dense_areas.clone(), dense, cv::RETR_LIST,
+                     cv::CHAIN_APPROX_SIMPLE);
+    cv::drawContours(picture, dense, -1, cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
+  }
+  // 9 µm circles; an estimated cell (inside a dense area) is a dot of its level's colour.
+  const double radius = 9.0 / analysis.pixel_size_um;
   for (const Cell& cell : analysis.cells.cells)
     cv::circle(picture, cv::Point2d(cell.position.x(), cell.position.y()),
-               static_cast<int>(std::lround(radius)), level_color(cell.level), 1, cv::LINE_AA);
+               cell.estimated ? 1 : static_cast<int>(std::lround(radius)), level_color(cell.level),
+               cell.estimated ? cv::FILLED : 1, cv::LINE_AA);
   return picture;
 }
 
 void write_cells_csv(const std::filesystem::path& file, const std::vector<Cell>& cells) {
   std::ofstream out(file);
   if (!out) throw Error(fmt::format("{}: cannot open for writing", file.string()));
-  out << "x,y,level\n";
+  out << "x,y,level,estimated\n";
   for (const Cell& cell : cells)
-    out << fmt::format("{:.2f},{:.2f},{}\n", cell.position.x(), cell.position.y(),
-                       to_string(cell.level));
+    out << fmt::format("{:.2f},{:.2f},{},{}\n", cell.position.x(), cell.position.y(),
+                       to_string(cell.level), cell.estimated ? 1 : 0);
   if (!out) throw Error(fmt::format("{}: write failed", file.string()));
 }
 
@@ -111,6 +119,7 @@ nlohmann::json summary_json(const ImageAnalysis& a, const AnalysisOptions& optio
         {"background_od", s.background_od},
         {"background_noise_od", s.background_noise_od},
         {"tissue_od", s.tissue_od},
+        {"glass_visible", s.glass_visible},
         {"contamination_um2", s.contamination_um2},
         {"solidity", s.solidity},
         {"illumination_range_od", a.flat.illumination_range_od}}},
@@ -124,6 +133,12 @@ nlohmann::json summary_json(const ImageAnalysis& a, const AnalysisOptions& optio
         {"low", a.counts[1]},
         {"none_estimated", a.counts[0]},
         {"reference_od", a.cells.reference_od},
+        {"estimated_in_dense_areas", a.cells.estimated_cells},
+        {"cell_integrated_od", a.cells.cell_integrated_od},
+        {"stain_od_bgr",
+         {a.cells.stain[0], a.cells.stain[1], a.cells.stain[2]}},
+        {"stain_angle_limit_deg", a.cells.stain_angle_limit_deg},
+        {"rejected_by_colour", a.cells.rejected_by_colour},
         {"thresholds_od",
          {{"low", options.cells.low_od},
           {"medium", options.cells.medium_od},

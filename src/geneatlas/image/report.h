@@ -17,7 +17,7 @@ cv::Mat display_bgr8(const cv::Mat& image);
 cv::Mat boundary_overlay(const cv::Mat& image, const ImageAnalysis& analysis);
 
 // Each cell circled in its level's colour: high red, medium orange, low yellow (BGR in
-// level_color).
+// level_color); the dense areas outlined in cyan, with their estimated cells as dots.
 cv::Mat cells_overlay(const cv::Mat& image, const ImageAnalysis& analysis);
 cv::Scalar level_color(CellLevel level);
 

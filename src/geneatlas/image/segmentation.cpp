@@ -144,20 +144,43 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   for (float& v : below) v = std::abs(v - static_cast<float>(seg.background_od));
   seg.background_noise_od = 1.4826 * quantile(below, 0.5);
   seg.tissue_od = tissue_floors.empty() ? seg.background_od : quantile(tissue_floors, 0.5);
-  const double contrast = seg.tissue_od - seg.background_od;
-  if (contrast < options.min_contrast_od) {
-    seg.threshold_od = seg.background_od + options.min_contrast_od;
-    seg.quality.issues.push_back(
-        {QualityFlag::no_tissue,
-         fmt::format("tissue is only {:.3f} OD darker than the background (at least {:.3f} needed)",
-                     contrast, options.min_contrast_od)});
-    return seg;
-  }
-  seg.threshold_od = std::max(seg.background_od + 0.5 * contrast,
-                              seg.background_od + options.noise_sigmas * seg.background_noise_od);
-
+  // Texture on the smoothed OD: sensor noise is mostly gone there, cells and fibres are not.
+  const cv::Mat spread = block_quantiles(seg.smoothed_od, block_px, 0.9) -
+                         block_quantiles(seg.smoothed_od, block_px, 0.1);
+  std::vector<float> paler_spread;
+  for (std::size_t i = 0; i < block_values.size(); ++i)
+    if (block_values[i] < split) paler_spread.push_back(spread.ptr<float>()[i]);
+  seg.glass_visible = paler_spread.empty() ||
+                      quantile(paler_spread, 0.5) <= options.glass_max_texture_od;
   cv::Mat foreground;
-  cv::compare(seg.smoothed_od, seg.threshold_od, foreground, cv::CMP_GT);
+  if (seg.glass_visible) {
+    const double contrast = seg.tissue_od - seg.background_od;
+    if (contrast < options.min_contrast_od) {
+      seg.threshold_od = seg.background_od + options.min_contrast_od;
+      seg.quality.issues.push_back(
+          {QualityFlag::no_tissue,
+           fmt::format(
+               "tissue is only {:.3f} OD darker than the background (at least {:.3f} needed)",
+               contrast, options.min_contrast_od)});
+      return seg;
+    }
+    seg.threshold_od = std::max(seg.background_od + 0.5 * contrast,
+                                seg.background_od + options.noise_sigmas * seg.background_noise_od);
+    cv::compare(seg.smoothed_od, seg.threshold_od, foreground, cv::CMP_GT);
+  } else {
+    // Tissue is every block but the smooth ones that are also as pale as the palest floors.
+    std::vector<float> floors = block_values;
+    const double palest = quantile(floors, 0.02);
+    cv::Mat textured = (spread > options.glass_max_texture_od) |
+                       (blocks > palest + options.min_contrast_od);
+    // A lone smooth block inside tissue (pale tissue without cells) is not glass.
+    cv::morphologyEx(textured, textured, cv::MORPH_CLOSE,
+                     cv::getStructuringElement(cv::MORPH_RECT, {3, 3}), {-1, -1}, 1,
+                     cv::BORDER_REPLICATE);
+    cv::resize(textured, foreground, flat_od.size(), 0, 0, cv::INTER_NEAREST);
+    seg.background_od = palest;
+    seg.threshold_od = palest + options.min_contrast_od;
+  }
   remove_thin_lines(foreground, options.max_line_width_um / pixel_size_um);
   std::vector<std::vector<cv::Point>> contours;
   cv::findContours(foreground, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);

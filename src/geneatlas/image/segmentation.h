@@ -31,6 +31,11 @@ struct SegmentationOptions {
       0.03;                   // dark area outside the tissue / tissue area: flagged above
   double min_solidity = 0.7;  // tissue area / convex hull area below this: flagged
   double noise_sigmas = 5;    // threshold at least this many background noise sigmas
+  // Glass is smooth: a block whose smoothed OD spread (90% - 10% quantile of its pixels) is below
+  // this is glass-like; tissue, even pale, is textured by its cells and fibres. When the
+  // paler class of blocks is textured, the frame shows (almost) no glass (a crop inside
+  // the section) and tissue is every block but the glass-like ones.
+  double glass_max_texture_od = 0.012;
   // The section's expected area (e.g. the atlas section's, scaled), 0 when unknown; an
   // area off by more than area_tolerance (a fraction) is flagged. A section with half
   // of it missing inside the field of view is otherwise a plausible convex shape.
@@ -79,6 +84,7 @@ struct Segmentation {
   double background_od = 0;         // median background level after flattening
   double background_noise_od = 0;   // robust sigma of the smoothed background
   double tissue_od = 0;             // unstained tissue level (lower quartile of the tissue class)
+  bool glass_visible = true;        // false: a crop inside the section, tissue found by texture
   double contamination_um2 = 0;     // foreground outside the kept pieces
   double solidity = 1;
   Quality quality;

@@ -7,6 +7,7 @@ if(NOT TARGET geneatlas_image_synthetic)
 endif()
 add_executable(image_bench image_bench.cpp)
 target_link_libraries(image_bench PRIVATE geneatlas_image_synthetic benchmark::benchmark)
+target_compile_definitions(image_bench PRIVATE GENEATLAS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 
 # Phantom scoring, shared with tests/image; built here too when tests are off.
 if(NOT TARGET geneatlas_image_phantom_score)

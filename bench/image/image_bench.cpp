@@ -1,11 +1,16 @@
 // Analysis of a full-size section (3500 x 2000 px at 3.3 µm/px, the paper's image size)
-// on one core: each stage, and the whole of segmentation + boundary + cells.
+// on one core: each stage, and the whole of segmentation + boundary + cells; and the real
+// Prox1 section of ../shared/data/allen_ish (2980 x 1888 px at 4.196 µm/px; issue 15's
+// goal: <= 1 s), skipped where the folder is absent.
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
 #include <opencv2/core.hpp>
 
+#include <filesystem>
+
 #include "geneatlas/image/analysis.h"
+#include "geneatlas/image/decode.h"
 #include "synthetic_section.h"
 
 namespace geneatlas::image {
@@ -93,6 +98,23 @@ void BM_AnalyzeImage(benchmark::State& state) {
   state.counters["cells_ms"] = 1e3 * sum.cells / n;
 }
 
+void BM_AnalyzeRealProx1Section(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const std::filesystem::path file =
+      std::filesystem::path(GENEATLAS_SHARED_DATA_DIR) / "allen_ish/prox1/Prox1_section70.jpg";
+  if (!std::filesystem::exists(file)) {
+    state.SkipWithError(("not found: " + file.string()).c_str());
+    return;
+  }
+  const cv::Mat image = load_image(file);
+  AnalysisOptions options;
+  options.pixel_size_um = 4.196;
+  long cells = 0;
+  for (auto _ : state) cells = static_cast<long>(analyze_image(image, options).cells.cells.size());
+  state.counters["cells"] = static_cast<double>(cells);
+}
+
+BENCHMARK(BM_AnalyzeRealProx1Section)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
 BENCHMARK(BM_OpticalDensity)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Flatten)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Segmentation)->Unit(benchmark::kMillisecond);

@@ -40,8 +40,8 @@ class ReferenceField {
         values_(static_cast<std::size_t>(cols_) * rows_, 0.0f) {
     const int half = std::max(step_, static_cast<int>(std::lround(
                                          0.5 * options.reference_window_um / pixel_size_um)));
-    // About 24 x 24 samples per window whatever the pixel size.
-    const int stride = std::max(1, (2 * half + 1) / 24);
+    // About 16 x 16 samples per window whatever the pixel size.
+    const int stride = std::max(1, (2 * half + 1 + 15) / 16);
     std::vector<char> valid(values_.size(), 0);
     std::vector<float> samples, node_values;
     for (int gy = 0; gy < rows_; ++gy)
@@ -174,14 +174,13 @@ std::pair<Eigen::Vector3d, double> learn_stain(const std::vector<Candidate>& can
   return {stain, std::max(options.stain_angle_deg, 2.5 * quantile(deviations, 0.5))};
 }
 
-// Pixels within `distance_px` of non-tissue (outline, holes, tears), CV_8U 255.
+// Pixels within `distance_px` of non-tissue (outline, holes, tears), CV_8U 255. The image
+// border is not an edge of the tissue (erosion treats outside the image as tissue).
 cv::Mat edge_band(const cv::Mat& tissue, double distance_px) {
-  // The image border is not an edge of the tissue: it is replicated outward first.
-  const cv::Mat inside = tissue != 0;
-  cv::Mat framed, distance;
-  cv::copyMakeBorder(inside, framed, 1, 1, 1, 1, cv::BORDER_REPLICATE);
-  cv::distanceTransform(framed, distance, cv::DIST_L2, 3);
-  return (distance(cv::Rect(1, 1, tissue.cols, tissue.rows)) <= distance_px) & inside;
+  const int radius = std::max(1, static_cast<int>(std::lround(distance_px)));
+  cv::Mat inside = tissue != 0, core;
+  cv::erode(inside, core, cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * radius + 1, 2 * radius + 1}));
+  return inside & ~core;
 }
 
 // Adds estimated cells to the dense areas: connected areas of signal >= low_od of at least
@@ -314,8 +313,8 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
         }
     for (int c = 0; c < 3; ++c) unstained[c] = quantile(samples[c], 0.5);
   }
-  const cv::Mat reference_image = reference.image(flat_od.size());
-  const cv::Mat signal = smoothed - reference_image;
+  cv::Mat signal = reference.image(flat_od.size());
+  cv::subtract(smoothed, signal, signal);
   const float edge_threshold = static_cast<float>(2 * options.low_od);
   std::vector<Candidate> candidates;
   constexpr int kStripRows = 64;

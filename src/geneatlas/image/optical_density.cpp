@@ -119,10 +119,16 @@ cv::Mat raw_optical_density(const cv::Mat& image) {
 }
 
 cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q) {
+  return block_quantiles(field, block_px, std::vector<double>{q})[0];
+}
+
+std::vector<cv::Mat> block_quantiles(const cv::Mat& field, int block_px,
+                                     const std::vector<double>& qs) {
   GENEATLAS_ASSERT(field.type() == CV_32F && block_px > 0, "CV_32F field expected");
   const int bw = std::max(1, field.cols / block_px), bh = std::max(1, field.rows / block_px);
   const double sx = static_cast<double>(field.cols) / bw, sy = static_cast<double>(field.rows) / bh;
-  cv::Mat out(bh, bw, CV_32F);
+  std::vector<cv::Mat> out;
+  for (std::size_t k = 0; k < qs.size(); ++k) out.emplace_back(bh, bw, CV_32F);
   std::vector<float> samples;
   for (int by = 0; by < bh; ++by) {
     const int y0 = static_cast<int>(std::lround(by * sy)),
@@ -135,7 +141,8 @@ cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q) {
         const float* row = field.ptr<float>(y);
         for (int x = x0; x < x1; x += 2) samples.push_back(row[x]);
       }
-      out.at<float>(by, bx) = static_cast<float>(quantile(samples, q));
+      for (std::size_t k = 0; k < qs.size(); ++k)
+        out[k].at<float>(by, bx) = static_cast<float>(quantile(samples, qs[k]));
     }
   }
   return out;

@@ -66,6 +66,9 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
 // of every second row), CV_32F of size (cols / block_px, rows / block_px); the last
 // partial blocks are merged into their neighbours.
 cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q);
+// The same for several quantiles in one pass over the field, one result per quantile.
+std::vector<cv::Mat> block_quantiles(const cv::Mat& field, int block_px,
+                                     const std::vector<double>& qs);
 
 // Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
 // min and max). Returns the min for a constant sample.

@@ -124,7 +124,12 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   // tissue blocks' floors (unstained tissue).
   const int block_px =
       std::max(2, static_cast<int>(std::lround(options.level_block_um / pixel_size_um)));
-  const cv::Mat blocks = block_quantiles(seg.smoothed_od, block_px, options.floor_quantile);
+  // Texture as well (the spread of each block's smoothed OD): sensor noise is mostly gone
+  // there, cells and fibres are not.
+  const std::vector<cv::Mat> block_levels =
+      block_quantiles(seg.smoothed_od, block_px, {options.floor_quantile, 0.1, 0.9});
+  const cv::Mat& blocks = block_levels[0];
+  const cv::Mat spread = block_levels[2] - block_levels[1];
   std::vector<float> block_values(blocks.begin<float>(), blocks.end<float>());
   std::vector<float> sorted = block_values;
   const auto clip = static_cast<float>(quantile(sorted, 0.99));
@@ -144,9 +149,6 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   for (float& v : below) v = std::abs(v - static_cast<float>(seg.background_od));
   seg.background_noise_od = 1.4826 * quantile(below, 0.5);
   seg.tissue_od = tissue_floors.empty() ? seg.background_od : quantile(tissue_floors, 0.5);
-  // Texture on the smoothed OD: sensor noise is mostly gone there, cells and fibres are not.
-  const cv::Mat spread = block_quantiles(seg.smoothed_od, block_px, 0.9) -
-                         block_quantiles(seg.smoothed_od, block_px, 0.1);
   std::vector<float> paler_spread;
   for (std::size_t i = 0; i < block_values.size(); ++i)
     if (block_values[i] < split) paler_spread.push_back(spread.ptr<float>()[i]);

@@ -143,10 +143,10 @@ void print_summary(const std::string& title, const std::vector<Sample>& samples)
       if (p >= 0.5) high.push_back(p);
     std::cout << fmt::format("expressing peaks >= 0.5: q10/q50/q90 {}; q99 {:.3f}\n", quantiles(high), quantile_of(high, 0.99));
   }
-  std::cout << fmt::format("share of expressing peaks in [0.25,0.375) [0.375,0.5) >=0.5: ");
+  std::cout << fmt::format("share of expressing peaks in [0.25,0.33) [0.33,0.42) >=0.42: ");
   {
     double n = peaks.size(), a = 0, b = 0, c = 0;
-    for (double p : peaks) (p >= 0.5 ? c : p >= 0.375 ? b : p >= 0.25 ? a : a) += p >= 0.25;
+    for (double p : peaks) (p >= 0.42 ? c : p >= 0.33 ? b : a) += p >= 0.25;
     std::cout << fmt::format("{:.2f} {:.2f} {:.2f}; below 0.25 {:.2f}\n", a / n, b / n, c / n, 1 - (a + b + c) / n);
   }
   std::cout << fmt::format("background maxima (away from the mask) q50 {:.3f} q90 {:.3f} q99 {:.3f} q999 {:.3f}; >= 0.25 per mm² of tissue q10/q50/q90: {}\n",
@@ -280,7 +280,8 @@ void print_level_peaks(const std::vector<double> (&level_peaks)[4]) {
   static const char* names[4] = {"none", "low", "medium", "high"};
   for (int l = 1; l < 4; ++l) {
     int in_band = 0;
-    const double lo = l == 1 ? 0.25 : l == 2 ? 0.375 : 0.5, hi = l == 1 ? 0.375 : l == 2 ? 0.5 : 1e9;
+    // The bands of image::CellOptions (low_od, medium_od, high_od).
+    const double lo = l == 1 ? 0.25 : l == 2 ? 0.33 : 0.42, hi = l == 1 ? 0.33 : l == 2 ? 0.42 : 1e9;
     for (double p : level_peaks[l]) in_band += p >= lo && p < hi;
     std::cout << fmt::format("phantom {} cells' peaks q10/q50/q90 {} (n {}), in the detector's band {:.3f}\n", names[l],
                              quantiles(level_peaks[l]), level_peaks[l].size(),

@@ -47,10 +47,11 @@ constexpr CellLook kOrdinaryCell = {{5.0, 7.5}, 0.06};
 constexpr double kFaintSpread = 0.5;
 // The mean OD an expressing cell shows above the tissue at 2 µm resolution (its peak once
 // smoothed by a Gaussian of kLevelSmoothingUm), at kLevelPixelUm: low and medium uniform
-// inside the bands of image analysis (0.25, 0.375, 0.5), high log-uniform (real high cells
-// reach 1.5: q90 of real peaks >= 0.5 is 1.48). The stamp's central OD is this over
+// inside the bands of image analysis (image::CellOptions low_od 0.25, medium_od 0.33,
+// high_od 0.42) with a margin of 0.01-0.015, high log-uniform up to 1.5 (real high cells
+// reach it: q90 of real peaks >= 0.5 is 1.48). The stamp's central OD is this over
 // peak_fraction at kLevelPixelUm, so the same cell imaged at coarser pixels shows less.
-constexpr double kLevelOd[4][2] = {{0, 0}, {0.26, 0.36}, {0.39, 0.49}, {0.52, 1.5}};
+constexpr double kLevelOd[4][2] = {{0, 0}, {0.26, 0.32}, {0.345, 0.405}, {0.44, 1.5}};
 constexpr double kLevelPixelUm = 3.3, kLevelSmoothingUm = 2.0;
 // Slide-wide draws: unstained tissue OD (log-uniform), stain hue along kStainHueAxis, edge
 // shading (fade at the edge and its 1/e width).

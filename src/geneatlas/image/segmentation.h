@@ -35,7 +35,7 @@ struct SegmentationOptions {
   // this is glass-like; tissue, even pale, is textured by its cells and fibres. When the
   // paler class of blocks is textured, the frame shows (almost) no glass (a crop inside
   // the section) and tissue is every block but the glass-like ones.
-  double glass_max_texture_od = 0.012;
+  double glass_max_texture_od = 0.008;
   // The section's expected area (e.g. the atlas section's, scaled), 0 when unknown; an
   // area off by more than area_tolerance (a fraction) is flagged. A section with half
   // of it missing inside the field of view is otherwise a plausible convex shape.

@@ -21,9 +21,9 @@ cv::Mat raw_optical_density(const cv::Mat& image);
 class ChannelOd {
  public:
   explicit ChannelOd(const cv::Mat& bgr);
-  // OD of blue minus OD of red, averaged over the (2r+1)^2 window around (x, y) (clamped
-  // to the image).
-  double blue_minus_red(int x, int y, int r = 0) const;
+  // OD of each channel (B, G, R), averaged over the (2r+1)^2 window around (x, y)
+  // (clamped to the image).
+  Eigen::Vector3d mean_od(int x, int y, int r = 0) const;
 
  private:
   const cv::Mat& bgr_;
@@ -66,6 +66,9 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
 // of every second row), CV_32F of size (cols / block_px, rows / block_px); the last
 // partial blocks are merged into their neighbours.
 cv::Mat block_quantiles(const cv::Mat& field, int block_px, double q);
+// The same for several quantiles in one pass over the field, one result per quantile.
+std::vector<cv::Mat> block_quantiles(const cv::Mat& field, int block_px,
+                                     const std::vector<double>& qs);
 
 // Otsu's threshold of a sample of values (a 256-bin histogram between the sample's
 // min and max). Returns the min for a constant sample.

@@ -404,16 +404,18 @@ py::dict analyze(const std::string& image_path, double pixel_size_um, double den
   const std::size_t n = cells.size();
   py::array_t<double> x(n), y(n);
   py::array_t<float> signal(n);
+  py::array_t<bool> estimated(n);
   py::list level;
   for (std::size_t i = 0; i < n; ++i) {
     x.mutable_data()[i] = cells[i].position.x();
     y.mutable_data()[i] = cells[i].position.y();
     signal.mutable_data()[i] = cells[i].signal_od;
+    estimated.mutable_data()[i] = cells[i].estimated;
     level.append(image::to_string(cells[i].level));
   }
   py::dict out;
   out["summary"] = to_python(summary);
-  out["cells"] = structured_array(n, {{"x", x}, {"y", y}, {"level", level}, {"signal_od", signal}});
+  out["cells"] = structured_array(n, {{"x", x}, {"y", y}, {"level", level}, {"signal_od", signal}, {"estimated", estimated}});
   out["boundary"] = positions_array(analysis.boundary.points);
   out["normals"] = positions_array(analysis.boundary.normals);
   return out;
@@ -482,6 +484,6 @@ PYBIND11_MODULE(geneatlas, m) {
         "`geneatlas fit`: the fit record (docs/fitting.md) as a dict; vertices in pixels, y down");
   m.def("analyze", &analyze, py::arg("image"), py::arg("pixel_size") = image::kDefaultPixelSizeUm,
         py::arg("density") = image::CellOptions{}.density_per_mm2, py::arg("internal_edges") = false,
-        "`geneatlas analyze`: {summary (its summary.json), cells (x, y pixels y down, level, signal_od), "
+        "`geneatlas analyze`: {summary (its summary.json), cells (x, y pixels y down, level, signal_od, estimated), "
         "boundary, normals}");
 }

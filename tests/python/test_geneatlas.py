@@ -297,6 +297,7 @@ def test_fit_and_analyze_are_the_cli_s_and_release_the_gil(db, tmp_path):
     for axis in ("x", "y"):  # cells.csv has two decimals
         np.testing.assert_allclose(analysis["cells"][axis], [float(c[axis]) for c in cells], rtol=0, atol=0.0051)
     assert list(analysis["cells"]["level"]) == [c["level"] for c in cells]
+    assert list(analysis["cells"]["estimated"]) == [c["estimated"] == "1" for c in cells]
     assert analysis["boundary"].shape == analysis["normals"].shape
 
 

@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(geneatlas VERSION 0.1.0 LANGUAGES CXX)
+project(geneatlas VERSION 0.1.0 LANGUAGES C CXX)  # C: for MPI's C API (find_package(MPI COMPONENTS C))
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -25,7 +25,7 @@ include(cmake/GeneatlasModule.cmake)
 
 # Modules, lowest layer first (docs/ARCHITECTURE.md). A module folder that does not
 # exist yet is skipped, so layers can land one at a time.
-set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store query server)
+set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store pipeline query server)
 foreach(module IN LISTS GENEATLAS_MODULES)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/geneatlas/${module}/CMakeLists.txt)
     add_subdirectory(src/geneatlas/${module})

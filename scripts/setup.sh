@@ -10,6 +10,7 @@ packages=(
   libeigen3-dev libopencv-dev libsqlite3-dev sqlite3 zlib1g-dev libfmt-dev
   nlohmann-json3-dev libcli11-dev libcpp-httplib-dev libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev libosd-dev libcgal-dev
+  libopenmpi-dev openmpi-bin  # ingest under MPI (docs/cluster.md)
   elastix  # only for bench/fit/fit_vs_elastix (run time)
   chromium nodejs $(command -v npm > /dev/null || echo npm)  # the browser test (tests/server/browser)
 )

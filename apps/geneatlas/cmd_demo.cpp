@@ -23,9 +23,9 @@
 #include "geneatlas/phantom/phantom.h"
 #include "geneatlas/query/query.h"
 #include "geneatlas/query/store_source.h"
-#include "geneatlas/store/ingest.h"
-#include "geneatlas/store/processor.h"
-#include "geneatlas/store/progress.h"
+#include "geneatlas/pipeline/ingest.h"
+#include "geneatlas/pipeline/processor.h"
+#include "geneatlas/pipeline/progress.h"
 #include "geneatlas/subdiv/curves.h"
 #include "geneatlas/viz/raster.h"
 
@@ -122,7 +122,7 @@ fs::path generate_library(const std::vector<atlas::Atlas>& sections, const DemoA
 
   const fs::path manifest = dir / "manifest.csv";
   std::vector<std::string> rows(plan.size());
-  store::Progress progress(stderr, static_cast<int>(plan.size()), "phantoms");
+  pipeline::Progress progress(stderr, static_cast<int>(plan.size()), "phantoms");
   std::mutex mutex;
   std::atomic<std::size_t> next{0};
   std::exception_ptr failure;
@@ -328,12 +328,12 @@ void run_demo(const DemoArgs& args) {
   const double generate_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - generate_start).count();
 
   const fs::path db_file = out / "demo.db";
-  store::IngestSummary summary;
+  pipeline::IngestSummary summary;
   {
     store::Database db = store::Database::open(db_file, store::OpenMode::read_write);
     for (const auto& a : sections) db.add_section(a);
-    summary = store::ingest(db, store::read_manifest(manifest), store::make_image_processor(sections), {kThreads, stderr});
-    std::cout << store::format_summary(summary, db.status_counts());
+    summary = pipeline::ingest(db, pipeline::read_manifest(manifest), pipeline::make_image_processor(sections), {kThreads, stderr});
+    std::cout << pipeline::format_summary(summary, db.status_counts());
     query::store_query_summaries(db);  // so that every later query opens without reading level 5
   }
   const store::Database db = store::Database::open(db_file, store::OpenMode::read_only);
@@ -444,8 +444,8 @@ void run_demo(const DemoArgs& args) {
       "\ndemo: done in {} (phantoms {}, ingest {} at {:.1f} images/min).\n"
       "  report:   {}\n"
       "  web page: geneatlas serve --db {}   then open http://127.0.0.1:8080\n",
-      store::Progress::format_duration(total), store::Progress::format_duration(generate_seconds),
-      store::Progress::format_duration(summary.seconds), summary.images_per_minute(), (out / "report.html").string(),
+      pipeline::Progress::format_duration(total), pipeline::Progress::format_duration(generate_seconds),
+      pipeline::Progress::format_duration(summary.seconds), summary.images_per_minute(), (out / "report.html").string(),
       db_file.string());
 }
 

@@ -1,6 +1,7 @@
-// `ingest`: images into the expression database (docs/store.md).
+// `ingest`: images into the expression database (docs/store.md), also under MPI (docs/cluster.md).
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -9,9 +10,10 @@
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/pipeline/cluster.h"
+#include "geneatlas/pipeline/ingest.h"
+#include "geneatlas/pipeline/processor.h"
 #include "geneatlas/query/store_source.h"
-#include "geneatlas/store/ingest.h"
-#include "geneatlas/store/processor.h"
 
 namespace geneatlas::cli {
 
@@ -39,24 +41,45 @@ void add_ingest_command(CLI::App& app) {
     if (manifest.empty() == images.empty()) throw Error("ingest: give either image files or --manifest, not both");
     if (!manifest.empty() && cmd->count("--section") > 0)
       throw Error("ingest: --section applies to image files; a manifest has its own section column");
-    store::Database db = store::Database::open(db_file, store::OpenMode::read_write);
-    // A new database takes the atlas set; an existing one keeps the sections it has,
-    // unless --atlas adds some (the same atlas twice is a no-op, a different one an error).
-    if (db.sections().empty() || !atlas_path.empty())
-      for (const atlas::Atlas& a : atlas::atlas_set_or_default(atlas_path)) db.add_section(a);
-    std::vector<atlas::Atlas> sections;
-    for (const auto& info : db.sections()) sections.push_back(db.section_atlas(info.number));
-
-    const std::vector<store::IngestJob> work =
-        manifest.empty() ? store::jobs_from_files({images.begin(), images.end()},
-                                                  cmd->count("--section") > 0 ? std::optional<int>(section) : std::nullopt,
-                                                  pixel_size_um)
-                         : store::read_manifest(manifest, pixel_size_um);
-    const auto processor = store::make_image_processor(std::move(sections));
-    const store::IngestSummary summary = store::ingest(db, work, processor, {jobs, stderr});
-    std::cout << store::format_summary(summary, db.status_counts());
+    // Under mpirun or srun: rank 0 coordinates, the others process (docs/cluster.md).
+    const auto mpi = pipeline::MpiSession::join_if_launched();
+    const bool cluster = mpi && mpi->size() > 1;
+    if (cluster && mpi->rank() != 0) {
+      pipeline::serve_ingest(mpi->world(), [](std::vector<atlas::Atlas> sections) {
+        return pipeline::make_image_processor(std::move(sections));
+      });
+      return;
+    }
+    std::optional<store::Database> db;
+    std::vector<pipeline::IngestJob> work;
+    try {
+      db = store::Database::open(db_file, store::OpenMode::read_write);
+      // A new database takes the atlas set; an existing one keeps the sections it has,
+      // unless --atlas adds some (the same atlas twice is a no-op, a different one an error).
+      if (db->sections().empty() || !atlas_path.empty())
+        for (const atlas::Atlas& a : atlas::atlas_set_or_default(atlas_path)) db->add_section(a);
+      work = manifest.empty()
+                 ? pipeline::jobs_from_files({images.begin(), images.end()},
+                                             cmd->count("--section") > 0 ? std::optional<int>(section) : std::nullopt,
+                                             pixel_size_um)
+                 : pipeline::read_manifest(manifest, pixel_size_um);
+    } catch (...) {
+      if (cluster) pipeline::cancel_ingest(mpi->world());
+      throw;
+    }
+    pipeline::IngestSummary summary;
+    if (cluster) {
+      if (cmd->count("--jobs") > 0)
+        std::cerr << "ingest: --jobs is ignored under MPI: each rank processes one image at a time\n";
+      summary = pipeline::coordinate_ingest(mpi->world(), *db, work, {stderr});
+    } else {
+      std::vector<atlas::Atlas> sections;
+      for (const auto& info : db->sections()) sections.push_back(db->section_atlas(info.number));
+      summary = pipeline::ingest(*db, work, pipeline::make_image_processor(std::move(sections)), {jobs, stderr});
+    }
+    std::cout << pipeline::format_summary(summary, db->status_counts());
     // The query's summaries of the new images, so that a query opens without reading level 5.
-    const int summarized = query::store_query_summaries(db);
+    const int summarized = query::store_query_summaries(*db);
     if (summarized > 0) std::cout << fmt::format("stored query summaries of {} images\n", summarized);
   });
 }

@@ -245,7 +245,7 @@ TEST(DatabaseBackendSave, RefusesAnImageWhoseFileChanged) {
 }
 
 // A fit saved by another process (here: another connection writing the re-count that
-// store::recount_image writes) is noticed through the store's per-section change count:
+// pipeline::recount_image writes) is noticed through the store's per-section change count:
 // the next multi-resolution query prunes with the new coarse data, not with that of the
 // sources pooled before. Target none over level-1 quad 16, where Npy is high: Npy's
 // pooled bound is far above 0, its new counts (no expression) make its error 0.

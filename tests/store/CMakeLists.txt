@@ -1,18 +1,9 @@
-add_library(geneatlas_store_fakes STATIC fake_processor.cpp)
+add_library(geneatlas_store_fakes STATIC store_fakes.cpp)
 target_link_libraries(geneatlas_store_fakes PUBLIC geneatlas::store geneatlas_test_shapes GTest::gtest)
 
 geneatlas_add_test(store_counts_test SOURCES counts_test.cpp DEPS geneatlas::store)
 geneatlas_add_test(store_encoding_test SOURCES encoding_test.cpp DEPS geneatlas_store_fakes)
 geneatlas_add_test(store_database_test SOURCES database_test.cpp DEPS geneatlas_store_fakes SQLite::SQLite3)
-geneatlas_add_test(store_ingest_test SOURCES ingest_test.cpp DEPS geneatlas_store_fakes)
-
-# A process to SIGKILL: ingests fake images slowly with the library's engine.
-add_executable(store_ingest_helper ingest_helper.cpp)
-target_link_libraries(store_ingest_helper PRIVATE geneatlas_store_fakes)
-geneatlas_add_test(store_kill_test SOURCES kill_test.cpp DEPS geneatlas_store_fakes)
-target_compile_definitions(store_kill_test PRIVATE GENEATLAS_INGEST_HELPER="$<TARGET_FILE:store_ingest_helper>")
-add_dependencies(store_kill_test store_ingest_helper)
-geneatlas_add_test(store_processor_test SOURCES processor_test.cpp DEPS geneatlas::store geneatlas_test_shapes)
 
 # The CLI on bad input: clear errors, nothing touched.
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/not_a_database.txt "notes, not a database\n")
@@ -44,13 +35,3 @@ add_test(NAME cli_demo_small
          COMMAND geneatlas demo --genes 6 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
 set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300
                      FIXTURES_SETUP demo_database FIXTURES_REQUIRED demo_folder)
-
-# Re-counting after a corrected fit, on a copy of the small demo database.
-add_executable(store_recount_test recount_test.cpp)
-target_link_libraries(store_recount_test PRIVATE geneatlas::store geneatlas_test_config GTest::gtest_main)
-target_compile_options(store_recount_test PRIVATE -Wall -Wextra)
-target_compile_definitions(store_recount_test PRIVATE GENEATLAS_DEMO_DB="${CMAKE_CURRENT_BINARY_DIR}/demo_small/demo.db")
-gtest_discover_tests(store_recount_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 FIXTURES_REQUIRED demo_database)
-
-# The real processor on a phantom against its true counts.
-geneatlas_add_test(store_accuracy_test SOURCES accuracy_test.cpp DEPS geneatlas::store geneatlas::phantom)

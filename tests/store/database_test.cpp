@@ -9,7 +9,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "fake_processor.h"
+#include "store_fakes.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/store/hash.h"
 
@@ -219,6 +219,47 @@ TEST_F(DatabaseTest, RejectsInconsistentEntriesWithoutStoringAnything) {
   }
   EXPECT_TRUE(db.images().empty());
   EXPECT_TRUE(db.genes().empty());
+}
+
+TEST_F(DatabaseTest, EncodedCountsAreStoredAsThePlainOnesWouldBe) {
+  Database plain = fresh("plain.db");
+  Database encoded = fresh("encoded.db");
+  const ImageEntry e = entry("Npy", 2, 5);
+  ImageEntry pre = e;
+  pre.encoded_counts = encode_levels(*pre.counts);
+  pre.counts.reset();
+  const std::int64_t a = plain.add_image(e);
+  const std::int64_t b = encoded.add_image(pre);
+  for (int level = 0; level <= kFineLevel; ++level) {
+    EXPECT_EQ(encoded.counts_blob(b, level), plain.counts_blob(a, level)) << level;
+    EXPECT_EQ(encoded.image_counts(b, level), coarsen(*e.counts, level)) << level;
+  }
+  encoded.check_integrity();
+}
+
+TEST_F(DatabaseTest, ABatchIsStoredInOneTransactionOrNotAtAll) {
+  Database db = fresh();
+  std::vector<ImageEntry> batch = {entry("A", 1, 1), entry("B", 2, 2), entry("C", 1, 3)};
+  batch[1].encoded_counts = encode_levels(*batch[1].counts);
+  batch[1].counts.reset();
+  const std::int64_t changes = db.section_changes(1);
+  const std::vector<std::int64_t> ids = db.add_images(batch);
+  ASSERT_EQ(ids.size(), 3u);
+  EXPECT_EQ(db.image(ids[1]).gene, "B");
+  EXPECT_EQ(db.image_counts(ids[2], 5), *batch[2].counts);
+  EXPECT_EQ(db.section_changes(1), changes + 2);
+
+  // One bad entry refuses the whole batch: a repeated hash, or counts of the wrong section.
+  std::vector<ImageEntry> repeated = {entry("D", 1, 4), entry("D", 1, 4)};
+  EXPECT_THROW(db.add_images(repeated), Error);
+  std::vector<ImageEntry> wrong = {entry("E", 1, 5), entry("F", 1, 6)};
+  wrong[1].encoded_counts = encode_levels(test::fake_counts(test::test_section(2).mesh.num_quads(), 6));
+  wrong[1].counts.reset();
+  EXPECT_THROW(db.add_images(wrong), Error);
+  wrong[1].encoded_counts->levels.pop_back();
+  EXPECT_THROW(db.add_images(wrong), Error);
+  EXPECT_EQ(db.images().size(), 3u);
+  db.check_integrity();
 }
 
 TEST_F(DatabaseTest, GenesByNameAliasAndPrefix) {

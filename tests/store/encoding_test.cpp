@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "fake_processor.h"
+#include "store_fakes.h"
 #include "geneatlas/core/error.h"
 
 namespace geneatlas::store {

@@ -21,5 +21,5 @@ add_custom_command(
 geneatlas_add_module(server
   SOURCES section_views.cpp query_request.cpp web_assets.cpp overlay.cpp http_server.cpp database_backend.cpp
           ${embedded_web_source}
-  DEPS geneatlas::viz geneatlas::store geneatlas::query nlohmann_json::nlohmann_json fmt::fmt)
+  DEPS geneatlas::viz geneatlas::store geneatlas::pipeline geneatlas::query nlohmann_json::nlohmann_json fmt::fmt)
 target_link_libraries(geneatlas_server PRIVATE PkgConfig::HTTPLIB Threads::Threads)

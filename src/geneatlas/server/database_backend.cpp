@@ -8,7 +8,7 @@
 
 #include "geneatlas/query/query.h"
 #include "geneatlas/server/http_error.h"
-#include "geneatlas/store/recount.h"
+#include "geneatlas/pipeline/recount.h"
 
 namespace geneatlas::server {
 
@@ -169,7 +169,7 @@ Positions DatabaseBackend::fitted_control_points(std::int64_t id) const {
   auto db = connect();
   const store::ImageRecord r = record(*db, id);
   try {
-    return store::fit_vertices(r.fit, fmt::format("image {}", id));
+    return pipeline::fit_vertices(r.fit, fmt::format("image {}", id));
   } catch (const Error& e) {
     throw not_found(e.what());
   }
@@ -186,7 +186,7 @@ ImageSummary DatabaseBackend::save_fit(std::int64_t id, const Positions& control
   std::optional<store::Database> db;
   try {
     db = store::Database::open(file_, store::OpenMode::read_write);
-    store::recount_image(*db, id, control_points);
+    pipeline::recount_image(*db, id, control_points);
   } catch (const Error& e) {
     // The points were checked against the image already: what is left is the image file
     // (missing, changed since the ingest) or the database refusing the write.

@@ -9,7 +9,7 @@
 // replaced when the section's data change: the store counts each write that changes them
 // (store::Database::section_changes: an ingest adding an image, a corrected fit re-counted,
 // an image preferred), whichever process made it. Saving a corrected fit opens a
-// read-write connection for the one transaction of store::recount_image.
+// read-write connection for the one transaction of pipeline::recount_image.
 #include <filesystem>
 #include <map>
 #include <memory>

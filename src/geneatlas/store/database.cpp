@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fstream>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <fmt/format.h>
 #include <sqlite3.h>
@@ -205,12 +206,43 @@ struct Database::Impl {
     }
   }
 
+  void insert_counts(std::int64_t image_id, const EncodedCounts& encoded) {
+    auto insert = prepare("INSERT INTO counts(image_id, level, total_cells, data) VALUES (?1, ?2, ?3, ?4)");
+    for (int level = encoded.fine_level; level >= 0; --level) {
+      insert->bind(1, image_id).bind(2, level).bind(3, static_cast<std::int64_t>(encoded.total_cells));
+      insert->bind_blob(4, encoded.levels[level]).run();
+    }
+  }
+
   void check_counts(const ImageEntry& e, const SectionInfo& section) const {
+    if (e.encoded_counts) return check_encoded_counts(e, section);
     if (!e.counts) throw Error(fmt::format("{}: image with status {} has no counts", e.path, status_name(e.status)));
     if (e.counts->level != section.fine_level || e.counts->num_quads() != section.num_fine_quads())
       throw Error(fmt::format("{}: counts of level {} with {} quads do not match section {} (level {}, {} quads)",
                               e.path, e.counts->level, e.counts->num_quads(), section.number, section.fine_level,
                               section.num_fine_quads()));
+  }
+
+  // Encoded counts must be the section's grid at every level: checked from each blob's
+  // header (its level and quad count), without inflating it.
+  void check_encoded_counts(const ImageEntry& e, const SectionInfo& section) const {
+    const EncodedCounts& c = *e.encoded_counts;
+    if (e.counts) throw Error(fmt::format("{}: counts given both plain and encoded", e.path));
+    if (c.fine_level != section.fine_level || c.levels.size() != static_cast<std::size_t>(c.fine_level) + 1)
+      throw Error(fmt::format("{}: encoded counts of level {} ({} levels) do not match section {} (level {})", e.path,
+                              c.fine_level, c.levels.size(), section.number, section.fine_level));
+    for (int level = 0; level <= c.fine_level; ++level) {
+      const std::vector<std::uint8_t>& blob = c.levels[level];
+      const auto read = [&](std::size_t offset, std::span<std::uint8_t> out) {
+        if (offset + out.size() > blob.size()) throw Error(fmt::format("{}: encoded counts are truncated", e.path));
+        std::memcpy(out.data(), blob.data() + offset, out.size());
+      };
+      const EncodedLayout layout = read_layout(read, blob.size(), fmt::format("{} level {}", e.path, level));
+      const std::size_t quads = static_cast<std::size_t>(section.num_level0_quads) << (2 * level);
+      if (layout.level != level || layout.num_quads != quads)
+        throw Error(fmt::format("{}: encoded level {} holds level {} with {} quads, section {} has {}", e.path, level,
+                                layout.level, layout.num_quads, section.number, quads));
+    }
   }
 
   // Genes of a statement returning (id, name), with their aliases.
@@ -412,38 +444,50 @@ std::vector<GeneInfo> Database::genes_with_prefix(std::string_view prefix, int l
 
 // --- images
 
-std::int64_t Database::add_image(const ImageEntry& e) {
+std::int64_t Database::add_image(const ImageEntry& e) { return add_images({&e, 1}).front(); }
+
+std::vector<std::int64_t> Database::add_images(std::span<const ImageEntry> entries) {
   impl_->require_writable("add an image");
-  if (e.sha256.empty()) throw Error(fmt::format("{}: image without a content hash", e.path));
-  if (image_with_hash(e.sha256))
-    throw Error(fmt::format("{}: an image with the same content is already stored", e.path));
-  if (!(e.pixel_size_um > 0) || !std::isfinite(e.pixel_size_um))
-    throw Error(fmt::format("{}: pixel size {} µm is not a positive number", e.path, e.pixel_size_um));
-  std::optional<SectionInfo> info;
-  if (e.section) info = section(*e.section);
-  if (e.status == ImageStatus::failed) {
-    if (e.counts) throw Error(fmt::format("{}: a failed image cannot have counts", e.path));
-  } else {
-    if (!info) throw Error(fmt::format("{}: a counted image needs a section", e.path));
-    impl_->check_counts(e, *info);
+  std::unordered_set<std::string_view> hashes;
+  for (const ImageEntry& e : entries) {
+    if (e.sha256.empty()) throw Error(fmt::format("{}: image without a content hash", e.path));
+    if (image_with_hash(e.sha256))
+      throw Error(fmt::format("{}: an image with the same content is already stored", e.path));
+    if (!hashes.insert(e.sha256).second)
+      throw Error(fmt::format("{}: an image with the same content comes earlier in the batch", e.path));
+    if (!(e.pixel_size_um > 0) || !std::isfinite(e.pixel_size_um))
+      throw Error(fmt::format("{}: pixel size {} µm is not a positive number", e.path, e.pixel_size_um));
+    std::optional<SectionInfo> info;
+    if (e.section) info = section(*e.section);
+    if (e.status == ImageStatus::failed) {
+      if (e.counts || e.encoded_counts) throw Error(fmt::format("{}: a failed image cannot have counts", e.path));
+    } else {
+      if (!info) throw Error(fmt::format("{}: a counted image needs a section", e.path));
+      impl_->check_counts(e, *info);
+    }
   }
-  nlohmann::json flags = e.flags;
+  std::vector<std::int64_t> ids;
   sql::Transaction t(impl_->connection);
-  const std::int64_t gene = impl_->gene_id(e.gene.empty() ? std::string_view("unknown") : std::string_view(e.gene));
-  impl_->prepare("INSERT INTO images(path, sha256, gene_id, section, status, flags_json, fit_json, fit_error, error, "
-                 "timings_json, width, height, pixel_size_um) "
-                 "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)")
-      ->bind(1, e.path).bind(2, e.sha256).bind(3, gene).bind(4, e.section).bind(5, status_name(e.status))
-      .bind(6, json_text(flags))
-      .bind(7, e.fit.is_null() ? std::optional<std::string>() : std::optional<std::string>(json_text(e.fit)))
-      .bind(8, e.fit_error).bind(9, e.error).bind(10, json_text(e.timings)).bind(11, e.width).bind(12, e.height)
-      .bind(13, e.pixel_size_um)
-      .run();
-  const std::int64_t id = impl_->connection.last_insert_rowid();
-  if (e.counts) impl_->insert_counts(id, *e.counts);
-  if (e.section) impl_->count_section_change(*e.section);
+  for (const ImageEntry& e : entries) {
+    nlohmann::json flags = e.flags;
+    const std::int64_t gene = impl_->gene_id(e.gene.empty() ? std::string_view("unknown") : std::string_view(e.gene));
+    impl_->prepare("INSERT INTO images(path, sha256, gene_id, section, status, flags_json, fit_json, fit_error, error, "
+                   "timings_json, width, height, pixel_size_um) "
+                   "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)")
+        ->bind(1, e.path).bind(2, e.sha256).bind(3, gene).bind(4, e.section).bind(5, status_name(e.status))
+        .bind(6, json_text(flags))
+        .bind(7, e.fit.is_null() ? std::optional<std::string>() : std::optional<std::string>(json_text(e.fit)))
+        .bind(8, e.fit_error).bind(9, e.error).bind(10, json_text(e.timings)).bind(11, e.width).bind(12, e.height)
+        .bind(13, e.pixel_size_um)
+        .run();
+    const std::int64_t id = impl_->connection.last_insert_rowid();
+    if (e.counts) impl_->insert_counts(id, *e.counts);
+    if (e.encoded_counts) impl_->insert_counts(id, *e.encoded_counts);
+    if (e.section) impl_->count_section_change(*e.section);
+    ids.push_back(id);
+  }
   t.commit();
-  return id;
+  return ids;
 }
 
 void Database::update_image_fit(std::int64_t image_id, const nlohmann::json& fit, std::optional<double> fit_error,

@@ -27,6 +27,7 @@
 #include "geneatlas/core/ids.h"
 #include "geneatlas/image/pixel_size.h"
 #include "geneatlas/store/counts.h"
+#include "geneatlas/store/encoding.h"
 
 namespace geneatlas::store {
 
@@ -80,8 +81,10 @@ struct ImageEntry {
   int width = 0, height = 0;       // pixels
   // Micrometres per pixel the image was analysed at (so a re-count analyses it alike).
   double pixel_size_um = image::kDefaultPixelSizeUm;
-  // Counts at the section's fine level; required unless failed, absent when failed.
+  // Counts at the section's fine level; unless failed, either these or encoded_counts
+  // (the same counts at every level, already encoded: encode_levels); neither when failed.
   std::optional<CountGrid> counts;
+  std::optional<EncodedCounts> encoded_counts;
 };
 
 struct ImageRecord : ImageEntry {
@@ -144,6 +147,11 @@ class Database {
   // one, all in one transaction. Throws geneatlas::Error when the hash is already stored,
   // the section is unknown, or the counts do not match the section's fine mesh.
   std::int64_t add_image(const ImageEntry& entry);
+  // Stores images in one transaction (all or none, so each image stays whole), with the
+  // same checks as add_image, plus: two entries with one hash are refused. Returns their
+  // ids in order. One commit for many images: what a single writer fed by many workers
+  // needs to keep up (docs/cluster.md).
+  std::vector<std::int64_t> add_images(std::span<const ImageEntry> entries);
   // Replaces an image's fit, status and counts (a technician's corrected fit), in one
   // transaction.
   void update_image_fit(std::int64_t image_id, const nlohmann::json& fit, std::optional<double> fit_error,

@@ -216,4 +216,11 @@ CountGrid decode_counts(std::span<const std::uint8_t> bytes, const std::string& 
   return CountGrid{layout.level, decode_range(read, layout, 0, layout.num_quads, source)};
 }
 
+EncodedCounts encode_levels(const CountGrid& fine) {
+  EncodedCounts out{fine.level, 0, std::vector<std::vector<std::uint8_t>>(static_cast<std::size_t>(fine.level) + 1)};
+  for (const CellCounts& c : fine.quads) out.total_cells += total(c);
+  for (int level = fine.level; level >= 0; --level) out.levels[level] = encode_counts(coarsen(fine, level));
+  return out;
+}
+
 }  // namespace geneatlas::store

@@ -33,6 +33,18 @@ inline constexpr int kDefaultQuadsPerChunk = 1024;
 
 std::vector<std::uint8_t> encode_counts(const CountGrid& grid, int quads_per_chunk = kDefaultQuadsPerChunk);
 
+// An image's counts as the database stores them: the fine grid and every coarser level
+// (coarsen), each encoded. Made by whoever holds the counts (encode_levels), so that a
+// writer fed by other processes (an ingest under MPI) stores bytes without coarsening or
+// compressing anything itself.
+struct EncodedCounts {
+  int fine_level = 0;
+  std::uint64_t total_cells = 0;                  // the same at every level
+  std::vector<std::vector<std::uint8_t>> levels;  // levels[j]: encode_counts(coarsen(fine, j))
+  bool operator==(const EncodedCounts&) const = default;
+};
+EncodedCounts encode_levels(const CountGrid& fine);
+
 // Reads `out.size()` bytes at `offset` of an encoded blob (throws geneatlas::Error if it
 // cannot), so a blob can be decoded in part from a database without loading it whole.
 using ByteReader = std::function<void(std::size_t offset, std::span<std::uint8_t> out)>;

@@ -1,4 +1,4 @@
-#include "geneatlas/store/recount.h"
+#include "geneatlas/pipeline/recount.h"
 
 #include <cmath>
 
@@ -12,7 +12,14 @@
 #include "geneatlas/store/hash.h"
 #include "geneatlas/subdiv/hierarchy.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
+
+using store::Database;
+using store::ImageRecord;
+using store::ImageStatus;
+using store::kFineLevel;
+using store::read_file_bytes;
+using store::sha256_hex;
 
 Positions fit_vertices(const nlohmann::json& fit, const std::string& source) {
   const auto vertices = fit.is_object() ? fit.find("vertices") : fit.end();
@@ -99,4 +106,4 @@ RecountResult recount_image(Database& db, std::int64_t image_id, const Positions
   return result;
 }
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

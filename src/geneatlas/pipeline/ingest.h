@@ -18,7 +18,7 @@
 #include "geneatlas/image/pixel_size.h"
 #include "geneatlas/store/database.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 
 struct IngestJob {
   std::filesystem::path file;
@@ -32,7 +32,26 @@ struct IngestJob {
 // fills path, sha256 and gene. A damaged or non-brain image is reported either as a failed
 // entry or by throwing geneatlas::Error, whose message becomes the stored reason.
 // Called from several threads at once.
-using ImageProcessor = std::function<ImageEntry(const IngestJob& job, std::span<const std::uint8_t> bytes)>;
+using ImageProcessor = std::function<store::ImageEntry(const IngestJob& job, std::span<const std::uint8_t> bytes)>;
+
+// A job's file as read: its bytes and their content hash (SHA-256, hash.h). A file that
+// cannot be read has no bytes, the key "unreadable:PATH" (so a re-run does not retry it
+// until it is readable) and `error` says why.
+struct ImageFile {
+  std::vector<std::uint8_t> bytes;
+  std::string sha256;
+  std::string error;
+};
+ImageFile read_image_file(const IngestJob& job);
+
+// What an ingest stores for a job: the processor's entry for the file's bytes (a thrown
+// error, or an unreadable file, becomes a failed entry with its reason), completed with
+// the job's path, gene, section and pixel size and the file's hash. The same in every
+// engine (threads here, MPI ranks in cluster.h), so they store the same answers.
+store::ImageEntry process_image(const IngestJob& job, const ImageFile& file, const ImageProcessor& processor);
+
+// "ok", "flagged: REASONS" or "failed: REASON": an entry as progress and summaries show it.
+std::string describe_outcome(const store::ImageEntry& entry);
 
 // The gene a file name names: its name up to the first '_' or '.', e.g. "Npy_s06_2.png"
 // and "Npy.png" both name Npy. Throws geneatlas::Error when that is empty.
@@ -54,7 +73,7 @@ std::vector<IngestJob> read_manifest(const std::filesystem::path& csv,
 
 // Throws geneatlas::Error, before anything is processed, when a job names a section that
 // `sections` lacks or the same file appears twice (both with their positions).
-void check_jobs(const std::vector<IngestJob>& jobs, const std::vector<SectionInfo>& sections);
+void check_jobs(const std::vector<IngestJob>& jobs, const std::vector<store::SectionInfo>& sections);
 
 struct IngestOptions {
   int workers = 2;
@@ -66,19 +85,20 @@ struct IngestOptions {
 struct IngestSummary {
   int jobs = 0;
   int skipped = 0;  // already in the database (same content hash)
-  std::map<ImageStatus, int> stored;  // by status, this run
+  std::map<store::ImageStatus, int> stored;  // by status, this run
   std::vector<std::string> problems;  // "file: reason" for every failed or flagged image
   double seconds = 0;
   double images_per_minute() const;
   int processed() const;
+  void record(const store::ImageEntry& stored_entry);  // one more stored image of this run
 };
 
 // Runs the jobs (check_jobs first) and returns what this run did. Throws geneatlas::Error
 // only when the database itself cannot be written; what was committed stays.
-IngestSummary ingest(Database& db, const std::vector<IngestJob>& jobs, const ImageProcessor& processor,
+IngestSummary ingest(store::Database& db, const std::vector<IngestJob>& jobs, const ImageProcessor& processor,
                      const IngestOptions& options = {});
 
 // Human-readable closing summary: this run, and the whole database by status.
-std::string format_summary(const IngestSummary& summary, const std::map<ImageStatus, int>& database_totals);
+std::string format_summary(const IngestSummary& summary, const std::map<store::ImageStatus, int>& database_totals);
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

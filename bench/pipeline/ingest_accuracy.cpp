@@ -1,6 +1,6 @@
 // Counting accuracy against phantom truth and ingest throughput (issue 7, "Measured").
 //
-//   store_ingest_accuracy [--atlas FILE] [--section N] [--images N] [--db FILE]
+//   pipeline_ingest_accuracy [--atlas FILE] [--section N] [--images N] [--db FILE]
 //                         [--first-seed S] [--deformation-weight W]
 // (image i is mouse S + i, gene 1 + i; W sets FitOptions::deformation_weight)
 //
@@ -34,12 +34,14 @@
 #include "geneatlas/image/analysis.h"
 #include "geneatlas/image/cells.h"
 #include "geneatlas/phantom/phantom.h"
-#include "geneatlas/store/ingest.h"
-#include "geneatlas/store/processor.h"
+#include "geneatlas/pipeline/ingest.h"
+#include "geneatlas/pipeline/processor.h"
 #include "geneatlas/viz/raster.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 namespace {
+
+using namespace store;
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -324,13 +326,13 @@ int run(int argc, char** argv) {
 }
 
 }  // namespace
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline
 
 int main(int argc, char** argv) {
   try {
-    return geneatlas::store::run(argc, argv);
+    return geneatlas::pipeline::run(argc, argv);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "store_ingest_accuracy: %s\n", e.what());
+    std::fprintf(stderr, "pipeline_ingest_accuracy: %s\n", e.what());
     return 1;
   }
 }

@@ -5,7 +5,7 @@
 #include <exception>
 
 #include "fake_processor.h"
-#include "geneatlas/store/ingest.h"
+#include "geneatlas/pipeline/ingest.h"
 
 int main(int argc, char** argv) {
   using namespace geneatlas;
@@ -18,8 +18,8 @@ int main(int argc, char** argv) {
     db.add_section(test::test_section(1));
     const std::vector<std::filesystem::path> files(argv + 3, argv + argc);
     const auto processor = test::fake_processor({{1, 4}}, std::chrono::milliseconds(std::atoi(argv[2])));
-    const auto summary = store::ingest(db, store::jobs_from_files(files, 1), processor, {2, stdout});
-    std::fputs(store::format_summary(summary, db.status_counts()).c_str(), stdout);
+    const auto summary = pipeline::ingest(db, pipeline::jobs_from_files(files, 1), processor, {2, stdout});
+    std::fputs(pipeline::format_summary(summary, db.status_counts()).c_str(), stdout);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "store_ingest_helper: %s\n", e.what());
     return 1;

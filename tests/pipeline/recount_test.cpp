@@ -1,7 +1,7 @@
 // Re-counting an image of the small demo database (CTest fixture demo_database) after a
 // corrected fit: the same vertices give the ingest's counts back, a moved vertex moves the
 // cells to the quads a brute-force point-in-quad search finds, and a failure stores nothing.
-#include "geneatlas/store/recount.h"
+#include "geneatlas/pipeline/recount.h"
 
 #include <algorithm>
 #include <filesystem>
@@ -17,8 +17,10 @@
 #include "geneatlas/image/decode.h"
 #include "geneatlas/subdiv/hierarchy.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 namespace {
+
+using namespace store;
 
 namespace fs = std::filesystem;
 
@@ -212,4 +214,4 @@ TEST_F(RecountTest, FailureStoresNothing) {
 }
 
 }  // namespace
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

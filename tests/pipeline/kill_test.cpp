@@ -14,8 +14,10 @@
 #include "geneatlas/core/error.h"
 #include "geneatlas/store/database.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 namespace {
+
+using namespace store;
 
 namespace fs = std::filesystem;
 
@@ -91,4 +93,4 @@ TEST(KillTest, SigkillMidIngestLosesOnlyImagesInFlightAndReRunCompletes) {
 }
 
 }  // namespace
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

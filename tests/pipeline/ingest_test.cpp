@@ -1,4 +1,4 @@
-#include "geneatlas/store/ingest.h"
+#include "geneatlas/pipeline/ingest.h"
 
 #include <unistd.h>
 
@@ -9,8 +9,10 @@
 #include "fake_processor.h"
 #include "geneatlas/core/error.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 namespace {
+
+using namespace store;
 
 namespace fs = std::filesystem;
 
@@ -160,4 +162,4 @@ TEST_F(IngestTest, ManyImagesOnTwoWorkersAllArriveOnce) {
 }
 
 }  // namespace
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

@@ -1,10 +1,10 @@
-#include "geneatlas/store/progress.h"
+#include "geneatlas/pipeline/progress.h"
 
 #include <unistd.h>
 
 #include <fmt/format.h>
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 
 namespace {
 constexpr int kBarWidth = 30;
@@ -57,4 +57,4 @@ void Progress::finish() {
   }
 }
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

@@ -1,4 +1,4 @@
-#include "geneatlas/store/processor.h"
+#include "geneatlas/pipeline/processor.h"
 
 #include <cmath>
 #include <random>
@@ -8,8 +8,10 @@
 #include "geneatlas/store/counts.h"
 #include "support/shapes.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 namespace {
+
+using namespace store;
 
 double polygon_area(const std::array<Vec2, 4>& c) { return std::abs(signed_quad_area(c[0], c[1], c[2], c[3])); }
 
@@ -124,4 +126,4 @@ TEST(CountCells, PointsOnSharedEdgesCountOnce) {
 }
 
 }  // namespace
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

@@ -1,4 +1,4 @@
-#include "geneatlas/store/processor.h"
+#include "geneatlas/pipeline/processor.h"
 
 #include <chrono>
 #include <cmath>
@@ -13,7 +13,13 @@
 #include "geneatlas/image/decode.h"
 #include "geneatlas/subdiv/locate.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
+
+using store::CellCounts;
+using store::ExpressionLevel;
+using store::ImageEntry;
+using store::ImageStatus;
+using store::kFineLevel;
 
 namespace {
 
@@ -182,4 +188,4 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
   };
 }
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

@@ -10,19 +10,19 @@
 #include <nlohmann/json.hpp>
 
 #include "geneatlas/core/geometry.h"
+#include "geneatlas/pipeline/processor.h"
 #include "geneatlas/store/database.h"
-#include "geneatlas/store/processor.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 
 // The fitted level-0 vertices of a fit record (fit::to_json: "vertices": [[x, y], ...],
 // pixels, y down). Throws geneatlas::Error naming `source` when there are none.
 Positions fit_vertices(const nlohmann::json& fit, const std::string& source);
 
 struct RecountResult {
-  ImageRecord image;         // as stored now
+  store::ImageRecord image;  // as stored now
   double previous_error = 1;  // the fit error before the correction
-  int cells_outside = 0;     // detected cells outside the corrected mesh
+  int cells_outside = 0;      // detected cells outside the corrected mesh
 };
 
 // Re-counts image `image_id` of `db` (opened read-write) for `vertices`, its corrected
@@ -34,7 +34,7 @@ struct RecountResult {
 // reasons no longer apply. Throws geneatlas::Error, storing nothing, when the image is
 // unknown, failed or has no section, its file is missing or no longer the ingested one
 // (content hash), or `vertices` has the wrong size or a non-finite value.
-RecountResult recount_image(Database& db, std::int64_t image_id, const Positions& vertices,
+RecountResult recount_image(store::Database& db, std::int64_t image_id, const Positions& vertices,
                             const ProcessorOptions& options = {});
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

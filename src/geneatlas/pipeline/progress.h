@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <string>
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 
 class Progress {
  public:
@@ -35,4 +35,4 @@ class Progress {
   std::chrono::steady_clock::time_point last_draw_{};
 };
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

@@ -1,7 +1,7 @@
 // The real processor (image analysis, fit, counting) on phantoms against their true
 // per-quad counts: issue 7's goals where the pipeline meets them (per-quad error at mesh
 // levels 0-2, per-region totals), also for an image at another resolution.
-// bench/store/ingest_accuracy.cpp measures all levels over many phantoms.
+// bench/pipeline/ingest_accuracy.cpp measures all levels over many phantoms.
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,13 +16,15 @@
 
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/phantom/phantom.h"
-#include "geneatlas/store/ingest.h"
-#include "geneatlas/store/processor.h"
-#include "geneatlas/store/recount.h"
+#include "geneatlas/pipeline/ingest.h"
+#include "geneatlas/pipeline/processor.h"
+#include "geneatlas/pipeline/recount.h"
 #include "geneatlas/viz/raster.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 namespace {
+
+using namespace store;
 
 constexpr int kSection = 6;
 constexpr double kGoal = 0.20;
@@ -186,4 +188,4 @@ TEST(ProcessorPixelSize, ImagesAtAnotherResolutionAreCountedAtTheirOwnAndReCount
 }
 
 }  // namespace
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

@@ -17,10 +17,10 @@
 #include "geneatlas/atlas/atlas.h"
 #include "geneatlas/fit/fitter.h"
 #include "geneatlas/image/analysis.h"
-#include "geneatlas/store/ingest.h"
+#include "geneatlas/pipeline/ingest.h"
 #include "geneatlas/subdiv/hierarchy.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
 
 struct ProcessorOptions {
   image::AnalysisOptions analysis;
@@ -30,11 +30,11 @@ struct ProcessorOptions {
 // A detected cell in the fit's pixel frame.
 struct LocatedCell {
   Vec2 position;
-  ExpressionLevel level = ExpressionLevel::low;
+  store::ExpressionLevel level = store::ExpressionLevel::low;
 };
 
 struct QuadCounting {
-  CountGrid counts;
+  store::CountGrid counts;
   int cells_outside = 0;  // cells in no quad (outside the fitted brain)
 };
 
@@ -69,4 +69,4 @@ QuadCounting count_analysis(const image::ImageAnalysis& analysis, const subdiv::
 // pixel_size_um is not used).
 ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, ProcessorOptions options = {});
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

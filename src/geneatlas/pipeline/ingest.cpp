@@ -1,4 +1,4 @@
-#include "geneatlas/store/ingest.h"
+#include "geneatlas/pipeline/ingest.h"
 
 #include <atomic>
 #include <chrono>
@@ -15,10 +15,17 @@
 #include <fmt/format.h>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/pipeline/progress.h"
 #include "geneatlas/store/hash.h"
-#include "geneatlas/store/progress.h"
 
-namespace geneatlas::store {
+namespace geneatlas::pipeline {
+
+using store::Database;
+using store::ImageEntry;
+using store::ImageStatus;
+using store::SectionInfo;
+using store::read_file_bytes;
+using store::sha256_hex;
 
 namespace {
 
@@ -150,41 +157,54 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 Outcome process_job(std::size_t index, const IngestJob& job, const ImageProcessor& processor, HashClaims& claims) {
   Outcome out{index, false, {}};
   const auto start = std::chrono::steady_clock::now();
-  std::vector<std::uint8_t> bytes;
-  try {
-    bytes = read_file_bytes(job.file);
-  } catch (const Error& e) {
-    // Nothing to hash: keyed by its path, so a re-run does not retry it until it is readable.
-    out.entry.sha256 = "unreadable:" + job.file.string();
-    out.entry.error = e.what();
-  }
-  if (out.entry.sha256.empty()) out.entry.sha256 = sha256_hex(bytes);
-  if (!claims.claim(out.entry.sha256)) {
+  const ImageFile file = read_image_file(job);
+  if (!claims.claim(file.sha256)) {
     out.skipped = true;
     return out;
   }
-  if (out.entry.error.empty()) {
-    try {
-      out.entry = processor(job, bytes);
-      out.entry.sha256 = sha256_hex(bytes);
-    } catch (const std::exception& e) {
-      out.entry = ImageEntry{};
-      out.entry.sha256 = sha256_hex(bytes);
-      out.entry.status = ImageStatus::failed;
-      out.entry.error = e.what();
-    }
-  }
-  out.entry.path = job.file.string();
-  out.entry.pixel_size_um = job.pixel_size_um;
-  if (out.entry.gene.empty()) out.entry.gene = job.gene;
-  if (out.entry.status == ImageStatus::failed) out.entry.counts.reset();
-  if (!out.entry.section) out.entry.section = job.section;
-  if (out.entry.status == ImageStatus::failed && out.entry.error.empty()) out.entry.error = "failed without a reason";
+  out.entry = process_image(job, file, processor);
   out.entry.timings["total"] = seconds_since(start);
   return out;
 }
 
-std::string describe(const ImageEntry& e) {
+}  // namespace
+
+ImageFile read_image_file(const IngestJob& job) {
+  ImageFile file;
+  try {
+    file.bytes = read_file_bytes(job.file);
+    file.sha256 = sha256_hex(file.bytes);
+  } catch (const Error& e) {
+    file.sha256 = "unreadable:" + job.file.string();
+    file.error = e.what();
+  }
+  return file;
+}
+
+ImageEntry process_image(const IngestJob& job, const ImageFile& file, const ImageProcessor& processor) {
+  ImageEntry entry;
+  if (!file.error.empty()) {
+    entry.error = file.error;
+  } else {
+    try {
+      entry = processor(job, file.bytes);
+    } catch (const std::exception& e) {
+      entry = ImageEntry{};
+      entry.status = ImageStatus::failed;
+      entry.error = e.what();
+    }
+  }
+  entry.sha256 = file.sha256;
+  entry.path = job.file.string();
+  entry.pixel_size_um = job.pixel_size_um;
+  if (entry.gene.empty()) entry.gene = job.gene;
+  if (entry.status == ImageStatus::failed) entry.counts.reset();
+  if (!entry.section) entry.section = job.section;
+  if (entry.status == ImageStatus::failed && entry.error.empty()) entry.error = "failed without a reason";
+  return entry;
+}
+
+std::string describe_outcome(const ImageEntry& e) {
   switch (e.status) {
     case ImageStatus::ok: return "ok";
     case ImageStatus::flagged: {
@@ -196,8 +216,6 @@ std::string describe(const ImageEntry& e) {
   }
   return "?";
 }
-
-}  // namespace
 
 std::string gene_from_file_name(const std::filesystem::path& file) {
   const std::string name = file.filename().string();
@@ -278,6 +296,11 @@ int IngestSummary::processed() const {
   return n;
 }
 
+void IngestSummary::record(const ImageEntry& e) {
+  ++stored[e.status];
+  if (e.status != ImageStatus::ok) problems.push_back(e.path + ": " + describe_outcome(e));
+}
+
 IngestSummary ingest(Database& db, const std::vector<IngestJob>& jobs, const ImageProcessor& processor,
                      const IngestOptions& options) {
   check_jobs(jobs, db.sections());
@@ -317,9 +340,8 @@ IngestSummary ingest(Database& db, const std::vector<IngestJob>& jobs, const Ima
       queue.stop();
       break;
     }
-    ++summary.stored[outcome->entry.status];
-    if (outcome->entry.status != ImageStatus::ok) summary.problems.push_back(outcome->entry.path + ": " + describe(outcome->entry));
-    progress.advance(name + ": " + describe(outcome->entry));
+    summary.record(outcome->entry);
+    progress.advance(name + ": " + describe_outcome(outcome->entry));
   }
   for (auto& t : threads) t.join();
   progress.finish();
@@ -344,4 +366,4 @@ std::string format_summary(const IngestSummary& summary, const std::map<ImageSta
   return out;
 }
 
-}  // namespace geneatlas::store
+}  // namespace geneatlas::pipeline

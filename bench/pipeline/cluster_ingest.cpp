@@ -15,6 +15,7 @@
 #include <sys/resource.h>
 
 #include <benchmark/benchmark.h>
+#include <fmt/format.h>
 
 #include <cstdio>
 #include <filesystem>

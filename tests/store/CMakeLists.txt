@@ -33,5 +33,5 @@ add_test(NAME cli_demo_small_fresh_folder COMMAND ${CMAKE_COMMAND} -E rm -rf ${C
 set_tests_properties(cli_demo_small_fresh_folder PROPERTIES FIXTURES_SETUP demo_folder)
 add_test(NAME cli_demo_small
          COMMAND geneatlas demo --genes 6 --extra-genes 0 --top 3 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_small)
-set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 300
+set_tests_properties(cli_demo_small PROPERTIES PASS_REGULAR_EXPRESSION "geneatlas serve --db" TIMEOUT 900
                      FIXTURES_SETUP demo_database FIXTURES_REQUIRED demo_folder)

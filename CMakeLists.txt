@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(geneatlas VERSION 0.1.0 LANGUAGES CXX)
+project(geneatlas VERSION 0.1.0 LANGUAGES C CXX)  # C: for MPI's C API (find_package(MPI COMPONENTS C))
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -11,6 +11,11 @@ endif()
 
 option(GENEATLAS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(GENEATLAS_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(GENEATLAS_BUILD_PYTHON "Build the Python module (python/, pybind11)" ON)
+if(GENEATLAS_BUILD_PYTHON)
+  # The Python module links the static module libraries into a shared object.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 # Hardening builds (docs/fuzzing.md), each in its own build folder:
 option(GENEATLAS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer, stopping at the first report" OFF)
 option(GENEATLAS_FUZZ "Build the libFuzzer targets of fuzz/ (clang; implies the sanitizers)" OFF)
@@ -39,7 +44,7 @@ include(cmake/GeneatlasModule.cmake)
 
 # Modules, lowest layer first (docs/ARCHITECTURE.md). A module folder that does not
 # exist yet is skipped, so layers can land one at a time.
-set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store query server)
+set(GENEATLAS_MODULES core mesh subdiv atlas viz builder image phantom fit store pipeline query server tables)
 foreach(module IN LISTS GENEATLAS_MODULES)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/geneatlas/${module}/CMakeLists.txt)
     add_subdirectory(src/geneatlas/${module})
@@ -47,6 +52,9 @@ foreach(module IN LISTS GENEATLAS_MODULES)
 endforeach()
 
 add_subdirectory(apps/geneatlas)
+if(GENEATLAS_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(GENEATLAS_BUILD_TESTS)
   enable_testing()

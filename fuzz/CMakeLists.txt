@@ -7,7 +7,7 @@ set(fuzz_targets image_header atlas_json nrrd manifest query_body fit_body packe
 set(fuzz_deps_image_header geneatlas::image)
 set(fuzz_deps_atlas_json geneatlas::atlas)
 set(fuzz_deps_nrrd geneatlas::builder)
-set(fuzz_deps_manifest geneatlas::store)
+set(fuzz_deps_manifest geneatlas::pipeline)
 set(fuzz_deps_query_body geneatlas::server)
 set(fuzz_deps_fit_body geneatlas::server)
 set(fuzz_deps_packed_file geneatlas::query)

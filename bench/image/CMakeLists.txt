@@ -1,3 +1,6 @@
+# The shared reference data (../shared/data beside the checkout; a worktree elsewhere sets it).
+set(GENEATLAS_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "The shared reference data (../shared/data)")
+
 # The synthetic sections come from the image tests; build them here when tests are off.
 if(NOT TARGET geneatlas_image_synthetic)
   add_library(geneatlas_image_synthetic STATIC ${PROJECT_SOURCE_DIR}/tests/image/synthetic_section.cpp
@@ -7,7 +10,7 @@ if(NOT TARGET geneatlas_image_synthetic)
 endif()
 add_executable(image_bench image_bench.cpp)
 target_link_libraries(image_bench PRIVATE geneatlas_image_synthetic benchmark::benchmark)
-target_compile_definitions(image_bench PRIVATE GENEATLAS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+target_compile_definitions(image_bench PRIVATE GENEATLAS_SHARED_DATA_DIR="${GENEATLAS_SHARED_DATA_DIR}")
 
 # Phantom scoring, shared with tests/image; built here too when tests are off.
 if(NOT TARGET geneatlas_image_phantom_score)
@@ -27,4 +30,4 @@ endif()
 add_executable(image_real_report real_report.cpp)
 target_link_libraries(image_real_report PRIVATE geneatlas_image_real_score geneatlas::fit)
 target_compile_definitions(image_real_report PRIVATE
-  GENEATLAS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+  GENEATLAS_SHARED_DATA_DIR="${GENEATLAS_SHARED_DATA_DIR}")

@@ -1,12 +1,14 @@
 #include "geneatlas/image/boundary.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 #include <unordered_map>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/image/optical_density.h"
 
 namespace geneatlas::image {
 
@@ -93,25 +95,36 @@ float bilinear(const cv::Mat& field, double x, double y) {
                             fy * ((1 - fx) * r1[x0] + fx * r1[x1]));
 }
 
-// Offset along the outward normal where the field falls through the threshold, the
-// crossing nearest the start; 0.5 px (the edge between the boundary pixel and the next
-// one outside) when there is none.
-double threshold_crossing(const cv::Mat& field, double threshold, const Vec2& p, const Vec2& n) {
-  constexpr double kStep = 0.25, kInside = -2.0, kOutside = 3.0;
+// Offset along the outward normal of the edge's midpoint: where the field falls through
+// half way between the tissue just inside (the lower quartile of 1-4 px in) and the glass
+// just outside (the median of 2.5-4 px out), the crossing nearest the start. Real sections
+// fade towards their cut edges, so the tissue level of the whole image is not the level of
+// the step a careful eye marks. Where that step is fainter than `min_step` (no glass
+// outside, a bubble), the crossing of `threshold`; 0.5 px (the edge between the boundary
+// pixel and the next one outside) when there is none.
+double edge_crossing(const cv::Mat& field, double threshold, double min_step, const Vec2& p,
+                     const Vec2& n) {
+  constexpr double kStep = 0.25, kInside = -4.0, kOutside = 4.0;
+  constexpr int kSamples = static_cast<int>((kOutside - kInside) / kStep) + 1;
+  std::array<float, kSamples> f;
+  std::vector<float> inside, outside;
+  for (int i = 0; i < kSamples; ++i) {
+    const double t = kInside + i * kStep;
+    f[i] = bilinear(field, p.x() + t * n.x(), p.y() + t * n.y());
+    if (t <= -1.0) inside.push_back(f[i]);
+    if (t >= 2.5) outside.push_back(f[i]);
+  }
+  const double tissue = quantile(inside, 0.25), glass = quantile(outside, 0.5);
+  const double level = tissue - glass >= min_step ? 0.5 * (tissue + glass) : threshold;
   double best = 0.5, best_distance = 1e9;
-  double t_prev = kInside;
-  float f_prev = bilinear(field, p.x() + t_prev * n.x(), p.y() + t_prev * n.y());
-  for (double t = kInside + kStep; t <= kOutside + 1e-9; t += kStep) {
-    const float f = bilinear(field, p.x() + t * n.x(), p.y() + t * n.y());
-    if (f_prev >= threshold && f < threshold) {
-      const double crossing = t_prev + kStep * (f_prev - threshold) / (f_prev - f);
-      if (std::abs(crossing) < best_distance) {
-        best_distance = std::abs(crossing);
-        best = crossing;
-      }
+  for (int i = 1; i < kSamples; ++i) {
+    const double t = kInside + i * kStep;
+    if (t < -2.0 || t > 3.0 + 1e-9 || !(f[i - 1] >= level && f[i] < level)) continue;
+    const double crossing = t - kStep + kStep * (f[i - 1] - level) / (f[i - 1] - f[i]);
+    if (std::abs(crossing) < best_distance) {
+      best_distance = std::abs(crossing);
+      best = crossing;
     }
-    t_prev = t;
-    f_prev = f;
   }
   return best;
 }
@@ -165,7 +178,9 @@ BoundaryPoints outer_boundary(const Segmentation& segmentation, double pixel_siz
       const Vec2 normal = outward_sign * Vec2(tangent.y(), -tangent.x()).normalized();
       Vec2 p = samples[k];
       if (options.refine_subpixel && !segmentation.smoothed_od.empty())
-        p += threshold_crossing(segmentation.smoothed_od, segmentation.threshold_od, p, normal) *
+        p += edge_crossing(segmentation.smoothed_od, segmentation.threshold_od,
+                           segmentation.edge_threshold_od - segmentation.background_od, p,
+                           normal) *
              normal;
       points.push_back(p);
       normals.push_back(normal);

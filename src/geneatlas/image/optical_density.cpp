@@ -44,11 +44,15 @@ Eigen::Matrix<double, 6, 1> monomials(double u, double v) {
 
 struct Block {
   double u, v;
-  float od;     // mean
-  float floor;  // FlattenOptions::floor_quantile of the block's pixels
+  float light;  // transmitted share of the mean OD, 10^-OD
+  float floor;  // FlattenOptions::floor_quantile of the block's pixels (OD)
 };
 
-// Least-squares quadratic through the means of the blocks in `use`, then once more
+// The field's OD where its transmitted light is `light` (a lamp never quite goes dark).
+double field_od(double light) { return -std::log10(std::max(light, 1e-3)); }
+
+// Least-squares quadratic of the transmitted light through the blocks in `use` (vignetting
+// and gradients dim the lamp's light, so they are smooth in light, not in OD), then once more
 // without the blocks far from it (tissue or dust that reached the set above it, the clear
 // inside of a bubble below it).
 BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> use, int width,
@@ -64,7 +68,7 @@ BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> us
       if (!use[i]) continue;
       const auto m = monomials(blocks[i].u, blocks[i].v);
       normal += m * m.transpose();
-      rhs += m * blocks[i].od;
+      rhs += m * blocks[i].light;
       ++count;
     }
     if (count < 12) break;  // too few to fit; keep the previous field
@@ -72,8 +76,8 @@ BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> us
     std::vector<float> residuals;
     for (std::size_t i = 0; i < blocks.size(); ++i)
       if (use[i])
-        residuals.push_back(blocks[i].od - static_cast<float>(field.coefficients.dot(
-                                               monomials(blocks[i].u, blocks[i].v))));
+        residuals.push_back(blocks[i].light - static_cast<float>(field.coefficients.dot(
+                                                  monomials(blocks[i].u, blocks[i].v))));
     std::vector<float> sorted = residuals;
     const double median = quantile(sorted, 0.5);
     for (float& r : sorted) r = std::abs(r - static_cast<float>(median));
@@ -87,7 +91,7 @@ BackgroundField fit_field(const std::vector<Block>& blocks, std::vector<char> us
 }  // namespace
 
 double BackgroundField::at(double x, double y) const {
-  return coefficients.dot(monomials(x / width, y / height));
+  return field_od(coefficients.dot(monomials(x / width, y / height)));
 }
 
 ChannelOd::ChannelOd(const cv::Mat& bgr) : bgr_(bgr), lut_(od_lookup(bgr.depth())) {
@@ -192,18 +196,30 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
   const int bw = std::max(1, raw_od.cols / block_px), bh = std::max(1, raw_od.rows / block_px);
   cv::Mat low;
   cv::resize(raw_od, low, cv::Size(bw, bh), 0, 0, cv::INTER_AREA);
-  const cv::Mat floors = block_quantiles(raw_od, block_px, options.floor_quantile);
+  const std::vector<cv::Mat> levels = block_quantiles(raw_od, block_px, {options.floor_quantile, 0.1, 0.9});
+  const cv::Mat& floors = levels[0];
+  const cv::Mat spread = levels[2] - levels[1];
   const double sx = static_cast<double>(raw_od.cols) / bw,
                sy = static_cast<double>(raw_od.rows) / bh;
+  // Glass is smooth; tissue, even faint, is textured by its cells and fibres. Where the
+  // image shows enough smooth blocks (glass), only they can be background: an Otsu split
+  // of the floors alone took faint tissue (0.02 OD) for glass and fitted the field
+  // through it.
+  const cv::Mat smooth = spread <= options.glass_max_spread_od;
+  const bool texture_known =
+      cv::countNonZero(smooth) >= options.min_smooth_share * static_cast<double>(smooth.total());
   std::vector<Block> blocks;
   blocks.reserve(static_cast<std::size_t>(bw) * bh);
-  std::vector<char> use;
+  std::vector<char> use, glass_like;
   const int ring = std::max(1, static_cast<int>(0.08 * std::min(bw, bh)));
   for (int by = 0; by < bh; ++by)
     for (int bx = 0; bx < bw; ++bx) {
       blocks.push_back({(bx + 0.5) * sx / raw_od.cols, (by + 0.5) * sy / raw_od.rows,
-                        low.at<float>(by, bx), floors.at<float>(by, bx)});
-      use.push_back(bx < ring || by < ring || bx >= bw - ring || by >= bh - ring);
+                        static_cast<float>(std::pow(10.0, -low.at<float>(by, bx))),
+                        floors.at<float>(by, bx)});
+      glass_like.push_back(!texture_known || smooth.at<std::uint8_t>(by, bx));
+      use.push_back(glass_like.back() &&
+                    (bx < ring || by < ring || bx >= bw - ring || by >= bh - ring));
     }
   BackgroundField field = fit_field(blocks, use, raw_od.cols, raw_od.rows);
   // Re-select the background as the blocks whose floor lies below an Otsu split of the
@@ -212,8 +228,8 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
   for (int iteration = 0; iteration < 4; ++iteration) {
     std::vector<float> residual(blocks.size());
     for (std::size_t i = 0; i < blocks.size(); ++i)
-      residual[i] = blocks[i].floor -
-                    static_cast<float>(field.coefficients.dot(monomials(blocks[i].u, blocks[i].v)));
+      residual[i] = blocks[i].floor - static_cast<float>(field_od(
+                                          field.coefficients.dot(monomials(blocks[i].u, blocks[i].v))));
     std::vector<float> clipped = residual;
     const auto clip = static_cast<float>(quantile(clipped, 0.99));
     for (float& r : clipped) r = std::min(r, clip);
@@ -223,7 +239,7 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
       if (r < split) below.push_back(r);
     const double background_level = quantile(below, 0.5);
     for (std::size_t i = 0; i < blocks.size(); ++i)
-      use[i] = residual[i] < 0.5 * (background_level + split);
+      use[i] = glass_like[i] && residual[i] < 0.5 * (background_level + split);
     field = fit_field(blocks, use, raw_od.cols, raw_od.rows);
   }
   FlatImage flat;
@@ -231,14 +247,23 @@ FlatImage flatten_background(cv::Mat&& raw_od, double pixel_size_um,
   flat.od = std::move(raw_od);
   const auto& c = field.coefficients;
   float field_min = 1e9f, field_max = -1e9f;
+  // The field's OD at every kKnot-th pixel of a row, linear in between (the field is
+  // smooth; a logarithm per pixel would cost more than the rest of the flattening).
+  constexpr int kKnot = 16;
+  std::vector<float> knots(flat.od.cols / kKnot + 2);
   for (int y = 0; y < flat.od.rows; ++y) {
     const double v = y / static_cast<double>(flat.od.rows);
-    // Along a row the field is a + b u + c3 u^2.
+    // Along a row the light is a + b u + c3 u^2.
     const double a = c[0] + c[2] * v + c[5] * v * v, b = c[1] + c[4] * v;
+    for (std::size_t k = 0; k < knots.size(); ++k) {
+      const double u = static_cast<double>(k * kKnot) / flat.od.cols;
+      knots[k] = static_cast<float>(field_od(a + (b + c[3] * u) * u));
+    }
     float* od = flat.od.ptr<float>(y);
     for (int x = 0; x < flat.od.cols; ++x) {
-      const double u = x / static_cast<double>(flat.od.cols);
-      const auto background = static_cast<float>(a + (b + c[3] * u) * u);
+      const int k = x / kKnot;
+      const float t = static_cast<float>(x - k * kKnot) * (1.0f / kKnot);
+      const float background = knots[k] + t * (knots[k + 1] - knots[k]);
       field_min = std::min(field_min, background);
       field_max = std::max(field_max, background);
       od[x] -= background;

@@ -30,11 +30,12 @@ class ChannelOd {
   std::vector<float> lut_;
 };
 
-// The background's OD as a quadratic polynomial of the pixel position, in coordinates
-// normalised by the image size (u = x / width, v = y / height; pixels, y down).
+// The background's light (10^-OD, 1 = full scale) as a quadratic polynomial of the pixel
+// position, in coordinates normalised by the image size (u = x / width, v = y / height;
+// pixels, y down); `at` gives its OD.
 struct BackgroundField {
   Eigen::Matrix<double, 6, 1> coefficients =
-      Eigen::Matrix<double, 6, 1>::Zero();  // 1 u v u^2 uv v^2
+      (Eigen::Matrix<double, 6, 1>() << 1, 0, 0, 0, 0, 0).finished();  // 1 u v u^2 uv v^2
   int width = 1, height = 1;
   double at(double x, double y) const;
 };
@@ -45,6 +46,12 @@ struct FlattenOptions {
   // unstained tissue between stained cells, so that densely expressing tissue does not
   // form a third class above tissue that would pull the glass/tissue split up.
   double floor_quantile = 0.2;
+  // Glass is smooth: a block whose OD spread (90% - 10% quantile of its pixels, sensor
+  // noise included) is at most this looks like glass (0.002-0.006 on the glass of real
+  // and synthetic sections, 0.02 and more on their palest tissue). When at least
+  // min_smooth_share of the blocks do, only those can be background.
+  double glass_max_spread_od = 0.012;
+  double min_smooth_share = 0.2;
 };
 
 struct FlatImage {

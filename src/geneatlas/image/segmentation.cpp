@@ -48,20 +48,30 @@ void for_each_sample(const cv::Mat& field, Visit visit) {
   }
 }
 
-// Lower quartile of the field inside a contour (unstained level of a piece).
-double lower_quartile_inside(const cv::Mat& field, const std::vector<cv::Point>& contour,
-                             const cv::Rect& bounds) {
+struct PieceTone {
+  double lower_quartile_od = 0;  // unstained level of the piece
+  double median_spread_od = 0;   // texture: the median block spread under its pixels
+};
+
+// The tone and texture inside a contour. `spread`: the blocks' OD spread, a block being
+// block_px square.
+PieceTone tone_inside(const cv::Mat& field, const cv::Mat& spread, int block_px,
+                      const std::vector<cv::Point>& contour, const cv::Rect& bounds) {
   cv::Mat inside = cv::Mat::zeros(bounds.size(), CV_8U);
   cv::drawContours(inside, std::vector<std::vector<cv::Point>>{contour}, 0, cv::Scalar(255),
                    cv::FILLED, cv::LINE_8, cv::noArray(), 0, -bounds.tl());
-  std::vector<float> values;
+  std::vector<float> values, spreads;
   for (int y = 0; y < bounds.height; ++y) {
     const float* row = field.ptr<float>(bounds.y + y) + bounds.x;
+    const float* block_row = spread.ptr<float>(std::min(spread.rows - 1, (bounds.y + y) / block_px));
     const std::uint8_t* in = inside.ptr<std::uint8_t>(y);
     for (int x = 0; x < bounds.width; ++x)
-      if (in[x]) values.push_back(row[x]);
+      if (in[x]) {
+        values.push_back(row[x]);
+        spreads.push_back(block_row[std::min(spread.cols - 1, (bounds.x + x) / block_px)]);
+      }
   }
-  return quantile(values, 0.25);
+  return {quantile(values, 0.25), quantile(spreads, 0.5)};
 }
 
 int gap_px(const cv::Rect& a, const cv::Rect& b) {
@@ -100,6 +110,28 @@ void remove_thin_lines(cv::Mat& foreground, double width_px) {
   cv::morphologyEx(foreground, kept, cv::MORPH_OPEN, square);
   cv::dilate(kept, kept, square);
   foreground &= kept;
+}
+
+// The pixels of `candidate` connected (8-neighbours) to a pixel of `seeds` (hysteresis):
+// tissue paler than the seeds' threshold (its faded edge, white matter) is kept where it
+// joins tissue, while glass as dark (residual shading) is not.
+cv::Mat hysteresis(cv::Mat candidate, const cv::Mat& seeds) {
+  cv::Mat labels;
+  const int count = cv::connectedComponents(candidate, labels, 8, CV_32S);
+  std::vector<std::uint8_t> keep(static_cast<std::size_t>(count), 0);
+  for (int y = 0; y < labels.rows; ++y) {
+    const std::uint8_t* s = seeds.ptr<std::uint8_t>(y);
+    const int* l = labels.ptr<int>(y);
+    for (int x = 0; x < labels.cols; ++x)
+      if (s[x]) keep[static_cast<std::size_t>(l[x])] = 255;
+  }
+  keep[0] = 0;
+  for (int y = 0; y < labels.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    std::uint8_t* c = candidate.ptr<std::uint8_t>(y);
+    for (int x = 0; x < labels.cols; ++x) c[x] = keep[static_cast<std::size_t>(l[x])];
+  }
+  return candidate;
 }
 
 }  // namespace
@@ -146,12 +178,19 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
     if (blocks.at<float>(by, bx) < split) below.push_back(value);
   });
   seg.background_od = quantile(below, 0.5);
-  for (float& v : below) v = std::abs(v - static_cast<float>(seg.background_od));
-  seg.background_noise_od = 1.4826 * quantile(below, 0.5);
   seg.tissue_od = tissue_floors.empty() ? seg.background_od : quantile(tissue_floors, 0.5);
   std::vector<float> paler_spread;
   for (std::size_t i = 0; i < block_values.size(); ++i)
     if (block_values[i] < split) paler_spread.push_back(spread.ptr<float>()[i]);
+  // The noise within glass blocks (their 10-90% spread is 2.56 sigmas): the spread of all
+  // glass pixels together would add the clear insides of bubbles and residual shading.
+  seg.background_noise_od = quantile(paler_spread, 0.5) / 2.563;
+  // The darkest glass: residual shading that the illumination field did not remove.
+  std::vector<float> glass_tops;
+  for (std::size_t i = 0; i < block_values.size(); ++i)
+    if (block_values[i] < split && spread.ptr<float>()[i] <= options.glass_max_texture_od)
+      glass_tops.push_back(block_levels[2].ptr<float>()[i]);
+  const double glass_ceiling = quantile(glass_tops, options.glass_ceiling_quantile);
   seg.glass_visible = paler_spread.empty() ||
                       quantile(paler_spread, 0.5) <= options.glass_max_texture_od;
   cv::Mat foreground;
@@ -166,9 +205,15 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
                contrast, options.min_contrast_od)});
       return seg;
     }
-    seg.threshold_od = std::max(seg.background_od + 0.5 * contrast,
-                                seg.background_od + options.noise_sigmas * seg.background_noise_od);
-    cv::compare(seg.smoothed_od, seg.threshold_od, foreground, cv::CMP_GT);
+    const double noise_floor = seg.background_od + options.noise_sigmas * seg.background_noise_od;
+    seg.threshold_od = std::max(seg.background_od + 0.5 * contrast, noise_floor);
+    seg.edge_threshold_od =
+        std::min(seg.threshold_od, std::max({seg.background_od + options.edge_fraction * contrast,
+                                             noise_floor, glass_ceiling}));
+    // The seeds without thin lines: a bubble's dark rim must not claim the glass beside it.
+    cv::Mat seeds = seg.smoothed_od > seg.threshold_od;
+    remove_thin_lines(seeds, options.max_line_width_um / pixel_size_um);
+    foreground = hysteresis(seg.smoothed_od > seg.edge_threshold_od, seeds);
   } else {
     // Tissue is every block but the smooth ones that are also as pale as the palest floors.
     std::vector<float> floors = block_values;
@@ -182,6 +227,7 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
     cv::resize(textured, foreground, flat_od.size(), 0, 0, cv::INTER_NEAREST);
     seg.background_od = palest;
     seg.threshold_od = palest + options.min_contrast_od;
+    seg.edge_threshold_od = seg.threshold_od;
   }
   remove_thin_lines(foreground, options.max_line_width_um / pixel_size_um);
   std::vector<std::vector<cv::Point>> contours;
@@ -213,11 +259,15 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
     TissuePiece piece;
     piece.area_um2 = areas[index] * px_area_um2;
     piece.bounds = cv::boundingRect(contours[index]);
-    piece.kept = index == order[0] ||
-                 (areas[index] >= options.min_piece_fraction * areas[order[0]] &&
-                  gap_px(piece.bounds, main_bounds) <= max_gap_px &&
-                  lower_quartile_inside(seg.smoothed_od, contours[index], piece.bounds) <=
-                      options.max_piece_darkness * seg.tissue_od);
+    if (index != order[0] && areas[index] >= options.min_piece_fraction * areas[order[0]] &&
+        gap_px(piece.bounds, main_bounds) <= max_gap_px) {
+      // Tissue, not a stain (much darker) nor shaded glass (smooth).
+      const PieceTone tone =
+          tone_inside(seg.smoothed_od, spread, block_px, contours[index], piece.bounds);
+      piece.kept = tone.lower_quartile_od <= options.max_piece_darkness * seg.tissue_od &&
+                   tone.median_spread_od > options.glass_max_texture_od;
+    }
+    piece.kept = piece.kept || index == order[0];
     if (piece.kept) {
       seg.outlines.push_back(contours[index]);
       kept_um2 += piece.area_um2;

@@ -30,7 +30,14 @@ struct SegmentationOptions {
   double contamination_fraction =
       0.03;                   // dark area outside the tissue / tissue area: flagged above
   double min_solidity = 0.7;  // tissue area / convex hull area below this: flagged
-  double noise_sigmas = 5;    // threshold at least this many background noise sigmas
+  double noise_sigmas = 5;    // thresholds at least this many background noise sigmas
+  // Tissue paler than the threshold (half way to the tissue level) is kept down to this
+  // share of the tissue's contrast where it joins darker tissue (hysteresis): real
+  // sections fade towards their cut edges, and white matter is pale.
+  double edge_fraction = 0.1;
+  // ... and above the darkest glass: this quantile, over the glass blocks, of each block's
+  // 90% quantile (shading the illumination field left, the flanks of dust).
+  double glass_ceiling_quantile = 0.99;
   // Glass is smooth: a block whose smoothed OD spread (90% - 10% quantile of its pixels) is below
   // this is glass-like; tissue, even pale, is textured by its cells and fibres. When the
   // paler class of blocks is textured, the frame shows (almost) no glass (a crop inside
@@ -80,7 +87,8 @@ struct Segmentation {
   std::vector<std::vector<cv::Point>> outlines;  // outer contours of the kept pieces (pixels)
   std::vector<TissuePiece> pieces;  // every foreground piece not counted as dust, largest first
   cv::Mat smoothed_od;              // CV_32F, the field the threshold was applied to
-  double threshold_od = 0;          // OD above background
+  double threshold_od = 0;          // OD above background: tissue for sure
+  double edge_threshold_od = 0;     // ... tissue where it joins tissue above threshold_od
   double background_od = 0;         // median background level after flattening
   double background_noise_od = 0;   // robust sigma of the smoothed background
   double tissue_od = 0;             // unstained tissue level (lower quartile of the tissue class)

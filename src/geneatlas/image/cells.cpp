@@ -122,6 +122,11 @@ double parabola_offset(float left, float middle, float right) {
   return std::clamp(0.5 * (left - right) / curvature, -0.5, 0.5);
 }
 
+// How much the parabola through three samples rises from the middle one at offset t.
+double parabola_rise(float left, float middle, float right, double t) {
+  return t * 0.5 * (right - left) + 0.5 * t * t * (left - 2.0 * middle + right);
+}
+
 CellLevel level_of(double signal, const CellOptions& options) {
   if (signal >= options.high_od) return CellLevel::high;
   if (signal >= options.medium_od) return CellLevel::medium;
@@ -206,7 +211,8 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
   // One cell's integrated signal: over a disc of one diameter's radius around each peak
   // that is alone in its area, so that its flanks below low_od count as in a dense area.
   const int reach = std::max(1, static_cast<int>(std::lround(diameter_px)));
-  std::vector<float> singles;
+  // Per level (index CellLevel), and all together (index 0).
+  std::array<std::vector<float>, 4> singles;
   for (const Cell& c : detection.cells) {
     const int cx = std::clamp(static_cast<int>(std::lround(c.position.x())), 0, signal.cols - 1),
               cy = std::clamp(static_cast<int>(std::lround(c.position.y())), 0, signal.rows - 1);
@@ -216,11 +222,17 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
       for (int x = std::max(0, cx - reach); x <= std::min(signal.cols - 1, cx + reach); ++x)
         if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= reach * reach)
           sum += std::max(0.0f, signal.at<float>(y, x));
-    singles.push_back(static_cast<float>(sum));
+    singles[0].push_back(static_cast<float>(sum));
+    singles[static_cast<int>(c.level)].push_back(static_cast<float>(sum));
   }
-  if (singles.size() < 5) return;  // nothing to learn one cell's signal from
-  const double unit = std::max(quantile(singles, 0.5), options.low_od * cell_area_px);
-  detection.cell_integrated_od = unit;
+  constexpr std::size_t kMinSingles = 5;  // fewer: nothing to learn one cell's signal from
+  if (singles[0].size() < kMinSingles) return;
+  std::array<double, 4> unit;
+  for (int level = 0; level < 4; ++level)
+    unit[level] = singles[level].size() >= kMinSingles
+                      ? std::max(quantile(singles[level], 0.5), options.low_od * cell_area_px)
+                      : 0.0;
+  detection.cell_integrated_od = unit[0];
   const cv::Mat disc =
       cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * (reach / 2) + 1, 2 * (reach / 2) + 1});
   for (int label = 1; label < count; ++label) {
@@ -248,9 +260,13 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
     std::vector<float> peak_signals;
     for (const Cell& c : detection.cells)
       if (!c.estimated && label_at(c.position) == label) peak_signals.push_back(c.signal_od);
-    const double level_signal = quantile(peak_signals, 0.5);
-    const long cells = std::min(std::lround(integrated / unit),
-                                static_cast<long>(area / cell_area_px));
+    const CellLevel level = level_of(quantile(peak_signals, 0.5), options);
+    // One cell of the area's level, measured on the isolated cells of that level (dense
+    // areas are mostly strongly expressing; a high cell holds more signal than the
+    // image's typical isolated cell).
+    const double cell_od = unit[static_cast<int>(level)] > 0 ? unit[static_cast<int>(level)] : unit[0];
+    const long cells =
+        std::min(std::lround(integrated / cell_od), static_cast<long>(area / cell_area_px));
     const long missing = cells - peaks[label];
     if (missing <= 0) continue;
     std::sort(pixels.begin(), pixels.end(),
@@ -258,7 +274,7 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
     for (long k = 0; k < missing; ++k) {
       const auto& [s, p] = pixels[static_cast<std::size_t>(
           (k + 0.5) * static_cast<double>(pixels.size()) / static_cast<double>(missing))];
-      detection.cells.push_back({Vec2(p.x, p.y), level_of(level_signal, options), s, true});
+      detection.cells.push_back({Vec2(p.x, p.y), level, s, true});
     }
     detection.estimated_cells += static_cast<int>(missing);
   }
@@ -338,11 +354,18 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
             (edge[x] && signal_row[x] < edge_threshold) ||
             !is_peak(smoothed, surround, y0 - r, surround_weight, x, y, r))
           continue;
-        const double px = x + parabola_offset(s[x - 1], s[x], s[x + 1]);
-        const double py =
-            y + parabola_offset(smoothed.at<float>(y - 1, x), s[x], smoothed.at<float>(y + 1, x));
-        const double value = s[x] - reference.at(px, py);
-        if (value < options.low_od) continue;
+        const float up = smoothed.at<float>(y - 1, x), down = smoothed.at<float>(y + 1, x);
+        const double dx = parabola_offset(s[x - 1], s[x], s[x + 1]),
+                     dy = parabola_offset(up, s[x], down);
+        const double px = x + dx, py = y + dy;
+        // Whether it is a cell: its pixel against the tint, which low_od was set on (the
+        // pixels of non-expressing tissue). Its level: the peak's OD at its sub-pixel
+        // position (the parabolas' values there), so that a cell's level does not depend on
+        // where it falls on the pixel grid (up to 15% lower at a pixel corner).
+        const double reference_here = reference.at(px, py);
+        if (s[x] - reference_here < options.low_od) continue;
+        const double value = s[x] + parabola_rise(s[x - 1], s[x], s[x + 1], dx) +
+                             parabola_rise(up, s[x], down, dy) - reference_here;
         Candidate c{Vec2(px, py), x, y, value};
         if (colour) c.colour = colour->mean_od(x, y, r) - unstained;
         candidates.push_back(c);

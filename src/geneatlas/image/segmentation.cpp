@@ -134,6 +134,48 @@ cv::Mat hysteresis(cv::Mat candidate, const cv::Mat& seeds) {
   return candidate;
 }
 
+// The low threshold of the hysteresis lies below the middle of a blurred edge, so the
+// foreground reaches past it; its outermost pixels are kept only above the middle of their
+// own edge: half way between the tissue inside (the 10% quantile of the foreground more
+// than 2 px from the edge, within `radius` px) and the glass outside (the median of the
+// background within `radius` px), where the two
+// differ by at least `min_step`. That is where a careful eye puts a faded edge.
+void trim_to_edge_midpoint(const cv::Mat& field, cv::Mat& foreground, int radius,
+                           double min_step) {
+  cv::Mat inner;
+  cv::erode(foreground, inner, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  const cv::Mat band = foreground & ~inner;  // within 2 px of the edge
+  std::vector<cv::Point> trimmed;
+  std::vector<float> tissue, glass;
+  for (int y = 0; y < field.rows; ++y) {
+    const std::uint8_t* b = band.ptr<std::uint8_t>(y);
+    for (int x = 0; x < field.cols; ++x) {
+      if (!b[x]) continue;
+      tissue.clear();
+      glass.clear();
+      for (int yy = std::max(0, y - radius); yy <= std::min(field.rows - 1, y + radius); ++yy) {
+        const float* f = field.ptr<float>(yy);
+        const std::uint8_t* fg = foreground.ptr<std::uint8_t>(yy);
+        const std::uint8_t* deep = inner.ptr<std::uint8_t>(yy);
+        for (int xx = std::max(0, x - radius); xx <= std::min(field.cols - 1, x + radius); ++xx) {
+          if (deep[xx]) tissue.push_back(f[xx]);
+          if (!fg[xx]) glass.push_back(f[xx]);
+        }
+      }
+      if (glass.empty() || tissue.empty()) continue;
+      const double inside = quantile(tissue, 0.1), outside = quantile(glass, 0.5);
+      if (inside - outside >= min_step && field.at<float>(y, x) < 0.5 * (inside + outside))
+        trimmed.emplace_back(x, y);
+    }
+  }
+  for (const cv::Point& p : trimmed) foreground.at<std::uint8_t>(p) = 0;
+  // A pixel's decision is noisy (grain, a cell beside it): the band takes the majority of
+  // each 3 x 3 neighbourhood, so the edge keeps its shape.
+  cv::Mat majority;
+  cv::medianBlur(foreground, majority, 3);
+  majority.copyTo(foreground, band);
+}
+
 }  // namespace
 
 Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
@@ -167,33 +209,57 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   const auto clip = static_cast<float>(quantile(sorted, 0.99));
   for (float& v : block_values) v = std::min(v, clip);
   const double split = otsu_threshold(block_values);
-  std::vector<float> below, tissue_floors;
-  for (float v : block_values)
-    if (v >= split) tissue_floors.push_back(v);
+  const auto spread_of = [&](std::size_t i) { return spread.ptr<float>()[i]; };
+  std::vector<char> glass(block_values.size());
+  std::vector<float> paler_spread;
+  std::size_t smooth = 0;
+  for (std::size_t i = 0; i < block_values.size(); ++i) {
+    glass[i] = block_values[i] < split;
+    if (glass[i]) paler_spread.push_back(spread_of(i));
+    smooth += spread_of(i) <= options.glass_max_texture_od;
+  }
+  seg.glass_visible = paler_spread.empty() ||
+                      quantile(paler_spread, 0.5) <= options.glass_max_texture_od;
+  // Where expression covers much of the section, its blocks form a class of their own and
+  // the Otsu split falls between tissue and expression: glass and tissue share the paler
+  // class, which is then textured. Glass is still there when many blocks are smooth; they
+  // are the glass.
+  const bool glass_by_texture =
+      !seg.glass_visible && smooth >= options.min_glass_share * block_values.size();
+  if (glass_by_texture) {
+    seg.glass_visible = true;
+    for (std::size_t i = 0; i < block_values.size(); ++i)
+      glass[i] = spread_of(i) <= options.glass_max_texture_od;
+  }
+  std::vector<float> below;
   const double to_block_x = static_cast<double>(blocks.cols) / flat_od.cols,
                to_block_y = static_cast<double>(blocks.rows) / flat_od.rows;
   for_each_sample(seg.smoothed_od, [&](int x, int y, float value) {
     const int bx = std::min(blocks.cols - 1, static_cast<int>(x * to_block_x));
     const int by = std::min(blocks.rows - 1, static_cast<int>(y * to_block_y));
-    if (blocks.at<float>(by, bx) < split) below.push_back(value);
+    if (glass[static_cast<std::size_t>(by) * blocks.cols + bx]) below.push_back(value);
   });
   seg.background_od = quantile(below, 0.5);
+  std::vector<float> tissue_floors, glass_spread, glass_tops;
+  for (std::size_t i = 0; i < block_values.size(); ++i) {
+    // Tissue blocks; by texture, not the blocks across the outline (their floor is glass).
+    if (glass_by_texture ? !glass[i] && block_values[i] >= seg.background_od + options.min_contrast_od
+                         : !glass[i])
+      tissue_floors.push_back(block_values[i]);
+    if (glass[i] && spread_of(i) <= options.glass_max_texture_od) {
+      glass_spread.push_back(spread_of(i));
+      glass_tops.push_back(block_levels[2].ptr<float>()[i]);
+    }
+  }
   seg.tissue_od = tissue_floors.empty() ? seg.background_od : quantile(tissue_floors, 0.5);
-  std::vector<float> paler_spread;
-  for (std::size_t i = 0; i < block_values.size(); ++i)
-    if (block_values[i] < split) paler_spread.push_back(spread.ptr<float>()[i]);
   // The noise within glass blocks (their 10-90% spread is 2.56 sigmas): the spread of all
   // glass pixels together would add the clear insides of bubbles and residual shading.
-  seg.background_noise_od = quantile(paler_spread, 0.5) / 2.563;
+  seg.background_noise_od = quantile(glass_spread, 0.5) / 2.563;
   // The darkest glass: residual shading that the illumination field did not remove.
-  std::vector<float> glass_tops;
-  for (std::size_t i = 0; i < block_values.size(); ++i)
-    if (block_values[i] < split && spread.ptr<float>()[i] <= options.glass_max_texture_od)
-      glass_tops.push_back(block_levels[2].ptr<float>()[i]);
   const double glass_ceiling = quantile(glass_tops, options.glass_ceiling_quantile);
-  seg.glass_visible = paler_spread.empty() ||
-                      quantile(paler_spread, 0.5) <= options.glass_max_texture_od;
-  cv::Mat foreground;
+  // The outlines are traced before the edge is trimmed to its midpoint (the boundary
+  // points are moved onto it anyway, and a trimmed edge is ragged); the masks after.
+  cv::Mat foreground, beyond_edge;
   if (seg.glass_visible) {
     const double contrast = seg.tissue_od - seg.background_od;
     if (contrast < options.min_contrast_od) {
@@ -214,6 +280,12 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
     cv::Mat seeds = seg.smoothed_od > seg.threshold_od;
     remove_thin_lines(seeds, options.max_line_width_um / pixel_size_um);
     foreground = hysteresis(seg.smoothed_od > seg.edge_threshold_od, seeds);
+    cv::Mat trimmed = foreground.clone();
+    trim_to_edge_midpoint(seg.smoothed_od, trimmed,
+                          std::max(2, static_cast<int>(std::lround(options.edge_window_um /
+                                                                   pixel_size_um))),
+                          seg.edge_threshold_od - seg.background_od);
+    beyond_edge = foreground & ~trimmed;
   } else {
     // Tissue is every block but the smooth ones that are also as pale as the palest floors.
     std::vector<float> floors = block_values;
@@ -275,6 +347,7 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
     seg.pieces.push_back(piece);
   }
   cv::drawContours(seg.mask, seg.outlines, -1, cv::Scalar(255), cv::FILLED);
+  if (!beyond_edge.empty()) seg.mask.setTo(0, beyond_edge);
   cv::bitwise_and(seg.mask, foreground, seg.tissue);
   seg.area_um2 = cv::countNonZero(seg.mask) * px_area_um2;
   seg.tissue_area_um2 = cv::countNonZero(seg.tissue) * px_area_um2;

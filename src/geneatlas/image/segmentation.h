@@ -38,11 +38,17 @@ struct SegmentationOptions {
   // ... and above the darkest glass: this quantile, over the glass blocks, of each block's
   // 90% quantile (shading the illumination field left, the flanks of dust).
   double glass_ceiling_quantile = 0.99;
+  // The outermost pixels of that are kept above the middle of their own edge, measured on
+  // the tissue and glass within this distance.
+  double edge_window_um = 15;
   // Glass is smooth: a block whose smoothed OD spread (90% - 10% quantile of its pixels) is below
   // this is glass-like; tissue, even pale, is textured by its cells and fibres. When the
   // paler class of blocks is textured, the frame shows (almost) no glass (a crop inside
   // the section) and tissue is every block but the glass-like ones.
   double glass_max_texture_od = 0.008;
+  // ... but when at least this share of the blocks is glass-like, glass is visible and
+  // they are the glass (expression covering much of a section makes a class of its own).
+  double min_glass_share = 0.1;
   // The section's expected area (e.g. the atlas section's, scaled), 0 when unknown; an
   // area off by more than area_tolerance (a fraction) is flagged. A section with half
   // of it missing inside the field of view is otherwise a plausible convex shape.

@@ -33,14 +33,23 @@ PhantomScore analyse(const phantom::Phantom& p) {
                        options.cells.cell_diameter_um / 2 / options.pixel_size_um);
 }
 
-// Issue 5's goals are tissue Dice >= 0.99, boundary <= 1 px, normals <= 5°, cell F1 and
-// level accuracy >= 0.9. On the phantoms calibrated on real ISH images (issue 15: faint
-// tissue, faded edges, packed layers, a neutral stain) the analysis for real images misses
-// them (docs/phantoms.md, docs/image_analysis.md: 0.990 / 7.3 px / 9.8° / 0.81 / 0.75 over
-// 6 phantoms). Until it meets them again these bounds guard what it does today, on the
-// images it does not flag (a flagged image goes to a technician, paper sec. 3.1): at most
-// one phantom of a set may be flagged.
-bool expect_goals_held(std::uint64_t seed, const char* artefacts) {
+struct Bounds {
+  double dice, boundary_px, normals_deg, f1, levels;
+};
+
+// Issue 5's goals: tissue Dice >= 0.99, boundary <= 1 px, normals <= 5°, cell F1 and level
+// accuracy >= 0.9. On the phantoms calibrated on real ISH images (issue 15: faint tissue,
+// faded edges, packed layers) the segmentation meets them again with the default
+// artefacts (seeds 3 and 4: Dice 0.997 / 0.999, boundary 0.37 / 0.26 px, normals 1.4 /
+// 0.9°, levels 0.91 / 0.92); cell F1 does not (0.88 / 0.82: cells that touch make one
+// peak, and a dense area's cells are placed, not found). With every artefact the outline
+// at bubbles, tears and stains misses the boundary goals (up to 1.9 px, 5.4°). These
+// bounds guard what the analysis does, on the images it does not flag (a flagged image
+// goes to a technician, paper sec. 3.1): docs/image_analysis.md.
+constexpr Bounds kDefaultArtefacts{0.99, 1.0, 5.0, 0.78, 0.9};  // the goals but F1
+constexpr Bounds kEveryArtefact{0.99, 2.5, 7.0, 0.75, 0.85};
+
+bool expect_bounds_held(std::uint64_t seed, const char* artefacts, const Bounds& bounds) {
   const phantom::Phantom p = small_phantom(seed, phantom::Artefacts::parse(artefacts, seed));
   SCOPED_TRACE(::testing::Message() << "seed " << seed << ", " << p.truth.artefacts.to_string());
   const PhantomScore s = analyse(p);
@@ -49,26 +58,26 @@ bool expect_goals_held(std::uint64_t seed, const char* artefacts) {
               s.tissue_dice, s.boundary.mean_distance_px, s.boundary.median_normal_error_deg,
               s.cells.f1(), s.cells.level_accuracy(), s.flagged ? " (flagged)" : "");
   if (s.flagged) return false;
-  EXPECT_GE(s.tissue_dice, 0.94);
-  EXPECT_LE(s.boundary.mean_distance_px, 4.0);
-  EXPECT_LE(s.boundary.median_normal_error_deg, 15.0);
+  EXPECT_GE(s.tissue_dice, bounds.dice);
+  EXPECT_LE(s.boundary.mean_distance_px, bounds.boundary_px);
+  EXPECT_LE(s.boundary.median_normal_error_deg, bounds.normals_deg);
   EXPECT_GT(s.cells.truth, 100);
-  EXPECT_GE(s.cells.f1(), 0.75);
-  EXPECT_GE(s.cells.level_accuracy(), 0.7);
+  EXPECT_GE(s.cells.f1(), bounds.f1);
+  EXPECT_GE(s.cells.level_accuracy(), bounds.levels);
   return true;
 }
 
 TEST(ImageOnPhantoms, SegmentationBoundaryAndCellsMatchTheTruth) {
-  for (std::uint64_t seed : {3, 4}) EXPECT_TRUE(expect_goals_held(seed, "illumination,dust"));
+  for (std::uint64_t seed : {3, 4})
+    EXPECT_TRUE(expect_bounds_held(seed, "illumination,dust", kDefaultArtefacts));
 }
 
-// Disabled: a known defect, not a met goal. On the calibrated phantoms with every artefact,
-// seed 5's outline lands 33 px off (normals 47°) and is not flagged, a silent wrong
-// answer; seeds 3 (flagged), 4 and 6 hold the bounds. Enable it when the segmentation holds
-// on faint, faded edges (closing note of issue 15; docs/phantoms.md).
-TEST(ImageOnPhantoms, DISABLED_GoalsHoldWithEveryArtefact) {
+// Seed 3's slide (the faintest tissue, 0.02 OD, under two bubbles) is flagged; seed 5's
+// outline used to land 33 px off without a flag.
+TEST(ImageOnPhantoms, GoalsHoldWithEveryArtefact) {
   int unflagged = 0;
-  for (std::uint64_t seed : {3, 4, 5, 6}) unflagged += expect_goals_held(seed, "all");
+  for (std::uint64_t seed : {3, 4, 5, 6})
+    unflagged += expect_bounds_held(seed, "all", kEveryArtefact);
   EXPECT_GE(unflagged, 3);
 }
 

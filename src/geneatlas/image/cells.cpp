@@ -81,14 +81,29 @@ class ReferenceField {
     return (1 - fv) * ((1 - fu) * value(u0, v0) + fu * value(u1, v0)) +
            fv * ((1 - fu) * value(u0, v1) + fu * value(u1, v1));
   }
-  // The whole field at full resolution (CV_32F, `size`).
-  cv::Mat image(cv::Size size) const {
-    cv::Mat grid(rows_, cols_, CV_32F, const_cast<float*>(values_.data()));
-    cv::Mat full;
-    // Node k sits at pixel k * step: an affine warp of the grid puts each node there.
-    const cv::Mat scale = (cv::Mat_<double>(2, 3) << step_, 0, 0, 0, step_, 0);
-    cv::warpAffine(grid, full, scale, size, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    return full;
+  // `field` minus the reference at every pixel (CV_32F), row by row: the nodes of a row
+  // interpolated between two grid rows, then linearly along it (a full-size image of the
+  // reference would cost a buffer and a pass).
+  cv::Mat subtracted_from(const cv::Mat& field) const {
+    cv::Mat out(field.size(), CV_32F);
+    std::vector<float> nodes(static_cast<std::size_t>(cols_) + 1);
+    for (int y = 0; y < field.rows; ++y) {
+      const double v = std::min(static_cast<double>(y) / step_, rows_ - 1.0);
+      const int v0 = static_cast<int>(v), v1 = std::min(v0 + 1, rows_ - 1);
+      const auto fv = static_cast<float>(v - v0);
+      const float* g0 = values_.data() + static_cast<std::size_t>(v0) * cols_;
+      const float* g1 = values_.data() + static_cast<std::size_t>(v1) * cols_;
+      for (int k = 0; k < cols_; ++k) nodes[k] = g0[k] + fv * (g1[k] - g0[k]);
+      nodes[cols_] = nodes[cols_ - 1];  // beyond the last node the field stays flat
+      const float* in = field.ptr<float>(y);
+      float* o = out.ptr<float>(y);
+      for (int x = 0; x < field.cols; ++x) {
+        const int k = std::min(x / step_, cols_ - 1);
+        const float fu = std::min(1.0f, static_cast<float>(x - k * step_) / step_);
+        o[x] = in[x] - (nodes[k] + fu * (nodes[k + 1] - nodes[k]));
+      }
+    }
+    return out;
   }
 
  private:
@@ -329,8 +344,7 @@ CellDetection detect_cells(const cv::Mat& flat_od, const cv::Mat& tissue, double
         }
     for (int c = 0; c < 3; ++c) unstained[c] = quantile(samples[c], 0.5);
   }
-  cv::Mat signal = reference.image(flat_od.size());
-  cv::subtract(smoothed, signal, signal);
+  const cv::Mat signal = reference.subtracted_from(smoothed);
   const float edge_threshold = static_cast<float>(2 * options.low_od);
   std::vector<Candidate> candidates;
   constexpr int kStripRows = 64;

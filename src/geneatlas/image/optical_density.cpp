@@ -145,11 +145,18 @@ std::vector<cv::Mat> block_quantiles(const cv::Mat& field, int block_px,
         const float* row = field.ptr<float>(y);
         for (int x = x0; x < x1; x += 2) samples.push_back(row[x]);
       }
+      if (qs.size() > 1) std::sort(samples.begin(), samples.end());  // one sort for all
       for (std::size_t k = 0; k < qs.size(); ++k)
-        out[k].at<float>(by, bx) = static_cast<float>(quantile(samples, qs[k]));
+        out[k].at<float>(by, bx) = static_cast<float>(
+            qs.size() > 1 ? sorted_quantile(samples, qs[k]) : quantile(samples, qs[k]));
     }
   }
   return out;
+}
+
+double sorted_quantile(const std::vector<float>& sorted, double q) {
+  if (sorted.empty()) return 0;
+  return sorted[static_cast<std::size_t>(std::clamp(q, 0.0, 1.0) * (sorted.size() - 1))];
 }
 
 double quantile(std::vector<float>& values, double q) {

@@ -83,5 +83,7 @@ double otsu_threshold(const std::vector<float>& values);
 
 // q-quantile (0..1) of a sample, by partial sort; the sample is reordered.
 double quantile(std::vector<float>& values, double q);
+// The same of a sorted sample.
+double sorted_quantile(const std::vector<float>& sorted, double q);
 
 }  // namespace geneatlas::image

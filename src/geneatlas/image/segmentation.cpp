@@ -153,11 +153,13 @@ void trim_to_edge_midpoint(const cv::Mat& field, cv::Mat& foreground, int radius
       if (!b[x]) continue;
       tissue.clear();
       glass.clear();
-      for (int yy = std::max(0, y - radius); yy <= std::min(field.rows - 1, y + radius); ++yy) {
+      // Every second pixel of every second row: the two levels are smooth.
+      for (int yy = std::max(0, y - radius); yy <= std::min(field.rows - 1, y + radius); yy += 2) {
         const float* f = field.ptr<float>(yy);
         const std::uint8_t* fg = foreground.ptr<std::uint8_t>(yy);
         const std::uint8_t* deep = inner.ptr<std::uint8_t>(yy);
-        for (int xx = std::max(0, x - radius); xx <= std::min(field.cols - 1, x + radius); ++xx) {
+        for (int xx = std::max(0, x - radius); xx <= std::min(field.cols - 1, x + radius);
+             xx += 2) {
           if (deep[xx]) tissue.push_back(f[xx]);
           if (!fg[xx]) glass.push_back(f[xx]);
         }

@@ -53,7 +53,8 @@ add_test(NAME cli_ingest_of_a_missing_image_fails
 set_tests_properties(cli_ingest_of_a_missing_image_fails PROPERTIES WILL_FAIL TRUE)
 # The analysis runs at both ends of the accepted pixel sizes (1e-300 and 1e308 crashed).
 add_test(NAME cli_pixel_size_bounds_image
-         COMMAND geneatlas phantom --section 6 --pixel-size 10 --out ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.png)
+         COMMAND geneatlas phantom --section 6 --pixel-size 10 --out ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.png
+                 --truth ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.json)
 set_tests_properties(cli_pixel_size_bounds_image PROPERTIES FIXTURES_SETUP pixel_size_bounds_image)
 foreach(pixel_size 0.2 50)
   add_test(NAME cli_analyze_at_pixel_size_${pixel_size}

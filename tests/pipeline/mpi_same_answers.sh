@@ -12,9 +12,12 @@ echo "not an image" > "$work/images/Broken_x.png"
 printf 'Broken_x.png,Broken,6,,,\n' >> "$work/images/manifest.csv"
 
 ingest=(ingest --manifest "$work/images/manifest.csv" --pixel-size 6.6)
-"$exe" "${ingest[@]}" --db "$work/one.db" --jobs 1 > "$work/one.log" 2>&1
-"$mpiexec" --oversubscribe -n 3 "$exe" "${ingest[@]}" --db "$work/mpi.db" > "$work/mpi.log" 2>&1 \
-  || { cat "$work/mpi.log"; exit 1; }
+# Both runs exit 1, saying that the damaged file failed.
+failed_one="ingest: 1 of the 4 images failed"
+! "$exe" "${ingest[@]}" --db "$work/one.db" --jobs 1 > "$work/one.log" 2>&1
+grep -q "$failed_one" "$work/one.log" || { cat "$work/one.log"; exit 1; }
+! "$mpiexec" --oversubscribe -n 3 "$exe" "${ingest[@]}" --db "$work/mpi.db" > "$work/mpi.log" 2>&1
+grep -q "$failed_one" "$work/mpi.log" || { cat "$work/mpi.log"; exit 1; }
 
 dump() {
   sqlite3 "$1" "

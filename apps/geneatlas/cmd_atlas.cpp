@@ -4,6 +4,8 @@
 #include <iostream>
 #include <optional>
 #include <string>
+#include <tuple>
+#include <utility>
 
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
@@ -47,8 +49,21 @@ struct BuildArgs {
   std::vector<std::string> groups;
   std::vector<std::string> wide_only{"fiber tracts"};
   int min_width_px = 13;
-  int x = -1, section = 0, max_quads = 400;
+  std::string plane;
+  int x = -1, index = -1, section = 0, max_quads = 400;
 };
+
+// The volume plane that --plane/--index (or --x, the sagittal shorthand) name.
+std::pair<atlas::Plane, int> volume_plane(const BuildArgs& args) {
+  if (args.x >= 0) {
+    if (args.index >= 0 || (!args.plane.empty() && args.plane != "sagittal"))
+      throw Error("--x is the sagittal plane's index: give either --x or --plane with --index");
+    return {atlas::Plane::sagittal, args.x};
+  }
+  if (args.plane.empty() || args.index < 0)
+    throw Error("--volume needs --plane sagittal|coronal with --index INDEX (or --x INDEX for a sagittal plane)");
+  return {atlas::parse_plane(args.plane), args.index};
+}
 
 cv::Mat read_label_png(const std::string& file) {
   cv::Mat image = cv::imread(file, cv::IMREAD_UNCHANGED);
@@ -63,10 +78,15 @@ void add_build_command(CLI::App& atlas_cmd) {
   auto* cmd = atlas_cmd.add_subcommand("build", "Build an atlas section from a label volume plane or a label image");
   static BuildArgs args;
   args.source.add_to(*cmd, "Label volume (NRRD, ontology ids), e.g. annotation_25.nrrd", "Allen structures.json");
-  cmd->add_option("--x", args.x, "Sagittal plane: first-axis index of the volume");
+  cmd->add_option("--plane", args.plane, "Plane of the volume to cut: sagittal or coronal")
+      ->check(CLI::IsMember({"sagittal", "coronal"}));
+  cmd->add_option("--index", args.index, "Index of the plane along its normal axis (sagittal: first, coronal: second)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--x", args.x, "Sagittal plane: first-axis index of the volume (same as --plane sagittal --index X)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--label-image", args.label_image, "8/16-bit PNG of labels (ontology ids with --ontology, else region ids)")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--section", args.section, "Section number stored in the atlas (1 lateral .. 11 medial)");
+  cmd->add_option("--section", args.section, "Section number stored in the atlas (default set: sagittal 1..11, coronal 101..)");
   cmd->add_option("--out", args.out, "Atlas JSON file to write")->required();
   cmd->add_option("--groups", args.groups, "Atlas regions as ontology acronyms (default: the 12 major divisions)")->delimiter(',');
   cmd->add_option("--wide-only", args.wide_only, "Thin groups kept as regions only where wide (default: fiber tracts; \"\" for none)")->delimiter(',');
@@ -86,18 +106,23 @@ void add_build_command(CLI::App& atlas_cmd) {
     std::erase(args.wide_only, std::string());
     builder::BuildResult result;
     nlohmann::json provenance;
+    std::optional<std::pair<atlas::Plane, int>> plane;
     if (!args.source.volume.empty()) {
       args.source.check();
-      if (args.x < 0) throw Error("--volume needs --x INDEX (the sagittal plane)");
+      plane = volume_plane(args);
       const auto [volume, ontology] = load_volume(args.source);
-      options.pixel_um = volume.spacing_um[1];
-      result = builder::build_atlas_from_ontology(builder::sagittal_slice(volume, args.x),
+      const auto [which, index] = *plane;
+      // The normal axis of the plane, and the in-plane one along the image's columns.
+      const int normal_axis = which == atlas::Plane::sagittal ? 0 : 1, column_axis = which == atlas::Plane::sagittal ? 1 : 0;
+      options.pixel_um = volume.spacing_um[column_axis];
+      result = builder::build_atlas_from_ontology(builder::plane_slice(volume, which, index),
                                                   builder::make_grouping(ontology, args.groups, args.wide_only, args.min_width_px), options);
+      const std::string axis = normal_axis == 0 ? "x" : "y";
       provenance = {{"volume", std::filesystem::path(args.source.volume).filename().string()},
-                    {"x_index", args.x},
-                    {"x_um", args.x * volume.spacing_um[0]},
+                    {axis + "_index", index},
+                    {axis + "_um", index * volume.spacing_um[normal_axis]},
                     {"image_rows", volume.sizes[2]},
-                    {"image_cols", volume.sizes[1]}};
+                    {"image_cols", volume.sizes[column_axis]}};
     } else if (!args.label_image.empty()) {
       const cv::Mat labels = read_label_png(args.label_image);
       if (!args.source.ontology.empty()) {
@@ -117,7 +142,11 @@ void add_build_command(CLI::App& atlas_cmd) {
     }
     atlas::Atlas& a = result.atlas;
     a.section = args.section;
-    a.name = args.name.empty() ? (args.section > 0 ? fmt::format("CCFv3 sagittal section {}", args.section) : "atlas") : args.name;
+    if (plane) std::tie(a.plane, a.plane_index) = *plane;
+    a.name = args.name.empty() ? (args.section > 0 && plane
+                                      ? fmt::format("CCFv3 {} section {}", atlas::plane_name(a.plane), args.section)
+                                      : "atlas")
+                               : args.name;
     a.metadata["source"] = provenance;
     if (!args.source.volume.empty()) {
       a.attribution =
@@ -143,17 +172,16 @@ struct ReportArgs {
 // those recorded in the atlas file when it was built.
 nlohmann::json section_figures(const atlas::Atlas& a, const VolumeInput* input) {
   nlohmann::json quality = a.metadata.value("quality", nlohmann::json::object());
-  const nlohmann::json source = a.metadata.value("source", nlohmann::json::object());
   if (input) {
-    if (!source.contains("x_index"))
-      throw Error(fmt::format("atlas section {} records no source plane (metadata.source.x_index)", a.section));
+    if (a.plane == atlas::Plane::unknown || !a.plane_index)
+      throw Error(fmt::format("atlas section {} records no source plane (plane, plane_index)", a.section));
     std::vector<std::string> groups;
     std::vector<std::string> wide;
     for (const auto& g : a.metadata.value("groups", nlohmann::json::array())) groups.push_back(g.get<std::string>());
     for (const auto& g : a.metadata.value("wide_only_groups", nlohmann::json::array())) wide.push_back(g.get<std::string>());
     const builder::Grouping grouping = builder::make_grouping(input->ontology, groups, wide, a.metadata.value("wide_only_min_width_px", 5));
-    const cv::Mat target = builder::region_labels(builder::sagittal_slice(input->volume, source["x_index"].get<int>()), grouping);
-    builder::Quality q = builder::measure_quality(a, target, input->volume.spacing_um[1]);
+    const cv::Mat target = builder::region_labels(builder::plane_slice(input->volume, a.plane, *a.plane_index), grouping);
+    builder::Quality q = builder::measure_quality(a, target, input->volume.spacing_um[a.plane == atlas::Plane::sagittal ? 1 : 0]);
     q.inverted_quads = quality.value("inverted_quads_up_to_level_6", 0);
     quality = builder::to_json(q);
   }
@@ -161,10 +189,8 @@ nlohmann::json section_figures(const atlas::Atlas& a, const VolumeInput* input) 
   row.erase("regions");
   row["section"] = a.section;
   row["regions"] = a.regions.size();
-  if (source.contains("x_index")) {
-    row["x_index"] = source["x_index"];
-    row["x_um"] = source["x_um"];
-  }
+  row["plane"] = atlas::plane_name(a.plane);
+  if (a.plane_index) row["plane_index"] = *a.plane_index;
   return row;
 }
 
@@ -214,12 +240,14 @@ void add_report_command(CLI::App& atlas_cmd) {
       std::cout << rows.dump(1) << '\n';
       return;
     }
-    std::cout << fmt::format("{:>7} {:>6} {:>7} {:>5} {:>9} {:>8} {:>10} {:>9} {:>9} {:>20} {:>8}\n", "section", "x_um",
+    std::cout << fmt::format("{:>7} {:>8} {:>5} {:>7} {:>5} {:>9} {:>8} {:>10} {:>9} {:>9} {:>20} {:>8}\n", "section", "plane", "index",
                              "regions", "quads", "mean_dice", "min_dice", "worst", "dice>1%", "curve_um", "worst_curve(um)",
                              "inverted");
     for (const auto& r : rows)
-      std::cout << fmt::format("{:>7} {:>6} {:>7} {:>5} {:>9.3f} {:>8.3f} {:>10} {:>9.3f} {:>9.1f} {:>20} {:>8}\n",
-                               r.value("section", 0), r.value("x_um", 0.0), r.value("regions", 0), r.value("quads", 0),
+      std::cout << fmt::format("{:>7} {:>8} {:>5} {:>7} {:>5} {:>9.3f} {:>8.3f} {:>10} {:>9.3f} {:>9.1f} {:>20} {:>8}\n",
+                               r.value("section", 0), r.value("plane", ""),
+                               r.contains("plane_index") ? std::to_string(r["plane_index"].get<int>()) : "-",
+                               r.value("regions", 0), r.value("quads", 0),
                                r.value("mean_dice", 0.0), r.value("min_dice", 0.0), r.value("worst_region", ""),
                                r.value("min_dice_large_regions", 0.0), r.value("mean_curve_distance_um", 0.0),
                                fmt::format("{} ({:.1f})", r.value("worst_curve", ""), r.value("worst_curve_mean_distance_um", 0.0)),

@@ -52,8 +52,9 @@ bool has_region(const atlas::Atlas& a, const char* name) { return a.find_region(
 // that have them), and up to two neighbours for the other images.
 std::vector<atlas::Atlas> pick_sections(const std::vector<atlas::Atlas>& set) {
   std::vector<atlas::Atlas> both;
+  // The paper's sagittal sections: the demo's figures and gene programmes are theirs.
   for (const auto& a : set)
-    if (has_region(a, "TH") && has_region(a, "Isocortex")) both.push_back(a);
+    if (a.plane != atlas::Plane::coronal && has_region(a, "TH") && has_region(a, "Isocortex")) both.push_back(a);
   if (both.empty()) throw Error("demo: no atlas section has both a thalamus (TH) and an isocortex");
   const std::size_t main = both.size() / 2;
   std::vector<atlas::Atlas> out{both[main]};

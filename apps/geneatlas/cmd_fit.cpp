@@ -63,13 +63,21 @@ void run_fit(const FitArguments& args) {
   json["image"]["pixel_size_um"] = args.pixel_size_um;
   if (fitters.size() > 1) {
     nlohmann::json candidates = nlohmann::json::array();
-    for (std::size_t i = 0; i < fitters.size(); ++i)
-      candidates.push_back({{"section", fitters[i].atlas().section},
+    for (std::size_t i = 0; i < fitters.size(); ++i) {
+      const atlas::Atlas& a = fitters[i].atlas();
+      candidates.push_back({{"section", a.section},
+                            {"plane", a.plane == atlas::Plane::unknown ? nlohmann::json() : nlohmann::json(atlas::plane_name(a.plane))},
+                            {"plane_index", a.plane_index ? nlohmann::json(*a.plane_index) : nlohmann::json()},
                             {"error_affine", choice.affine_errors[i]},
-                            {"error", choice.errors[i]}});
-    json["section_choice"] = {{"by", "error_affine"}, {"margin", choice.margin}, {"candidates", candidates}};
-    std::cerr << fmt::format("section {} chosen: affine error {:.2f}%, {:.2f} points below the next section\n",
-                             result.section, 100 * result.error_affine, 100 * choice.margin);
+                            {"fitted", choice.errors[i].has_value()},
+                            {"error", choice.errors[i] ? nlohmann::json(*choice.errors[i]) : nlohmann::json()}});
+    }
+    json["section_choice"] = {{"by", "error_affine"}, {"margin", choice.margin}, {"screening_ms", choice.screening_ms},
+                              {"candidates", candidates}};
+    std::cerr << fmt::format("section {} ({} {}) chosen: affine error {:.2f}%, {:.2f} points below the next fitted section\n",
+                             result.section, atlas::plane_name(result.plane),
+                             result.plane_index ? std::to_string(*result.plane_index) : "-", 100 * result.error_affine,
+                             100 * choice.margin);
   }
   std::ofstream file(args.out);
   file << json.dump(2) << '\n';
@@ -86,7 +94,7 @@ void add_fit_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("fit", "Deform an atlas section onto a section image (PCA alignment + local fit)");
   static FitArguments args;
   cmd->add_option("image", args.image, "Section image (PNG, JPEG or TIFF)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--section", args.section, "Atlas section number, or 'auto' to fit every section and keep the best")
+  cmd->add_option("--section", args.section, "Atlas section number, or 'auto' to rank every section (sagittal and coronal) by its outline and keep the best")
       ->required();
   cmd->add_option("--atlas", args.atlas, "Atlas file or folder (default: the embedded default set)");
   cmd->add_option("--out", args.out, "Fit JSON file (docs/fitting.md)")->required();

@@ -35,7 +35,7 @@ atlas::Atlas section_atlas(const PhantomArguments& args) {
 }
 
 void add_common_options(CLI::App* cmd, PhantomArguments& args) {
-  cmd->add_option("--section", args.section, "Atlas section number (1..11)");
+  cmd->add_option("--section", args.section, "Atlas section number (default set: sagittal 1..11, coronal 101..125)");
   cmd->add_option("--atlas", args.atlas_file, "Atlas JSON file or folder (default: the embedded set)");
   cmd->add_option("--pixel-size", args.options.pixel_size_um, "Pixel size in µm")->check(CLI::Range(0.5, 100.0));
   cmd->add_option("--min-width", args.options.min_width_px, "Minimum image width in pixels")->check(CLI::Range(16, 50000));

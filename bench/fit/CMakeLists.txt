@@ -12,3 +12,7 @@ endif()
 # Phantom images of the default sections, analysed and fitted as `geneatlas fit` does.
 add_executable(fit_phantom_report fit_phantom_report.cpp)
 target_link_libraries(fit_phantom_report PRIVATE geneatlas::fit geneatlas::phantom)
+
+# `--section auto` on DeepSlice's real coronal sections against DeepSlice's own positions.
+add_executable(deepslice_report deepslice_report.cpp)
+target_link_libraries(deepslice_report PRIVATE geneatlas::fit nlohmann_json::nlohmann_json)

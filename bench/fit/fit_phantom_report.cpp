@@ -5,19 +5,25 @@
 // analysis, one core), flagged images with their reasons, and how many bad-mode phantoms
 // (`phantom --bad`) are flagged.
 // Usage: fit_phantom_report [count=100] [bad_count=20] [pixel_size_um=3.3] [first_seed=1]
-//        [deformation_weight=default] [internal_weight=0] [level=3]
-// (the last three tune FitOptions; internal_weight > 0 also makes the image module find
-// internal edges, as `geneatlas fit --internal-weight` does)
+//        [deformation_weight=default] [internal_weight=0] [level=3] [plane=sagittal] [choose=0]
+// (deformation_weight, internal_weight and level tune FitOptions; internal_weight > 0 also
+// makes the image module find internal edges, as `geneatlas fit --internal-weight` does;
+// plane: the default sections the phantoms are made of, sagittal or coronal; choose = 1
+// also runs `--section auto` over the whole default set, both planes, and counts how often
+// it chooses the phantom's own section, the one nearest to its plane)
 // (a larger pixel size gives smaller images; the canvas keeps its physical size).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <map>
 #include <memory>
+#include <optional>
 #include <regex>
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -86,9 +92,11 @@ struct Diagnosis {
 };
 
 struct Outcome {
-  fit::FitResult result;
+  fit::FitResult result;  // the fit of the phantom's own section
   double dice = 0;
   Diagnosis diagnosis;
+  std::optional<int> chosen_section;  // by --section auto over the default set (choose = 1)
+  double choice_seconds = 0;
 };
 
 // The section's outline with holes (ventricles) filled, as the image module's mask is.
@@ -114,17 +122,25 @@ image::Segmentation true_segmentation(const cv::Mat& outline) {
 
 // The true atlas -> pixel linear map is the phantom's pixel map after its affine part
 // (the warp is small); the chosen candidate agrees in orientation and handedness when
-// their quotient has a positive determinant and trace.
-bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth& truth) {
+// their quotient has a positive determinant and trace. A coronal section is its own
+// mirror image across the midline, so there only dorsal has to stay dorsal.
+bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth& truth, atlas::Plane plane) {
   const Eigen::Matrix2d quotient = (truth.pixel_map.linear * truth.affine.linear).inverse() * chosen;
+  if (plane == atlas::Plane::coronal) return quotient(1, 1) > 0;
   return quotient.determinant() > 0 && quotient.trace() > 0;
 }
 
+// Flagged or failed images are printed with the fit on the true outline (a second fit).
+bool needs_diagnosis(const Outcome& o) { return o.result.flagged || !o.diagnosis.candidate_ok || o.dice < 0.9; }
+
 class Runner {
  public:
-  Runner(double pixel_size_um, fit::FitOptions fit_options)
+  Runner(double pixel_size_um, fit::FitOptions fit_options, atlas::Plane plane, bool choose)
       : pixel_size_um_(pixel_size_um), fit_options_(fit_options) {
-    for (const atlas::Atlas& a : atlas::default_atlas_set()) section_numbers_.push_back(a.section);
+    for (const atlas::Atlas& a : atlas::default_atlas_set()) {
+      if (a.plane == plane) section_numbers_.push_back(a.section);
+      if (choose) all_fitters_.emplace_back(a, fit_options_);
+    }
   }
 
   const std::vector<int>& section_numbers() const { return section_numbers_; }
@@ -148,7 +164,14 @@ class Runner {
     const image::ImageAnalysis analysis = image::analyze_image(p.image, analysis_options);
     const fit::FitImage input = fit::fit_image(analysis);
     Outcome outcome;
-    outcome.result = s.fitter.fit(input);
+    if (!all_fitters_.empty()) {
+      const auto start = std::chrono::steady_clock::now();
+      fit::SectionChoice choice = fit::fit_best_section(all_fitters_, input);
+      outcome.choice_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      outcome.chosen_section = choice.best.section;
+      if (choice.best.section == section) outcome.result = std::move(choice.best);
+    }
+    if (outcome.chosen_section != section) outcome.result = s.fitter.fit(input);
     for (const image::QualityIssue& issue : analysis.segmentation.quality.issues) {
       outcome.result.flagged = true;
       outcome.result.reasons.push_back("image: " + issue.reason);
@@ -161,8 +184,9 @@ class Runner {
     const cv::Mat outline = filled_outline(p.mask);
     d.segmentation_error = fit::overlap_error(analysis.segmentation.mask, outline);
     d.lost = fit::overlap_error(filled_outline(p.labels > 0), outline);
-    d.candidate_ok = same_orientation(outcome.result.affine.linear, p.truth);
+    d.candidate_ok = same_orientation(outcome.result.affine.linear, p.truth, s.generator.atlas().plane);
     d.true_error = fit::overlap_error(s.fitter.outline_mask(outcome.result), outline);
+    if (!needs_diagnosis(outcome)) return outcome;
     image::BoundaryOptions boundary_options;
     boundary_options.refine_subpixel = false;
     const image::Segmentation truth_segmentation = true_segmentation(outline);
@@ -174,7 +198,7 @@ class Runner {
     truth_input.pixel_size_um = pixel_size_um_;
     d.on_truth = s.fitter.fit(truth_input);
     d.on_truth_dice = mean_region_dice(fit::label_image(s.fitter, d.on_truth), p.labels, regions);
-    d.on_truth_candidate_ok = same_orientation(d.on_truth.affine.linear, p.truth);
+    d.on_truth_candidate_ok = same_orientation(d.on_truth.affine.linear, p.truth, s.generator.atlas().plane);
     return outcome;
   }
 
@@ -192,6 +216,7 @@ class Runner {
   double pixel_size_um_;
   fit::FitOptions fit_options_;
   std::vector<int> section_numbers_;
+  std::vector<fit::Fitter> all_fitters_;  // the whole default set, for the section choice
   std::map<int, std::unique_ptr<Section>> sections_;
 };
 
@@ -227,12 +252,14 @@ int main(int argc, char** argv) {
   // Normal phantom i (0-based) has seed first_seed + i and section (seed - 1) mod 11 + 1;
   // other seeds give a separate set for tuning.
   const int first_seed = argc > 4 ? std::stoi(argv[4]) : 1;
+  const atlas::Plane plane = argc > 8 ? atlas::parse_plane(argv[8]) : atlas::Plane::sagittal;
+  const bool choose = argc > 9 && std::stoi(argv[9]) != 0;
   fit::FitOptions fit_options;
   if (argc > 5) fit_options.deformation_weight = std::stod(argv[5]);
   if (argc > 6) fit_options.internal_weight = std::stod(argv[6]);
   if (argc > 7) fit_options.level = std::stoi(argv[7]);
   cv::setNumThreads(1);  // one core, as the speed goal says
-  Runner runner(pixel_size_um, fit_options);
+  Runner runner(pixel_size_um, fit_options, plane, choose);
   const std::vector<int>& sections = runner.section_numbers();
 
   std::vector<double> errors, errors_affine, dice, fit_ms, unflagged_errors, unflagged_dice;
@@ -241,7 +268,9 @@ int main(int argc, char** argv) {
               "chosen PCA candidate; err: vs the image's mask; true: vs the true outline):\n");
   std::map<int, std::vector<double>> section_errors;
   std::map<int, int> section_flagged;
-  int flagged = 0;
+  int flagged = 0, right_sections = 0;
+  std::vector<std::string> wrong_sections;
+  std::vector<double> choice_seconds;
   cv::Size size;
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < count; ++i) {
@@ -261,7 +290,12 @@ int main(int argc, char** argv) {
     section_errors[section].push_back(o.result.error);
     section_flagged[section] += o.result.flagged;
     for (const std::string& r : o.result.reasons) ++reasons[reason_kind(r)];
-    if (o.result.flagged || !o.diagnosis.candidate_ok || o.dice < 0.9) {
+    if (o.chosen_section) {
+      choice_seconds.push_back(o.choice_seconds);
+      if (*o.chosen_section == section) ++right_sections;
+      else wrong_sections.push_back(fmt::format("{} -> {}", section, *o.chosen_section));
+    }
+    if (needs_diagnosis(o)) {
       if (o.result.flagged) ++causes[failure_cause(o)];
       else ++silent_causes[failure_cause(o)];
       print_diagnosis(seed, section, o);
@@ -274,8 +308,8 @@ int main(int argc, char** argv) {
   }
   const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 60;
 
-  std::printf("%d phantoms of the default sections (%d..%d in turn), seeds %d..%d, random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
-              count, sections.front(), sections.back(), first_seed, first_seed + count - 1, pixel_size_um, size.width, size.height);
+  std::printf("%d phantoms of the default %s sections (%d..%d in turn), seeds %d..%d, random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
+              count, std::string(atlas::plane_name(plane)).c_str(), sections.front(), sections.back(), first_seed, first_seed + count - 1, pixel_size_um, size.width, size.height);
   std::printf("error after the full fit: median %.2f%%  p95 %.2f%%  max %.2f%%   (goals <= 1.5%%, <= 3%%)\n",
               100 * percentile(errors, 0.5), 100 * percentile(errors, 0.95), 100 * percentile(errors, 1.0));
   std::printf("error affine only:        median %.2f%%  p95 %.2f%%  max %.2f%%\n", 100 * percentile(errors_affine, 0.5),
@@ -300,6 +334,11 @@ int main(int argc, char** argv) {
   if (!silent_causes.empty()) std::printf("unflagged images with a wrong candidate or Dice < 0.9, by cause:\n");
   for (const auto& [cause, n] : silent_causes) std::printf("  %3d x %s\n", n, cause.c_str());
   std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);
+  if (!choice_seconds.empty())
+    std::printf("--section auto over the default set: the phantom's own section for %d of %d (%.0f%%, goal >= 95%%), "
+                "median %.2f s, max %.2f s; wrong: %s\n",
+                right_sections, count, 100.0 * right_sections / count, percentile(choice_seconds, 0.5),
+                percentile(choice_seconds, 1.0), fmt::format("{}", fmt::join(wrong_sections, ", ")).c_str());
   std::printf("fit options: deformation_weight %g, internal_weight %g, level %d\n", fit_options.deformation_weight,
               fit_options.internal_weight, fit_options.level);
   std::printf("(report ran %.1f min)\n", minutes);

@@ -41,6 +41,8 @@ void expect_same(const Atlas& a, const Atlas& b) {
   EXPECT_EQ(a.units, b.units);
   EXPECT_EQ(a.attribution, b.attribution);
   EXPECT_EQ(a.level, b.level);
+  EXPECT_EQ(a.plane, b.plane);
+  EXPECT_EQ(a.plane_index, b.plane_index);
   EXPECT_EQ(a.metadata, b.metadata);
   EXPECT_TRUE(a.mesh.vertices == b.mesh.vertices);  // exactly: doubles are written to round-trip
   EXPECT_EQ(a.mesh.quads, b.mesh.quads);
@@ -102,9 +104,39 @@ TEST(AtlasJson, RoundTripsEveryField) {
 
 TEST(AtlasJson, RoundTripsThroughAFile) {
   const TempFolder folder;
-  const Atlas original = figure4_atlas();
+  Atlas original = figure4_atlas();
   save_atlas(original, folder.path() / "figure4.json");
   expect_same(load_atlas(folder.path() / "figure4.json"), original);
+  original.plane = Plane::coronal;
+  original.plane_index = 266;
+  original.mesh.vertices *= 1234.5678;  // micrometres with many digits
+  save_atlas(original, folder.path() / "coronal.json");
+  expect_same(load_atlas(folder.path() / "coronal.json"), original);
+}
+
+TEST(AtlasJson, PlaneAndPlaneIndex) {
+  Atlas a = figure4_atlas();
+  EXPECT_FALSE(to_json(a).contains("plane")) << "unknown plane: not written";
+  EXPECT_FALSE(to_json(a).contains("plane_index"));
+  a.plane = Plane::coronal;
+  a.plane_index = 306;
+  const nlohmann::json json = to_json(a);
+  EXPECT_EQ(json["plane"], "coronal");
+  EXPECT_EQ(json["plane_index"], 306);
+  EXPECT_EQ(json["orientation"]["x"], "left");
+  const Atlas back = atlas_from_json(json);
+  EXPECT_EQ(back.plane, Plane::coronal);
+  EXPECT_EQ(back.plane_index, 306);
+  nlohmann::json bad = json;
+  bad["plane"] = "axial";
+  EXPECT_THAT(error_of(bad), HasSubstr("plane \"axial\""));
+  bad["plane"] = 3;
+  EXPECT_THAT(error_of(bad), HasSubstr("\"plane\" must be"));
+  bad = json;
+  bad["plane_index"] = "306";
+  EXPECT_THAT(error_of(bad), HasSubstr("\"plane_index\" must be an integer"));
+  EXPECT_EQ(parse_plane("sagittal"), Plane::sagittal);
+  EXPECT_THROW(parse_plane(""), Error);
 }
 
 TEST(AtlasJson, WritesTheDocumentedKeys) {

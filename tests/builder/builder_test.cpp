@@ -199,6 +199,18 @@ TEST(BuilderNrrd, ReadsGzipUint32AndOrientsSagittalPlanes) {
   EXPECT_EQ(slice.at<int>(0, 0), 123);  // top left: largest j (anterior), largest k (dorsal)
   EXPECT_EQ(slice.at<int>(3, 2), 100);
   EXPECT_THROW(sagittal_slice(volume, 2), Error);
+  // Coronal plane j = 2: columns run toward decreasing i, rows toward decreasing k.
+  const cv::Mat coronal = coronal_slice(volume, 2);
+  ASSERT_EQ(coronal.rows, 4);
+  ASSERT_EQ(coronal.cols, 2);
+  EXPECT_EQ(coronal.at<int>(0, 0), 123);
+  EXPECT_EQ(coronal.at<int>(0, 1), 23);
+  EXPECT_EQ(coronal.at<int>(3, 0), 120);
+  EXPECT_THROW(coronal_slice(volume, 3), Error);
+  EXPECT_THROW(coronal_slice(volume, -1), Error);
+  EXPECT_EQ(cv::countNonZero(plane_slice(volume, atlas::Plane::coronal, 2) != coronal), 0);
+  EXPECT_EQ(cv::countNonZero(plane_slice(volume, atlas::Plane::sagittal, 1) != slice), 0);
+  EXPECT_THROW(plane_slice(volume, atlas::Plane::unknown, 0), Error);
 }
 
 TEST(BuilderNrrd, WrongHeadersGetClearErrors) {
@@ -258,13 +270,21 @@ TEST(BuilderCcf, PlaneOfTheSharedVolume) {
   EXPECT_NE(result.atlas.find_region("CA1"), nullptr) << "regions answer to the structures they cover";
 }
 
+std::vector<atlas::Atlas> default_sections(atlas::Plane plane) {
+  std::vector<atlas::Atlas> out;
+  for (const atlas::Atlas& a : atlas::default_atlas_set())
+    if (a.plane == plane) out.push_back(a);
+  return out;
+}
+
 TEST(BuilderDefaultSet, ElevenSectionsFromLateralToMedial) {
-  const auto& set = atlas::default_atlas_set();
+  const auto set = default_sections(atlas::Plane::sagittal);
   ASSERT_EQ(set.size(), 11u);
   int previous_x = -1;
   for (std::size_t i = 0; i < set.size(); ++i) {
     const atlas::Atlas& a = set[i];
     EXPECT_EQ(a.section, static_cast<int>(i) + 1);
+    EXPECT_EQ(a.plane_index, a.metadata.at("source").at("x_index").get<int>());
     EXPECT_LE(a.mesh.num_quads(), 400) << a.name;
     EXPECT_GE(a.regions.size(), 12u) << a.name;
     EXPECT_EQ(a.metadata.at("quality").at("inverted_quads_up_to_level_6").get<int>(), 0) << a.name;
@@ -289,6 +309,93 @@ TEST(BuilderDefaultSet, ElevenSectionsFromLateralToMedial) {
     };
     EXPECT_LT(mean_x("OLF"), mean_x("CB")) << a.name;
   }
+}
+
+// Area-weighted centroid x of a region's quads and its area on either side of x = mid.
+struct Halves {
+  double left = 0, right = 0;
+};
+Halves region_halves(const atlas::Atlas& a, int region_id, double mid) {
+  Halves h;
+  for (int q = 0; q < a.mesh.num_quads(); ++q) {
+    if (a.mesh.quad_regions[q] != region_id) continue;
+    const auto& quad = a.mesh.quads[q];
+    double area = 0, cx = 0;
+    for (int i = 0; i < 4; ++i) {
+      const Vec2 p = a.mesh.vertex(quad[i]), n = a.mesh.vertex(quad[(i + 1) % 4]);
+      area += (p.x() * n.y() - n.x() * p.y()) / 2;
+      cx += p.x() / 4;
+    }
+    (cx < mid ? h.left : h.right) += area;
+  }
+  return h;
+}
+
+TEST(BuilderDefaultSet, CoronalSectionsFromTheOlfactoryBulbToTheCerebellum) {
+  const auto set = default_sections(atlas::Plane::coronal);
+  ASSERT_EQ(set.size(), 25u);
+  for (std::size_t i = 0; i < set.size(); ++i) {
+    const atlas::Atlas& a = set[i];
+    // Numbered 101.. from anterior (y = 446; y grows anterior) in 450 um steps, apart from 1..11.
+    EXPECT_EQ(a.section, 101 + static_cast<int>(i));
+    EXPECT_EQ(a.plane_index, 446 - 18 * static_cast<int>(i)) << a.name;
+    EXPECT_EQ(a.plane_index, a.metadata.at("source").at("y_index").get<int>());
+    EXPECT_LE(a.mesh.num_quads(), 400) << a.name;
+    EXPECT_GE(a.regions.size(), 2u) << a.name;
+    EXPECT_EQ(a.metadata.at("quality").at("inverted_quads_up_to_level_6").get<int>(), 0) << a.name;
+    EXPECT_NE(a.attribution.find("Allen Institute"), std::string::npos) << a.name;
+    // Both hemispheres: the atlas spans the 456-voxel width symmetrically about the
+    // midline (x = 228 voxels), and every region larger than 2% of the section lies on
+    // both sides of it in nearly equal parts.
+    const double mid = 228 * 25.0;
+    const auto xs = a.mesh.vertices.col(0);
+    EXPECT_NEAR((xs.minCoeff() + xs.maxCoeff()) / 2, mid, 100) << a.name;
+    double total = 0;
+    std::vector<Halves> halves;
+    for (const atlas::Region& r : a.regions) {
+      halves.push_back(region_halves(a, r.id, mid));
+      total += halves.back().left + halves.back().right;
+    }
+    for (std::size_t r = 0; r < halves.size(); ++r) {
+      const double area = halves[r].left + halves[r].right;
+      if (area < 0.02 * total) continue;
+      EXPECT_NEAR(halves[r].left / area, 0.5, 0.1) << a.name << " " << a.regions[r].acronym;
+    }
+  }
+  // The olfactory bulbs and the frontal pole first, the cerebellum last.
+  EXPECT_NE(set.front().find_region("OLF"), nullptr);
+  EXPECT_NE(set.front().find_region("Isocortex"), nullptr);
+  EXPECT_NE(set.back().find_region("CB"), nullptr);
+  EXPECT_EQ(set.front().find_region("CB"), nullptr);
+}
+
+TEST(BuilderCcf, CoronalPlaneOfTheSharedVolume) {
+  const std::filesystem::path data = std::filesystem::path(test::kSharedDataDir) / "allen_ccf2017";
+  if (!std::filesystem::exists(data / "annotation_25.nrrd")) GTEST_SKIP() << "no shared CCFv3 data at " << data;
+  const LabelVolume volume = read_nrrd(data / "annotation_25.nrrd");
+  const Ontology ontology = Ontology::load(data / "structures.json");
+  const cv::Mat regions = region_labels(coronal_slice(volume, 266), make_grouping(ontology, {}));
+  ASSERT_EQ(regions.cols, 456);
+  ASSERT_EQ(regions.rows, 320);
+  auto row_of = [&](const std::string& acronym) {
+    const int id = ontology.by_acronym(acronym).id;
+    const auto& groups = default_groups();
+    const int label = static_cast<int>(std::find(groups.begin(), groups.end(), acronym) - groups.begin()) + 1;
+    double sum = 0, n = 0;
+    for (int r = 0; r < regions.rows; ++r)
+      for (int c = 0; c < regions.cols; ++c)
+        if (regions.at<int>(r, c) == label) sum += r, ++n;
+    EXPECT_GT(n, 0) << acronym << " " << id;
+    return sum / std::max(n, 1.0);
+  };
+  EXPECT_LT(row_of("Isocortex"), row_of("TH")) << "isocortex must be dorsal (up)";
+  EXPECT_LT(row_of("TH"), row_of("HY")) << "thalamus dorsal of the hypothalamus";
+  // Both hemispheres, mirror images of each other about the midline.
+  cv::Mat mirrored;
+  cv::flip(regions, mirrored, 1);
+  const int brain = cv::countNonZero(regions);
+  EXPECT_GT(brain, 60000);
+  EXPECT_LT(cv::countNonZero(regions != mirrored), 0.05 * brain);
 }
 
 }  // namespace

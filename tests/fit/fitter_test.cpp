@@ -90,6 +90,10 @@ TEST(Fitter, FitsTheDefaultAtlasSection) {
   EXPECT_GT(dice, 0.9);
   EXPECT_FALSE(result.flagged) << (result.reasons.empty() ? "" : result.reasons[0]);
   EXPECT_TRUE(keeps_orientation(fitter, result));
+  // FIT.json names the section's plane and its index in the CCFv3 volume (docs/atlas.md).
+  const nlohmann::json json = to_json(result);
+  EXPECT_EQ(json["plane"], "sagittal");
+  EXPECT_EQ(json["plane_index"], 176);
 }
 
 TEST(Fitter, NoisyBoundaryPointsStillFit) {
@@ -264,7 +268,95 @@ TEST(FitBestSection, PicksTheSectionTheImageCameFrom) {
   EXPECT_GT(choice.margin, 0);
   EXPECT_GT(choice.margin, 0.01);
   EXPECT_EQ(choice.errors.size(), 3u);
-  EXPECT_LT(choice.errors[1], 0.015);
+  ASSERT_TRUE(choice.errors[1].has_value());
+  EXPECT_LT(*choice.errors[1], 0.015);
+}
+
+TEST(FitBestSection, ScreensEverySectionAndFitsOnlyTheBestRanked) {
+  std::vector<Fitter> fitters;
+  for (int section = 1; section <= 6; ++section) {
+    atlas::Atlas a = test::egg_atlas(12, 8, 5000, 2800, 0.1 * (section - 1));  // the image's is 0.3: section 4
+    a.section = section;
+    fitters.emplace_back(std::move(a));
+  }
+  const SectionChoice choice = fit_best_section(fitters, warped().synthetic.image, {.full_fits = 2, .screen_width_px = 500});
+  EXPECT_EQ(choice.best.section, 4);
+  EXPECT_EQ(std::count_if(choice.errors.begin(), choice.errors.end(), [](const auto& e) { return e.has_value(); }), 2);
+  ASSERT_TRUE(choice.errors[3].has_value());
+  EXPECT_LT(*choice.errors[3], 0.015);
+  EXPECT_GT(choice.margin, 0);
+  EXPECT_GT(choice.screening_ms, 0);
+  // The screening ranks by the affine error of the scaled-down image: far sections stay far.
+  EXPECT_GT(choice.affine_errors[0], choice.affine_errors[3]);
+}
+
+TEST(ScaledFitImage, ShrinksTheMaskAndThinsThePoints) {
+  const FitImage& image = warped().synthetic.image;
+  const FitImage half = scaled_fit_image(image, 0.5);
+  EXPECT_EQ(half.tissue_mask.cols, image.tissue_mask.cols / 2);
+  EXPECT_NEAR(cv::countNonZero(half.tissue_mask) * 4.0 / cv::countNonZero(image.tissue_mask), 1.0, 0.01);
+  EXPECT_EQ(half.boundary_points.rows(), (image.boundary_points.rows() + 1) / 2);
+  EXPECT_TRUE(half.boundary_points.row(1).isApprox(image.boundary_points.row(2) * 0.5));
+  EXPECT_DOUBLE_EQ(half.pixel_size_um, 2 * image.pixel_size_um);
+  EXPECT_EQ(half.edge_points.rows(), 0);
+}
+
+TEST(AlignmentCandidates, NearlyRoundOutlinesStartFromEveryTurn) {
+  Moments round, long_one;
+  round.area = long_one.area = 100;
+  round.covariance << 10, 0, 0, 9;       // axis ratio 1.05
+  long_one.covariance << 40, 0, 0, 10;   // axis ratio 2
+  EXPECT_EQ(alignment_candidates(long_one, long_one, 1.2).size(), 4u);
+  EXPECT_EQ(alignment_candidates(round, long_one, 1.2).size(), 28u);
+  EXPECT_EQ(alignment_candidates(long_one, round, 1.2).size(), 28u);
+  EXPECT_NEAR(axis_ratio(long_one), 2.0, 1e-12);
+  // The turned candidates keep the area ratio and include mirror images.
+  const std::vector<viz::PixelMap> c = alignment_candidates(round, round, 1.2);
+  int mirrored = 0;
+  for (std::size_t i = 4; i < c.size(); ++i) {
+    EXPECT_NEAR(std::abs(c[i].linear.determinant()), 1.0, 1e-12);
+    mirrored += c[i].linear.determinant() < 0;
+  }
+  EXPECT_EQ(mirrored, 12);
+}
+
+// A coronal section is nearly its own mirror image: whichever of a candidate and its
+// mirror the alignment keeps, the regions land where they belong.
+TEST(Fitter, FitsATurnedMirroredCoronalSection) {
+  const atlas::Atlas& section = atlas::default_section(113);
+  for (const bool mirrored : {false, true}) {
+    const test::SyntheticCase c = test::make_case(
+        section, test::pose(mirrored ? 160 : -25, 12, mirrored, Vec2(650, 450), test::bounding_box_centre(section)), 12.0,
+        cv::Size(1300, 900));
+    const Fitter fitter(section);
+    const FitResult result = fitter.fit(c.image);
+    const double dice = test::mean_dice(label_image(fitter, result), c.true_labels, static_cast<int>(section.regions.size()));
+    std::printf("coronal section 113%s: error %.4f -> %.4f, mean Dice %.4f\n", mirrored ? " mirrored" : "",
+                result.error_affine, result.error, dice);
+    EXPECT_LT(result.error, 0.015);
+    EXPECT_GT(dice, 0.9);
+    EXPECT_FALSE(result.flagged) << (result.reasons.empty() ? "" : result.reasons[0]);
+    EXPECT_EQ(result.plane, atlas::Plane::coronal);
+    EXPECT_EQ(result.plane_index, section.plane_index);
+  }
+}
+
+// Over the whole default set (both planes), a picture of a coronal section gets that
+// section (or a neighbour, 500 um away) and a sagittal one a sagittal section.
+TEST(FitBestSection, ChoosesThePlaneAndTheSectionOfTheImage) {
+  std::vector<Fitter> fitters;
+  for (const atlas::Atlas& a : atlas::default_atlas_set()) fitters.emplace_back(a);
+  for (const int number : {6, 108, 117}) {
+    const atlas::Atlas& section = atlas::default_section(number);
+    const test::SyntheticCase c = test::make_case(
+        section, test::pose(15, 12, number == 117, Vec2(650, 450), test::bounding_box_centre(section)), 10.0, cv::Size(1300, 900));
+    const SectionChoice choice = fit_best_section(fitters, c.image);
+    std::printf("section %d: chose %d (%s), affine error %.4f, margin %.4f, screening %.0f ms\n", number, choice.best.section,
+                std::string(atlas::plane_name(choice.best.plane)).c_str(), choice.best.error_affine, choice.margin,
+                choice.screening_ms);
+    EXPECT_EQ(choice.best.plane, section.plane) << number;
+    EXPECT_LE(std::abs(choice.best.section - number), 1) << number;
+  }
 }
 
 TEST(Output, LabelImageAndJsonRecord) {
@@ -280,8 +372,10 @@ TEST(Output, LabelImageAndJsonRecord) {
   EXPECT_EQ(labels.at<std::uint16_t>(0, 0), 0);
 
   const nlohmann::json json = to_json(result);
-  for (const char* key : {"section", "affine", "vertices", "error_affine", "error", "flagged", "reasons", "timings_ms"})
+  for (const char* key : {"section", "plane", "plane_index", "affine", "vertices", "error_affine", "error", "flagged",
+                          "reasons", "timings_ms"})
     EXPECT_TRUE(json.contains(key)) << key;
+  EXPECT_TRUE(json["plane"].is_null()) << "the egg atlas has no plane";
   EXPECT_EQ(json["vertices"].size(), static_cast<std::size_t>(warped().atlas.mesh.num_vertices()));
   EXPECT_DOUBLE_EQ(json["error"].get<double>(), result.error);
 

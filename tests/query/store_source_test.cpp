@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include <gtest/gtest.h>
 
@@ -18,6 +19,65 @@ namespace geneatlas::query {
 namespace {
 
 namespace fs = std::filesystem;
+
+// Coronal sections are numbered 101..125 beside the sagittal 1..11 (docs/atlas.md): a
+// database holding all 36 stores, lists and queries each apart, whatever its number.
+TEST(DatabaseSource, ThirtySixSectionsWithNumbersAboveAHundred) {
+  const fs::path dir = fs::temp_directory_path() / ("geneatlas_store_sections_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::mt19937 rng(5);
+  std::vector<int> numbers;
+  for (int n = 1; n <= 11; ++n) numbers.push_back(n);
+  for (int n = 101; n <= 125; ++n) numbers.push_back(n);
+  std::map<int, std::vector<GeneCounts>> genes;
+  std::map<int, atlas::Atlas> atlases;
+  {
+    store::Database db = store::Database::open(dir / "q.db", store::OpenMode::read_write);
+    for (int n : numbers) {
+      atlas::Atlas a = test::strip_atlas(std::vector<int>(2 + n % 3, 0));
+      a.section = n;
+      a.name = "section " + std::to_string(n);
+      db.add_section(a);
+      atlases.emplace(n, a);
+    }
+    for (int n : {3, 101, 125}) {
+      genes[n] = test::adversarial_genes(atlases.at(n).mesh.num_quads(), 5, rng);
+      for (GeneCounts& g : genes[n]) {
+        g.name += "_s" + std::to_string(n);
+        store::ImageEntry e;
+        e.path = g.name + ".png";
+        e.sha256 = store::sha256_hex(std::span(reinterpret_cast<const std::uint8_t*>(e.path.data()), e.path.size()));
+        e.gene = g.name;
+        e.section = n;
+        e.status = store::ImageStatus::ok;
+        e.counts = store::CountGrid{store::kFineLevel, {}};
+        for (const QuadCounts& c : g.finest) e.counts->quads.push_back({c.high, c.medium, c.low, c.none});
+        db.add_image(e);
+      }
+    }
+    std::vector<int> listed;
+    for (const store::SectionInfo& info : db.sections()) listed.push_back(info.number);
+    EXPECT_EQ(listed, numbers);
+    EXPECT_EQ(db.section_atlas(125).name, "section 125");
+  }
+  const DatabaseStore store(dir / "q.db");
+  for (int n : {3, 101, 125}) {
+    const InMemorySource reference(atlases.at(n), genes[n], {0, 1, 2});
+    ASSERT_EQ(store.section(n).num_genes(), 5) << n;
+    Query q;
+    q.section = n;
+    q.painted = {QuadSet{2, {0, 3, 5}}};
+    q.target = UniformTarget{Level::high};
+    q.top_k = 3;
+    const auto got = run_query(store, q).matches;
+    const auto want = run_query(reference, q).matches;
+    ASSERT_EQ(got.size(), want.size()) << n;
+    for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i].gene, want[i].gene) << n;
+  }
+  EXPECT_EQ(store.section(110).num_genes(), 0);
+  fs::remove_all(dir);
+}
 
 // The database-backed source answers every query exactly as the in-memory reference does
 // on the same counts, for both engines and both norms.

@@ -6,6 +6,7 @@
 #include <regex>
 #include <sstream>
 #include <unordered_set>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -69,7 +70,44 @@ std::string get_string(const nlohmann::json& json, const char* key, const std::s
   return it->get<std::string>();
 }
 
+// JSON with one line per top-level key, and one line per element of a list of lists or
+// objects (vertices, quads, regions): a third smaller than an indented dump, and a changed
+// vertex or region is still a one-line difference.
+void write_compact_lines(std::ostream& out, const nlohmann::json& json) {
+  out << "{";
+  const char* separator = "\n";
+  for (const auto& [key, value] : json.items()) {
+    out << separator << nlohmann::json(key).dump() << ": ";
+    separator = ",\n";
+    const bool one_per_line = value.is_array() && !value.empty() && (value.front().is_array() || value.front().is_object());
+    if (!one_per_line) {
+      out << value.dump();
+      continue;
+    }
+    out << "[";
+    const char* item_separator = "\n";
+    for (const auto& item : value) out << std::exchange(item_separator, ",\n") << item.dump();
+    out << "\n]";
+  }
+  out << "\n}\n";
+}
+
 }  // namespace
+
+std::string_view plane_name(Plane plane) {
+  switch (plane) {
+    case Plane::sagittal: return "sagittal";
+    case Plane::coronal: return "coronal";
+    case Plane::unknown: break;
+  }
+  return "";
+}
+
+Plane parse_plane(std::string_view text) {
+  for (Plane plane : {Plane::sagittal, Plane::coronal})
+    if (text == plane_name(plane)) return plane;
+  throw Error(fmt::format("plane \"{}\": expected \"sagittal\" or \"coronal\"", text));
+}
 
 int Atlas::region_index(int region_id) const {
   for (std::size_t i = 0; i < regions.size(); ++i)
@@ -112,8 +150,10 @@ nlohmann::json to_json(const Atlas& atlas) {
   json["version"] = kVersion;
   json["section"] = atlas.section;
   json["name"] = atlas.name;
+  if (atlas.plane != Plane::unknown) json["plane"] = plane_name(atlas.plane);
+  if (atlas.plane_index) json["plane_index"] = *atlas.plane_index;
   json["units"] = atlas.units;
-  json["orientation"] = {{"x", "posterior"}, {"y", "dorsal"}, {"quads", "counter-clockwise"}};
+  json["orientation"] = {{"x", atlas.plane == Plane::coronal ? "left" : "posterior"}, {"y", "dorsal"}, {"quads", "counter-clockwise"}};
   json["attribution"] = atlas.attribution;
   json["level"] = atlas.level;
   json["metadata"] = atlas.metadata;
@@ -152,6 +192,18 @@ Atlas atlas_from_json(const nlohmann::json& json, const std::string& source) {
     atlas.section = it->get<int>();
   }
   atlas.name = get_string(json, "name", source, "");
+  if (auto it = json.find("plane"); it != json.end()) {
+    if (!it->is_string()) throw Error(fmt::format("{}: \"plane\" must be \"sagittal\" or \"coronal\"", source));
+    try {
+      atlas.plane = parse_plane(it->get<std::string>());
+    } catch (const Error& e) {
+      throw Error(fmt::format("{}: {}", source, e.what()));
+    }
+  }
+  if (auto it = json.find("plane_index"); it != json.end()) {
+    if (!it->is_number_integer()) throw Error(fmt::format("{}: \"plane_index\" must be an integer", source));
+    atlas.plane_index = it->get<int>();
+  }
   atlas.units = get_string(json, "units", source, "um");
   atlas.attribution = get_string(json, "attribution", source, "");
   if (auto it = json.find("level"); it != json.end() && it->is_number_integer()) atlas.level = it->get<int>();
@@ -236,7 +288,7 @@ Atlas load_atlas(const std::filesystem::path& file) {
 void save_atlas(const Atlas& atlas, const std::filesystem::path& file) {
   std::ofstream out(file);
   if (!out) throw Error(fmt::format("cannot write atlas file {}", file.string()));
-  out << to_json(atlas).dump(1) << '\n';
+  write_compact_lines(out, to_json(atlas));
   if (!out) throw Error(fmt::format("failed writing atlas file {}", file.string()));
 }
 

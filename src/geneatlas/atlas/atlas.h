@@ -31,9 +31,23 @@ struct Region {
   std::vector<OntologyStructure> covers;
 };
 
+// The plane a section was cut in. Sagittal atlases have x toward posterior, coronal ones
+// x toward the animal's left (an anterior view); y is dorsal in both (docs/formats.md).
+enum class Plane { unknown, sagittal, coronal };
+
+// "sagittal", "coronal", or "" for unknown.
+std::string_view plane_name(Plane plane);
+// The inverse of plane_name for "sagittal" and "coronal"; throws geneatlas::Error naming
+// `text` otherwise.
+Plane parse_plane(std::string_view text);
+
 struct Atlas {
-  int section = 0;          // 1 (most lateral) .. 11 (nearest the midline); 0 if unnumbered
+  int section = 0;          // sagittal 1 (most lateral) .. 11; coronal 101 (anterior) ..; 0 if unnumbered
   std::string name;         // e.g. "CCFv3 sagittal section 6"
+  Plane plane = Plane::unknown;
+  // Index of the plane along its normal axis in the label volume it was cut from (the CCFv3
+  // annotation_25.nrrd as stored: first index for sagittal, second for coronal), if known.
+  std::optional<int> plane_index;
   std::string units = "um";
   std::string attribution;  // credit for the data the atlas was derived from
   int level = 0;            // subdivision level of `mesh` (0 for an M0; > 0 for `subdivide` output)

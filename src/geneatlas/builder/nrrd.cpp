@@ -124,18 +124,44 @@ LabelVolume read_nrrd(const std::filesystem::path& file) {
   return volume;
 }
 
+namespace {
+
+// A plane of the volume as an image: pixel (r, c) holds the label at voxel(r, c).
+template <typename Voxel>
+cv::Mat slice_image(int rows, int cols, Voxel voxel, const char* plane, int index) {
+  cv::Mat slice(rows, cols, CV_32S);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const std::uint32_t label = voxel(r, c);
+      if (label > 0x7fffffffu) throw Error(fmt::format("label {} at {} plane {} does not fit 31 bits", label, plane, index));
+      slice.at<int>(r, c) = static_cast<int>(label);
+    }
+  return slice;
+}
+
+}  // namespace
+
 cv::Mat sagittal_slice(const LabelVolume& volume, int x) {
   if (x < 0 || x >= volume.sizes[0])
     throw Error(fmt::format("sagittal plane x = {} is outside the volume (0 .. {})", x, volume.sizes[0] - 1));
   const int width = volume.sizes[1], height = volume.sizes[2];
-  cv::Mat slice(height, width, CV_32S);
-  for (int r = 0; r < height; ++r)
-    for (int c = 0; c < width; ++c) {
-      const std::uint32_t label = volume.at(x, width - 1 - c, height - 1 - r);
-      if (label > 0x7fffffffu) throw Error(fmt::format("label {} at plane x = {} does not fit 31 bits", label, x));
-      slice.at<int>(r, c) = static_cast<int>(label);
-    }
-  return slice;
+  return slice_image(height, width, [&](int r, int c) { return volume.at(x, width - 1 - c, height - 1 - r); }, "x", x);
+}
+
+cv::Mat coronal_slice(const LabelVolume& volume, int y) {
+  if (y < 0 || y >= volume.sizes[1])
+    throw Error(fmt::format("coronal plane y = {} is outside the volume (0 .. {})", y, volume.sizes[1] - 1));
+  const int width = volume.sizes[0], height = volume.sizes[2];
+  return slice_image(height, width, [&](int r, int c) { return volume.at(width - 1 - c, y, height - 1 - r); }, "y", y);
+}
+
+cv::Mat plane_slice(const LabelVolume& volume, atlas::Plane plane, int index) {
+  switch (plane) {
+    case atlas::Plane::sagittal: return sagittal_slice(volume, index);
+    case atlas::Plane::coronal: return coronal_slice(volume, index);
+    case atlas::Plane::unknown: break;
+  }
+  throw Error("a volume plane needs --plane sagittal or coronal");
 }
 
 }  // namespace geneatlas::builder

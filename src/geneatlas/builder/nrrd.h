@@ -8,6 +8,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "geneatlas/atlas/atlas.h"
+
 namespace geneatlas::builder {
 
 struct LabelVolume {
@@ -29,5 +31,15 @@ LabelVolume read_nrrd(const std::filesystem::path& file);
 // index sizes[2]-1-r (the third axis grows dorsal, so dorsal is up). Labels above
 // INT32_MAX are rejected. Throws geneatlas::Error when x is outside the volume.
 cv::Mat sagittal_slice(const LabelVolume& volume, int x);
+
+// The coronal plane of constant second index `y` as a CV_32S image of ontology ids, seen
+// from anterior with dorsal up: column c is first index sizes[0]-1-c (as DeepSlice and
+// QuickNII lay out coronal sections of the CCFv3: the image's x runs toward decreasing
+// first index) and row r is third index sizes[2]-1-r. Both hemispheres. Throws
+// geneatlas::Error when y is outside the volume or a label exceeds INT32_MAX.
+cv::Mat coronal_slice(const LabelVolume& volume, int y);
+
+// sagittal_slice or coronal_slice by `plane`; throws geneatlas::Error for Plane::unknown.
+cv::Mat plane_slice(const LabelVolume& volume, atlas::Plane plane, int index);
 
 }  // namespace geneatlas::builder

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <limits>
 #include <map>
+#include <numbers>
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
@@ -73,6 +75,31 @@ std::array<viz::PixelMap, 4> pca_candidates(const Moments& atlas, const Moments&
     const Eigen::Matrix2d scale = Eigen::Vector2d(major_sign * major_scale, minor_sign * minor_scale).asDiagonal();
     candidates[c].linear = tissue_frame * scale * atlas_frame.transpose();
     candidates[c].offset = tissue.centroid - candidates[c].linear * atlas.centroid;
+  }
+  return candidates;
+}
+
+double axis_ratio(const Moments& moments) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> axes(moments.covariance);
+  return axes.eigenvalues()(0) > 0 ? std::sqrt(axes.eigenvalues()(1) / axes.eigenvalues()(0))
+                                   : std::numeric_limits<double>::infinity();
+}
+
+std::vector<viz::PixelMap> alignment_candidates(const Moments& atlas, const Moments& tissue, double round_axis_ratio) {
+  const std::array<viz::PixelMap, 4> pca = pca_candidates(atlas, tissue);
+  std::vector<viz::PixelMap> candidates(pca.begin(), pca.end());
+  if (axis_ratio(atlas) >= round_axis_ratio && axis_ratio(tissue) >= round_axis_ratio) return candidates;
+  const double scale = std::sqrt(tissue.area / atlas.area);
+  constexpr int kTurns = 12;
+  for (int turn = 0; turn < kTurns; ++turn) {
+    const double angle = 2 * std::numbers::pi * turn / kTurns;
+    const Eigen::Matrix2d rotation = Eigen::Rotation2Dd(angle).toRotationMatrix();
+    for (const double mirror : {1.0, -1.0}) {
+      viz::PixelMap map;
+      map.linear = scale * rotation * Eigen::Vector2d(1.0, mirror).asDiagonal();
+      map.offset = tissue.centroid - map.linear * atlas.centroid;
+      candidates.push_back(map);
+    }
   }
   return candidates;
 }

@@ -35,6 +35,18 @@ Moments quad_moments(const subdiv::Level& level, const Positions& positions);
 // other two. Throws geneatlas::Error if either covariance is degenerate.
 std::array<viz::PixelMap, 4> pca_candidates(const Moments& atlas, const Moments& tissue);
 
+// The candidates an alignment starts from: the four pca_candidates, and, when either
+// outline is nearly round (the square root of its covariance's eigenvalue ratio below
+// `round_axis_ratio`), also the maps that turn the atlas by every multiple of 30 degrees,
+// mirrored or not, scaled by sqrt(tissue area / atlas area), centroid onto centroid. A
+// nearly round outline's principal axes say little about its orientation (the front of
+// a coronal series, where the olfactory bulbs and the frontal cortex make a disc), and
+// a candidate turned by up to 15 degrees still refines onto the right pose.
+std::vector<viz::PixelMap> alignment_candidates(const Moments& atlas, const Moments& tissue, double round_axis_ratio);
+
+// Square root of the ratio of the covariance's eigenvalues (major / minor), >= 1.
+double axis_ratio(const Moments& moments);
+
 // Closed loops of level-k vertex ids that bound the mesh: the outer crease curves
 // (right_region < 0) chained end to start. In the atlas frame (y up) the brain lies to
 // the left of each loop, so outer loops run counter-clockwise and holes clockwise.

@@ -4,10 +4,12 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SVD>
 #include <fmt/format.h>
+#include <opencv2/imgproc.hpp>
 
 #include "geneatlas/core/error.h"
 
@@ -120,18 +122,28 @@ Fitter::Fitter(atlas::Atlas atlas, FitOptions options)
   }
   if (outline_.empty()) throw Error(fmt::format("atlas '{}': no outer boundary curve", atlas_.name));
   outer_ = loop_vertices(outline_);
-  internal_ = internal_vertices(hierarchy_, curves_, k);
-  outer_rows_ = interleaved_rows(subdivision_, outer_.ids);
-  internal_rows_ = interleaved_rows(subdivision_, internal_.ids);
-  const ColMatrix ds = ColMatrix(deformation_operator(level, atlas_level_)) * ColMatrix(subdivision_);
-  // 4^-k as in the paper, and per level-0 quad so the weight does not depend on the atlas's resolution.
-  deformation_normal_ = std::pow(4.0, -k) / atlas_.mesh.num_quads() * kron_identity2(ColMatrix(ds.transpose() * ds));
-  triangle_signs_.reserve(2 * level.num_quads());
-  for (int q = 0; q < level.num_quads(); ++q) {
-    const auto c = hierarchy_.quad_corners(atlas_level_, k, q);
-    triangle_signs_.push_back(cross(c[0], c[1], c[2]) > 0 ? 1 : -1);
-    triangle_signs_.push_back(cross(c[0], c[2], c[3]) > 0 ? 1 : -1);
-  }
+}
+
+const Fitter::LocalOperators& Fitter::local_operators() const {
+  std::call_once(local_->once, [this] {
+    const int k = options_.level;
+    const subdiv::Level& level = hierarchy_.level(k);
+    auto ops = std::make_unique<LocalOperators>();
+    ops->internal = internal_vertices(hierarchy_, curves_, k);
+    ops->outer_rows = interleaved_rows(subdivision_, outer_.ids);
+    ops->internal_rows = interleaved_rows(subdivision_, ops->internal.ids);
+    const ColMatrix ds = ColMatrix(deformation_operator(level, atlas_level_)) * ColMatrix(subdivision_);
+    // 4^-k as in the paper, and per level-0 quad so the weight does not depend on the atlas's resolution.
+    ops->deformation_normal = std::pow(4.0, -k) / atlas_.mesh.num_quads() * kron_identity2(ColMatrix(ds.transpose() * ds));
+    ops->triangle_signs.reserve(2 * level.num_quads());
+    for (int q = 0; q < level.num_quads(); ++q) {
+      const auto c = hierarchy_.quad_corners(atlas_level_, k, q);
+      ops->triangle_signs.push_back(cross(c[0], c[1], c[2]) > 0 ? 1 : -1);
+      ops->triangle_signs.push_back(cross(c[0], c[2], c[3]) > 0 ? 1 : -1);
+    }
+    local_->operators = std::move(ops);
+  });
+  return *local_->operators;
 }
 
 Positions Fitter::level_positions(const FitResult& result) const { return subdivision_ * result.vertices; }
@@ -146,7 +158,7 @@ double Fitter::deformation_energy(const FitResult& result) const {
   Positions x = result.vertices;
   const auto z = as_vector(x);
   const double det = result.affine.linear.determinant();
-  return z.dot(deformation_normal_ * z) * atlas_.mesh.num_quads() / (det * det);
+  return z.dot(local_operators().deformation_normal * z) * atlas_.mesh.num_quads() / (det * det);
 }
 
 viz::PixelMap Fitter::refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const {
@@ -197,17 +209,18 @@ viz::PixelMap Fitter::refine_affine(const FitImage& image, viz::PixelMap map, do
   return map;
 }
 
-bool Fitter::folded(const Positions& level_positions, double orientation) const {
+bool Fitter::folded(const LocalOperators& local, const Positions& level_positions, double orientation) const {
   const int k = options_.level;
   for (int q = 0; q < hierarchy_.level(k).num_quads(); ++q) {
     const auto c = hierarchy_.quad_corners(level_positions, k, q);
-    if (orientation * cross(c[0], c[1], c[2]) * triangle_signs_[2 * q] <= 0) return true;
-    if (orientation * cross(c[0], c[2], c[3]) * triangle_signs_[2 * q + 1] <= 0) return true;
+    if (orientation * cross(c[0], c[1], c[2]) * local.triangle_signs[2 * q] <= 0) return true;
+    if (orientation * cross(c[0], c[2], c[3]) * local.triangle_signs[2 * q + 1] <= 0) return true;
   }
   return false;
 }
 
 void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& result) const {
+  const LocalOperators& local = local_operators();
   const Eigen::Index n = 2 * result.vertices.rows();
   const double det = result.affine.linear.determinant();
   const double orientation = det < 0 ? -1.0 : 1.0;
@@ -228,7 +241,7 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
   const double min_distance = options_.outlier_floor_fraction * std::sqrt(tissue_area);
   MatchOptions internal_match = outer_match;
   internal_match.either_sign = true;
-  const bool use_internal = options_.internal_weight > 0 && image.edge_points.rows() > 0 && internal_.size() > 0;
+  const bool use_internal = options_.internal_weight > 0 && image.edge_points.rows() > 0 && local.internal.size() > 0;
 
   for (int iteration = 0; iteration < options_.max_iterations; ++iteration) {
     const Positions outer_positions = gather(level, outer_.ids);
@@ -238,17 +251,17 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
         image.boundary_points, image.boundary_normals, outer_positions, options_.outlier_factor, min_distance);
     FitSystem system = fit_system(fit_quadratic(outer_matches, image.boundary_points, image.boundary_normals,
                                                 outer_.size()),
-                                  outer_rows_, 1.0);
+                                  local.outer_rows, 1.0);
     result.matched_points = static_cast<int>(outer_matches.size());
     if (use_internal) {
-      const Positions internal_positions = gather(level, internal_.ids);
+      const Positions internal_positions = gather(level, local.internal.ids);
       const std::vector<Correspondence> internal_matches = reject_outliers(
           match_points(image.edge_points, image.edge_normals, internal_positions,
-                       curve_normals(internal_, level, 1.0), internal_match),
+                       curve_normals(local.internal, level, 1.0), internal_match),
           image.edge_points, image.edge_normals, internal_positions, options_.outlier_factor, min_distance);
       const FitSystem internal = fit_system(
-          fit_quadratic(internal_matches, image.edge_points, image.edge_normals, internal_.size()),
-          internal_rows_, options_.internal_weight);
+          fit_quadratic(internal_matches, image.edge_points, image.edge_normals, local.internal.size()),
+          local.internal_rows, options_.internal_weight);
       system.hessian += internal.hessian;
       system.rhs += internal.rhs;
       system.total_weight += internal.total_weight;
@@ -265,11 +278,11 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
     Positions next_level;
     bool accepted = false;
     for (int attempt = 0; attempt < 8 && !accepted; ++attempt) {
-      const ColMatrix hessian = fit_scale * system.hessian + deformation_scale * deformation_normal_ + anchor * identity;
+      const ColMatrix hessian = fit_scale * system.hessian + deformation_scale * local.deformation_normal + anchor * identity;
       solver.compute(hessian);
       as_vector(next) = solver.solveWithGuess(rhs, as_vector(x));
       next_level = subdivision_ * next;
-      accepted = solver.info() == Eigen::Success && next.allFinite() && !folded(next_level, orientation);
+      accepted = solver.info() == Eigen::Success && next.allFinite() && !folded(local, next_level, orientation);
       if (!accepted) deformation_scale *= 4;  // stiffer until the step keeps every quad's orientation
     }
     if (!accepted) {
@@ -288,7 +301,16 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
   result.error = overlap_error(rasterize_outline(outline_, level, result.image_size), image.tissue_mask);
 }
 
-FitResult Fitter::fit(const FitImage& image) const {
+FitResult Fitter::finish(FitResult result, Clock::time_point start) const {
+  if (result.error > options_.flag_error) {
+    result.flagged = true;
+    result.reasons.push_back(fmt::format("error {:.1f}% is above {:.1f}%", 100 * result.error, 100 * options_.flag_error));
+  }
+  result.timings.total_ms = milliseconds_since(start);
+  return result;
+}
+
+bool Fitter::align_into(const FitImage& image, FitResult& result, int& tissue_area) const {
   const Clock::time_point start = Clock::now();
   const cv::Mat& mask = image.tissue_mask;
   if (mask.empty() || mask.type() != CV_8U) throw Error("fit: the tissue mask must be a non-empty CV_8U image");
@@ -298,42 +320,34 @@ FitResult Fitter::fit(const FitImage& image) const {
   if (image.edge_points.rows() != image.edge_normals.rows())
     throw Error(fmt::format("fit: {} edge points but {} normals", image.edge_points.rows(), image.edge_normals.rows()));
 
-  FitResult result;
   result.section = atlas_.section;
   result.atlas_name = atlas_.name;
+  result.plane = atlas_.plane;
+  result.plane_index = atlas_.plane_index;
   result.level = options_.level;
   result.image_size = mask.size();
   result.deformation_weight = options_.deformation_weight;
-  auto finish = [&]() {
-    if (result.error > options_.flag_error) {
-      result.flagged = true;
-      result.reasons.push_back(fmt::format("error {:.1f}% is above {:.1f}%", 100 * result.error, 100 * options_.flag_error));
-    }
-    result.timings.total_ms = milliseconds_since(start);
-    return result;
-  };
-
   // Fallback map: the atlas at the nominal pixel size, centred in the image.
   result.affine = viz::PixelMap::uniform(image.pixel_size_um, Vec2::Zero());
   result.affine.offset = Vec2(mask.cols / 2.0, mask.rows / 2.0) - result.affine.linear * atlas_moments_.centroid;
   result.vertices = viz::to_pixels(atlas_.mesh.vertices, result.affine);
 
-  const int tissue_area = cv::countNonZero(mask);
+  tissue_area = cv::countNonZero(mask);
   constexpr int kMinTissuePixels = 100;
   if (tissue_area < kMinTissuePixels) {
     result.reasons.push_back(fmt::format("tissue mask has {} pixels (fewer than {})", tissue_area, kMinTissuePixels));
     result.flagged = true;
     result.error_affine = result.error = 1;
-    return finish();
+    return false;
   }
-  std::array<viz::PixelMap, 4> candidates;
+  std::vector<viz::PixelMap> candidates;
   try {
-    candidates = pca_candidates(atlas_moments_, mask_moments(mask));
+    candidates = alignment_candidates(atlas_moments_, mask_moments(mask), options_.round_axis_ratio);
   } catch (const Error& e) {
     result.reasons.push_back(e.what());
     result.flagged = true;
     result.error_affine = result.error = overlap_error(outline_mask(result), mask);
-    return finish();
+    return false;
   }
   // Each candidate refined by the robust affine fit, then judged by the trimmed distance
   // of its outline to the boundary points (the overlap error when there are none).
@@ -372,6 +386,22 @@ FitResult Fitter::fit(const FitImage& image) const {
                                          axis_scales(0) / axis_scales(1)));
   }
   result.timings.affine_ms = milliseconds_since(start);
+  return true;
+}
+
+FitResult Fitter::align(const FitImage& image) const {
+  const Clock::time_point start = Clock::now();
+  FitResult result;
+  int tissue_area = 0;
+  align_into(image, result, tissue_area);
+  return finish(std::move(result), start);
+}
+
+FitResult Fitter::fit(const FitImage& image) const {
+  const Clock::time_point start = Clock::now();
+  FitResult result;
+  int tissue_area = 0;
+  if (!align_into(image, result, tissue_area)) return finish(std::move(result), start);
 
   constexpr int kMinBoundaryPoints = 10;
   if (options_.local_fit) {
@@ -392,27 +422,67 @@ FitResult Fitter::fit(const FitImage& image) const {
       result.timings.local_ms = milliseconds_since(local_start);
     }
   }
-  return finish();
+  return finish(std::move(result), start);
 }
 
 FitResult fit_atlas(const atlas::Atlas& atlas, const FitImage& image, const FitOptions& options) {
   return Fitter(atlas, options).fit(image);
 }
 
-SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image) {
+FitImage scaled_fit_image(const FitImage& image, double factor) {
+  GENEATLAS_ASSERT(factor > 0 && factor <= 1, "scaled_fit_image shrinks an image");
+  FitImage out;
+  out.pixel_size_um = image.pixel_size_um / factor;
+  const cv::Size size(std::max(1, cvRound(image.tissue_mask.cols * factor)), std::max(1, cvRound(image.tissue_mask.rows * factor)));
+  cv::Mat area;
+  cv::resize(image.tissue_mask != 0, area, size, 0, 0, cv::INTER_AREA);
+  out.tissue_mask = area >= 128;
+  // About one point per output pixel along the outline: the input has about 1 / factor.
+  const Eigen::Index step = std::max<Eigen::Index>(1, static_cast<Eigen::Index>(std::floor(1 / factor)));
+  const Eigen::Index count = (image.boundary_points.rows() + step - 1) / step;
+  out.boundary_points.resize(count, 2);
+  out.boundary_normals.resize(count, 2);
+  for (Eigen::Index i = 0; i < count; ++i) {
+    out.boundary_points.row(i) = image.boundary_points.row(i * step) * factor;
+    out.boundary_normals.row(i) = image.boundary_normals.row(i * step);
+  }
+  return out;
+}
+
+SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image, const SectionChoiceOptions& options) {
   if (fitters.empty()) throw Error("fit: no atlas section to choose from");
   SectionChoice choice;
-  std::vector<FitResult> results;
-  for (const Fitter& fitter : fitters) {
-    results.push_back(fitter.fit(image));
-    choice.affine_errors.push_back(results.back().error_affine);
-    choice.errors.push_back(results.back().error);
+  const std::size_t n = fitters.size();
+  choice.affine_errors.assign(n, 1.0);
+  choice.errors.assign(n, std::nullopt);
+  // Screening: every section aligned (affine only) on a small copy of the image.
+  std::vector<std::size_t> order(n);
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  const std::size_t full_fits = std::min<std::size_t>(n, static_cast<std::size_t>(std::max(1, options.full_fits)));
+  if (full_fits < n) {
+    const Clock::time_point start = Clock::now();
+    const double factor = std::min(1.0, static_cast<double>(options.screen_width_px) / image.tissue_mask.cols);
+    const FitImage small = factor < 1 ? scaled_fit_image(image, factor) : image;
+    for (std::size_t i = 0; i < n; ++i) choice.affine_errors[i] = fitters[i].align(small).error_affine;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return choice.affine_errors[a] < choice.affine_errors[b]; });
+    choice.screening_ms = milliseconds_since(start);
   }
-  const auto& scores = choice.affine_errors;
-  choice.best_index = static_cast<std::size_t>(std::min_element(scores.begin(), scores.end()) - scores.begin());
-  for (std::size_t i = 0; i < results.size(); ++i)
-    if (i != choice.best_index) choice.margin = std::min(choice.margin, scores[i] - scores[choice.best_index]);
-  choice.best = std::move(results[choice.best_index]);
+  // The best-ranked in full; the least full-resolution affine error wins.
+  std::vector<FitResult> results(full_fits);
+  for (std::size_t rank = 0; rank < full_fits; ++rank) {
+    const std::size_t i = order[rank];
+    results[rank] = fitters[i].fit(image);
+    choice.affine_errors[i] = results[rank].error_affine;
+    choice.errors[i] = results[rank].error;
+  }
+  std::size_t best_rank = 0;
+  for (std::size_t rank = 1; rank < full_fits; ++rank)
+    if (results[rank].error_affine < results[best_rank].error_affine) best_rank = rank;
+  choice.best_index = order[best_rank];
+  for (std::size_t rank = 0; rank < full_fits; ++rank)
+    if (rank != best_rank) choice.margin = std::min(choice.margin, results[rank].error_affine - results[best_rank].error_affine);
+  choice.best = std::move(results[best_rank]);
   return choice;
 }
 

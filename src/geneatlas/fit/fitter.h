@@ -4,6 +4,10 @@
 //
 // Frames: the atlas is in µm with y up; everything the fitter returns is in image pixels
 // with y down (image_data.h), related to the atlas by `affine` and the fitted vertices.
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -50,6 +54,9 @@ struct FitOptions {
   // The candidates are compared by trimmed_outline_distance over this fraction of the
   // closest points (alignment.h), robust to that much boundary without a counterpart.
   double candidate_keep = 0.8;
+  // Where the atlas's or the tissue's outline is this close to round (alignment.h), the
+  // alignment also starts from every 30-degree turn, mirrored or not.
+  double round_axis_ratio = 1.2;
   int max_iterations = 30;
   double convergence_px = 0.05;  // stop when no level-k vertex moved more than this
   // Beyond the paper: weight of internal edge points (FitImage::edge_points) against
@@ -75,6 +82,8 @@ struct FitTimings {
 struct FitResult {
   int section = 0;
   std::string atlas_name;
+  atlas::Plane plane = atlas::Plane::unknown;  // the section's, from its atlas
+  std::optional<int> plane_index;
   int level = 3;
   cv::Size image_size;
   viz::PixelMap affine;  // atlas µm -> pixels, the chosen PCA candidate
@@ -89,7 +98,10 @@ struct FitResult {
 };
 
 // Everything that depends only on the atlas section, computed once; fit() is const and
-// may be called for many images (and from several threads).
+// may be called for many images (and from several threads). The constructor precomputes
+// only what the affine alignment needs; the local fit's operators are built on the first
+// fit that needs them (thread-safe, shared by copies), so that ranking many sections by
+// their alignment (fit_best_section) costs little.
 class Fitter {
  public:
   // Throws geneatlas::Error if the atlas mesh is invalid or has no outer boundary.
@@ -99,6 +111,9 @@ class Fitter {
   // results come back flagged with reasons. Throws geneatlas::Error only for malformed
   // input (wrong mask type, point and normal counts that differ).
   FitResult fit(const FitImage& image) const;
+  // The affine alignment alone (PCA candidates, robust refinement, the choice between
+  // them and its flags): fit() without the local fit.
+  FitResult align(const FitImage& image) const;
 
   const atlas::Atlas& atlas() const { return atlas_; }
   const FitOptions& options() const { return options_; }
@@ -113,9 +128,25 @@ class Fitter {
   double deformation_energy(const FitResult& result) const;
 
  private:
+  // The local fit's operators (built by local_operators()).
+  struct LocalOperators {
+    CurveVertices internal;
+    SparseMatrix outer_rows, internal_rows;  // rows of S_k for those vertices, x/y interleaved
+    Eigen::SparseMatrix<double> deformation_normal;  // (D S)^T (D S) (x) I_2, atlas frame
+    std::vector<std::int8_t> triangle_signs;  // sign of each level-k triangle in the atlas
+  };
+  struct LazyOperators {
+    std::once_flag once;
+    std::unique_ptr<const LocalOperators> operators;
+  };
+  const LocalOperators& local_operators() const;
+  // The affine stage of fit(); returns false when the result is final (no tissue, a
+  // degenerate mask), with the tissue area in pixels.
+  bool align_into(const FitImage& image, FitResult& result, int& tissue_area) const;
+  FitResult finish(FitResult result, std::chrono::steady_clock::time_point start) const;
   viz::PixelMap refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const;
   void local_fit(const FitImage& image, double tissue_area, FitResult& result) const;
-  bool folded(const Positions& level_positions, double orientation) const;
+  bool folded(const LocalOperators& local, const Positions& level_positions, double orientation) const;
 
   atlas::Atlas atlas_;
   FitOptions options_;
@@ -125,26 +156,40 @@ class Fitter {
   Positions atlas_level_;     // S_k * atlas M0 positions (µm)
   Moments atlas_moments_;
   std::vector<std::vector<int>> outline_;  // outer loops; holes left out
-  CurveVertices outer_, internal_;
-  SparseMatrix outer_rows_, internal_rows_;  // rows of S_k for those vertices, x/y interleaved
-  Eigen::SparseMatrix<double> deformation_normal_;  // (D S)^T (D S) (x) I_2, atlas frame
-  std::vector<std::int8_t> triangle_signs_;  // sign of each level-k triangle in the atlas
+  CurveVertices outer_;
+  std::shared_ptr<LazyOperators> local_ = std::make_shared<LazyOperators>();
 };
 
 // One-shot wrapper: precompute and fit.
 FitResult fit_atlas(const atlas::Atlas& atlas, const FitImage& image, const FitOptions& options = {});
 
-// Fits every section and keeps the one whose outline agrees best with the tissue up to an
-// affine map (least error_affine): the local fit can bend any section's outline onto the
-// tissue, so the final errors hardly tell sections apart (`--section auto`).
+// `--section auto`: the section whose outline agrees best with the tissue up to an affine
+// map (least error_affine): the local fit can bend any section's outline onto the tissue,
+// so the final errors hardly tell sections apart. Every section is first aligned
+// (affine only) on a copy of the image scaled down to at most `screen_width_px` wide,
+// which ranks them by outline shape; the `full_fits` best-ranked are then fitted in full
+// and the least full-resolution affine error among them wins.
+struct SectionChoiceOptions {
+  int full_fits = 3;
+  int screen_width_px = 800;
+};
 struct SectionChoice {
   FitResult best;
-  std::size_t best_index = 0;         // into the fitter list
-  std::vector<double> affine_errors;  // per fitter, same order
-  std::vector<double> errors;         // after the local fit
-  double margin = 1;  // second-least affine error minus the least (1 with one section)
+  std::size_t best_index = 0;  // into the fitter list
+  // Per fitter, same order: the affine error (the full fit's for the fitted sections,
+  // the screening's for the others), and the error after the local fit (fitted only).
+  std::vector<double> affine_errors;
+  std::vector<std::optional<double>> errors;
+  double margin = 1;  // second-least affine error among the fitted sections minus the least (1 with one)
+  double screening_ms = 0;  // wall time of the screening of every section
 };
 // Throws geneatlas::Error if `fitters` is empty.
-SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image);
+SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image,
+                               const SectionChoiceOptions& options = {});
+
+// `image` scaled by `factor` (< 1): the mask by area averaging (tissue where at least half
+// a pixel is), the boundary points moved and thinned to about one per output pixel of
+// outline, internal edges dropped, the pixel size divided by the factor.
+FitImage scaled_fit_image(const FitImage& image, double factor);
 
 }  // namespace geneatlas::fit

@@ -14,6 +14,8 @@ nlohmann::json to_json(const FitResult& result) {
   return {
       {"section", result.section},
       {"atlas", result.atlas_name},
+      {"plane", result.plane == atlas::Plane::unknown ? nlohmann::json() : nlohmann::json(atlas::plane_name(result.plane))},
+      {"plane_index", result.plane_index ? nlohmann::json(*result.plane_index) : nlohmann::json()},
       {"level", result.level},
       {"image", {{"width", result.image_size.width}, {"height", result.image_size.height}}},
       {"affine",

@@ -8,7 +8,8 @@
 
 namespace geneatlas::fit {
 
-// {"section", "atlas", "level", "image": {"width", "height"}, "affine": {"linear": [[a, b],
+// {"section", "atlas", "plane" ("sagittal", "coronal" or null), "plane_index" (the
+// section's index along its normal axis in the label volume, or null), "level", "image": {"width", "height"}, "affine": {"linear": [[a, b],
 // [c, d]], "offset": [x, y]} (pixel = linear * atlas_um + offset), "vertices": [[x, y] ...]
 // (fitted M0, pixels, y down), "error_affine", "error" (fractions), "flagged", "reasons",
 // "iterations", "matched_points", "deformation_weight", "timings_ms": {"affine", "local",

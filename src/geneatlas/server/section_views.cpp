@@ -58,6 +58,8 @@ nlohmann::json SectionView::summary_json() const {
   const Positions& v = atlas_.mesh.vertices;
   return {{"section", atlas_.section},
           {"name", atlas_.name},
+          {"plane", atlas_.plane == atlas::Plane::unknown ? nlohmann::json() : nlohmann::json(atlas::plane_name(atlas_.plane))},
+          {"plane_index", atlas_.plane_index ? nlohmann::json(*atlas_.plane_index) : nlohmann::json()},
           {"units", atlas_.units},
           {"attribution", atlas_.attribution},
           {"num_regions", atlas_.regions.size()},

@@ -16,3 +16,13 @@ add_test(NAME cli_atlas_report_volume_needs_ontology
          COMMAND geneatlas atlas report --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt)
 set_tests_properties(cli_atlas_build_volume_needs_ontology cli_atlas_report_volume_needs_ontology PROPERTIES
                      PASS_REGULAR_EXPRESSION "--volume needs --ontology")
+# `atlas build` names the plane it needs: --plane with --index, or --x for a sagittal plane.
+add_test(NAME cli_atlas_build_plane_needs_index
+         COMMAND geneatlas atlas build --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt
+                 --ontology ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --plane coronal --out unused.json)
+set_tests_properties(cli_atlas_build_plane_needs_index PROPERTIES
+                     PASS_REGULAR_EXPRESSION "with --index INDEX")
+add_test(NAME cli_atlas_build_x_is_sagittal
+         COMMAND geneatlas atlas build --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt
+                 --ontology ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --plane coronal --x 3 --out unused.json)
+set_tests_properties(cli_atlas_build_x_is_sagittal PROPERTIES PASS_REGULAR_EXPRESSION "--x is the sagittal plane's index")

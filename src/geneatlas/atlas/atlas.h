@@ -32,7 +32,8 @@ struct Region {
 };
 
 // The plane a section was cut in. Sagittal atlases have x toward posterior, coronal ones
-// x toward the animal's left (an anterior view); y is dorsal in both (docs/formats.md).
+// (seen from anterior) x toward decreasing first index of the CCFv3 volume, the animal's
+// left in QuickNII's axes; y is dorsal in both (docs/formats.md).
 enum class Plane { unknown, sagittal, coronal };
 
 // "sagittal", "coronal", or "" for unknown.

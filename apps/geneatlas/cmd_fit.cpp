@@ -69,12 +69,12 @@ void run_fit(const FitArguments& args) {
                             {"plane", a.plane == atlas::Plane::unknown ? nlohmann::json() : nlohmann::json(atlas::plane_name(a.plane))},
                             {"plane_index", a.plane_index ? nlohmann::json(*a.plane_index) : nlohmann::json()},
                             {"error_affine", choice.affine_errors[i]},
-                            {"fitted", choice.errors[i].has_value()},
+                            {"aligned_in_full", static_cast<bool>(choice.aligned_in_full[i])},
                             {"error", choice.errors[i] ? nlohmann::json(*choice.errors[i]) : nlohmann::json()}});
     }
     json["section_choice"] = {{"by", "error_affine"}, {"margin", choice.margin}, {"screening_ms", choice.screening_ms},
                               {"candidates", candidates}};
-    std::cerr << fmt::format("section {} ({} {}) chosen: affine error {:.2f}%, {:.2f} points below the next fitted section\n",
+    std::cerr << fmt::format("section {} ({} {}) chosen: affine error {:.2f}%, {:.2f} points below the next section\n",
                              result.section, atlas::plane_name(result.plane),
                              result.plane_index ? std::to_string(*result.plane_index) : "-", 100 * result.error_affine,
                              100 * choice.margin);

@@ -279,9 +279,13 @@ TEST(FitBestSection, ScreensEverySectionAndFitsOnlyTheBestRanked) {
     a.section = section;
     fitters.emplace_back(std::move(a));
   }
-  const SectionChoice choice = fit_best_section(fitters, warped().synthetic.image, {.full_fits = 2, .screen_width_px = 500});
+  const SectionChoice choice =
+      fit_best_section(fitters, warped().synthetic.image, {.aligned_sections = 2, .screen_width_px = 500});
   EXPECT_EQ(choice.best.section, 4);
-  EXPECT_EQ(std::count_if(choice.errors.begin(), choice.errors.end(), [](const auto& e) { return e.has_value(); }), 2);
+  EXPECT_EQ(std::count(choice.aligned_in_full.begin(), choice.aligned_in_full.end(), true), 2);
+  EXPECT_TRUE(choice.aligned_in_full[3]);
+  EXPECT_EQ(std::count_if(choice.errors.begin(), choice.errors.end(), [](const auto& e) { return e.has_value(); }), 1)
+      << "only the chosen section is fitted in full";
   ASSERT_TRUE(choice.errors[3].has_value());
   EXPECT_LT(*choice.errors[3], 0.015);
   EXPECT_GT(choice.margin, 0);

@@ -161,7 +161,7 @@ double Fitter::deformation_energy(const FitResult& result) const {
   return z.dot(local_operators().deformation_normal * z) * atlas_.mesh.num_quads() / (det * det);
 }
 
-viz::PixelMap Fitter::refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const {
+viz::PixelMap Fitter::refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area, int iterations) const {
   const viz::PixelMap start = map;
   const MatchOptions match{options_.normal_cone_degrees, options_.search_radius_fraction * image.tissue_mask.cols, false};
   const double min_distance = options_.outlier_floor_fraction * std::sqrt(tissue_area);
@@ -172,7 +172,7 @@ viz::PixelMap Fitter::refine_affine(const FitImage& image, viz::PixelMap map, do
   const Positions outer_atlas = gather(atlas_level_, outer_.ids);
   constexpr int kMinMatches = 10;
   constexpr double kConvergencePx = 0.5;
-  for (int iteration = 0; iteration < options_.affine_iterations; ++iteration) {
+  for (int iteration = 0; iteration < iterations; ++iteration) {
     const Positions level = viz::to_pixels(atlas_level_, map);
     const Positions outer = gather(level, outer_.ids);
     const double det = map.linear.determinant();
@@ -310,7 +310,7 @@ FitResult Fitter::finish(FitResult result, Clock::time_point start) const {
   return result;
 }
 
-bool Fitter::align_into(const FitImage& image, FitResult& result, int& tissue_area) const {
+bool Fitter::align_into(const FitImage& image, int affine_iterations, FitResult& result, int& tissue_area) const {
   const Clock::time_point start = Clock::now();
   const cv::Mat& mask = image.tissue_mask;
   if (mask.empty() || mask.type() != CV_8U) throw Error("fit: the tissue mask must be a non-empty CV_8U image");
@@ -354,7 +354,8 @@ bool Fitter::align_into(const FitImage& image, FitResult& result, int& tissue_ar
   const bool have_points = image.boundary_points.rows() > 0;
   double best_score = std::numeric_limits<double>::max();
   for (const viz::PixelMap& pca : candidates) {
-    const viz::PixelMap candidate = refine_affine(image, pca, tissue_area);
+    const viz::PixelMap candidate =
+        refine_affine(image, pca, tissue_area, affine_iterations >= 0 ? affine_iterations : options_.affine_iterations);
     const Positions level = viz::to_pixels(atlas_level_, candidate);
     const double error = overlap_error(rasterize_outline(outline_, level, mask.size()), mask);
     const double score = have_points
@@ -389,11 +390,11 @@ bool Fitter::align_into(const FitImage& image, FitResult& result, int& tissue_ar
   return true;
 }
 
-FitResult Fitter::align(const FitImage& image) const {
+FitResult Fitter::align(const FitImage& image, int affine_iterations) const {
   const Clock::time_point start = Clock::now();
   FitResult result;
   int tissue_area = 0;
-  align_into(image, result, tissue_area);
+  align_into(image, affine_iterations, result, tissue_area);
   return finish(std::move(result), start);
 }
 
@@ -401,7 +402,7 @@ FitResult Fitter::fit(const FitImage& image) const {
   const Clock::time_point start = Clock::now();
   FitResult result;
   int tissue_area = 0;
-  if (!align_into(image, result, tissue_area)) return finish(std::move(result), start);
+  if (!align_into(image, -1, result, tissue_area)) return finish(std::move(result), start);
 
   constexpr int kMinBoundaryPoints = 10;
   if (options_.local_fit) {
@@ -454,35 +455,35 @@ SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImag
   SectionChoice choice;
   const std::size_t n = fitters.size();
   choice.affine_errors.assign(n, 1.0);
+  choice.aligned_in_full.assign(n, false);
   choice.errors.assign(n, std::nullopt);
-  // Screening: every section aligned (affine only) on a small copy of the image.
   std::vector<std::size_t> order(n);
   std::iota(order.begin(), order.end(), std::size_t{0});
-  const std::size_t full_fits = std::min<std::size_t>(n, static_cast<std::size_t>(std::max(1, options.full_fits)));
-  if (full_fits < n) {
+  const std::size_t aligned = std::min<std::size_t>(n, static_cast<std::size_t>(std::max(1, options.aligned_sections)));
+  if (aligned < n) {
+    // Screening: every section aligned quickly on a small copy of the image.
     const Clock::time_point start = Clock::now();
     const double factor = std::min(1.0, static_cast<double>(options.screen_width_px) / image.tissue_mask.cols);
     const FitImage small = factor < 1 ? scaled_fit_image(image, factor) : image;
-    for (std::size_t i = 0; i < n; ++i) choice.affine_errors[i] = fitters[i].align(small).error_affine;
+    for (std::size_t i = 0; i < n; ++i)
+      choice.affine_errors[i] = fitters[i].align(small, options.screen_affine_iterations).error_affine;
     std::stable_sort(order.begin(), order.end(),
                      [&](std::size_t a, std::size_t b) { return choice.affine_errors[a] < choice.affine_errors[b]; });
     choice.screening_ms = milliseconds_since(start);
   }
-  // The best-ranked in full; the least full-resolution affine error wins.
-  std::vector<FitResult> results(full_fits);
-  for (std::size_t rank = 0; rank < full_fits; ++rank) {
+  // The best-ranked aligned at full resolution; the least affine error wins and is fitted.
+  std::size_t best = order[0];
+  for (std::size_t rank = 0; rank < aligned; ++rank) {
     const std::size_t i = order[rank];
-    results[rank] = fitters[i].fit(image);
-    choice.affine_errors[i] = results[rank].error_affine;
-    choice.errors[i] = results[rank].error;
+    choice.affine_errors[i] = fitters[i].align(image).error_affine;
+    choice.aligned_in_full[i] = true;
+    if (choice.affine_errors[i] < choice.affine_errors[best]) best = i;
   }
-  std::size_t best_rank = 0;
-  for (std::size_t rank = 1; rank < full_fits; ++rank)
-    if (results[rank].error_affine < results[best_rank].error_affine) best_rank = rank;
-  choice.best_index = order[best_rank];
-  for (std::size_t rank = 0; rank < full_fits; ++rank)
-    if (rank != best_rank) choice.margin = std::min(choice.margin, results[rank].error_affine - results[best_rank].error_affine);
-  choice.best = std::move(results[best_rank]);
+  for (std::size_t rank = 0; rank < aligned; ++rank)
+    if (order[rank] != best) choice.margin = std::min(choice.margin, choice.affine_errors[order[rank]] - choice.affine_errors[best]);
+  choice.best_index = best;
+  choice.best = fitters[best].fit(image);
+  choice.errors[best] = choice.best.error;
   return choice;
 }
 

@@ -112,8 +112,9 @@ class Fitter {
   // input (wrong mask type, point and normal counts that differ).
   FitResult fit(const FitImage& image) const;
   // The affine alignment alone (PCA candidates, robust refinement, the choice between
-  // them and its flags): fit() without the local fit.
-  FitResult align(const FitImage& image) const;
+  // them and its flags): fit() without the local fit. `affine_iterations` >= 0 overrides
+  // FitOptions::affine_iterations (a quicker alignment for ranking sections).
+  FitResult align(const FitImage& image, int affine_iterations = -1) const;
 
   const atlas::Atlas& atlas() const { return atlas_; }
   const FitOptions& options() const { return options_; }
@@ -142,9 +143,9 @@ class Fitter {
   const LocalOperators& local_operators() const;
   // The affine stage of fit(); returns false when the result is final (no tissue, a
   // degenerate mask), with the tissue area in pixels.
-  bool align_into(const FitImage& image, FitResult& result, int& tissue_area) const;
+  bool align_into(const FitImage& image, int affine_iterations, FitResult& result, int& tissue_area) const;
   FitResult finish(FitResult result, std::chrono::steady_clock::time_point start) const;
-  viz::PixelMap refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const;
+  viz::PixelMap refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area, int iterations) const;
   void local_fit(const FitImage& image, double tissue_area, FitResult& result) const;
   bool folded(const LocalOperators& local, const Positions& level_positions, double orientation) const;
 
@@ -165,22 +166,26 @@ FitResult fit_atlas(const atlas::Atlas& atlas, const FitImage& image, const FitO
 
 // `--section auto`: the section whose outline agrees best with the tissue up to an affine
 // map (least error_affine): the local fit can bend any section's outline onto the tissue,
-// so the final errors hardly tell sections apart. Every section is first aligned
-// (affine only) on a copy of the image scaled down to at most `screen_width_px` wide,
-// which ranks them by outline shape; the `full_fits` best-ranked are then fitted in full
-// and the least full-resolution affine error among them wins.
+// so the final errors hardly tell sections apart. Every section is first aligned on a
+// copy of the image scaled down to at most `screen_width_px` wide, with
+// `screen_affine_iterations` refinement steps, which ranks them by outline shape; the
+// `aligned_sections` best-ranked are then aligned at full resolution, and the one with
+// the least affine error among them is fitted in full.
 struct SectionChoiceOptions {
-  int full_fits = 3;
-  int screen_width_px = 800;
+  int aligned_sections = 3;
+  int screen_width_px = 500;
+  int screen_affine_iterations = 3;
 };
 struct SectionChoice {
   FitResult best;
   std::size_t best_index = 0;  // into the fitter list
-  // Per fitter, same order: the affine error (the full fit's for the fitted sections,
-  // the screening's for the others), and the error after the local fit (fitted only).
+  // Per fitter, same order: the affine error (at full resolution for the sections aligned
+  // so, of the screening for the others), and the error after the local fit (the chosen
+  // section only).
   std::vector<double> affine_errors;
+  std::vector<bool> aligned_in_full;
   std::vector<std::optional<double>> errors;
-  double margin = 1;  // second-least affine error among the fitted sections minus the least (1 with one)
+  double margin = 1;  // second-least full-resolution affine error minus the least (1 with one section)
   double screening_ms = 0;  // wall time of the screening of every section
 };
 // Throws geneatlas::Error if `fitters` is empty.

@@ -13,7 +13,8 @@
 # y = 446 - 18 i (450 um steps from the olfactory bulbs beside the frontal pole, y = 446,
 # to the caudal cerebellum, y = 14; y grows toward anterior on this copy; further forward
 # a plane is olfactory bulb alone, one region). They keep the fiber tracts where at least
-# 18 px wide when that build meets the atlas goals, else merge them (docs/atlas.md).
+# 18 px wide when that build meets the atlas goals, else merge them; where quads still
+# invert, the merged build starts from a coarser control polygon (docs/atlas.md).
 #
 # SECTIONS="6 7 103" rebuilds only those.
 set -euo pipefail
@@ -33,6 +34,10 @@ q = json.load(open(sys.argv[1]))["metadata"]["quality"]
 ok = q["mean_dice"] >= 0.95 and q["min_dice_large_regions"] >= 0.85 and q["inverted_quads_up_to_level_6"] == 0
 sys.exit(0 if ok else 1)' "$1"
 }
+has_inversions() {
+  python3 -c 'import json, sys
+sys.exit(0 if json.load(open(sys.argv[1]))["metadata"]["quality"]["inverted_quads_up_to_level_6"] > 0 else 1)' "$1"
+}
 for n in ${SECTIONS:-$(seq 1 11) $(seq 101 125)}; do
   if [ "$n" -le 11 ]; then
     out=$(printf "data/atlas/section_%02d.json" "$n")
@@ -45,8 +50,11 @@ for n in ${SECTIONS:-$(seq 1 11) $(seq 101 125)}; do
   else
     out=$(printf "data/atlas/coronal_%03d.json" "$n")
     plane=(--plane coronal --index $((446 - 18 * (n - 101))))
+    merged=(--wide-only "")
     if ! { build "${plane[@]}" --wide-only "fiber tracts" --min-width-px 18 && meets_goals "$out"; }; then
-      build "${plane[@]}" --wide-only ""
+      build "${plane[@]}" "${merged[@]}"
     fi
+    # A coarser first control polygon where quads still invert (sections 103, 123).
+    if has_inversions "$out"; then build "${plane[@]}" "${merged[@]}" --tolerance-um 60; fi
   fi
 done

@@ -9,6 +9,7 @@
 //        (overlay_dir: writes <image>_overlay.png, the fitted crease network on the image)
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -92,9 +93,9 @@ int main(int argc, char** argv) {
     return -1000;
   };
 
-  std::printf("%-30s %8s %8s | %7s %8s %6s | %6s %6s %7s %s\n", "image", "DS_y", "nearest", "chosen", "plane", "index",
-              "steps", "error", "auto_s", "flags");
-  std::vector<double> seconds, fit_seconds, errors;
+  std::printf("%-30s %8s %8s | %7s %8s %6s | %6s %6s %7s %7s %s\n", "image", "DS_y", "nearest", "chosen", "plane", "index",
+              "steps", "error", "auto_s", "cpu_s", "flags");
+  std::vector<double> seconds, cpu_seconds, fit_seconds, errors;
   int within_one = 0, exact = 0, coronal_chosen = 0, flagged = 0;
   for (const Slice& s : read_alignment(data / "deepslice_alignment.json")) {
     const cv::Mat picture = image::load_image((data / s.file).string());
@@ -103,7 +104,9 @@ int main(int argc, char** argv) {
     const image::ImageAnalysis analysis = image::analyze_image(picture, options);
     fit::FitImage input = fit::fit_image(analysis);
     const auto start = std::chrono::steady_clock::now();
+    const std::clock_t cpu_start = std::clock();  // one thread: the process's CPU time is the choice's
     const fit::SectionChoice choice = fit::fit_best_section(fitters, input);
+    cpu_seconds.push_back(static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC);
     seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     fit::FitResult result = choice.best;
     fit_seconds.push_back(result.timings.total_ms / 1000);
@@ -118,11 +121,11 @@ int main(int argc, char** argv) {
     coronal_chosen += result.plane == atlas::Plane::coronal;
     flagged += result.flagged;
     errors.push_back(result.error);
-    std::printf("%-30s %8.1f %8d | %7d %8s %6s | %6s %5.1f%% %7.2f %s\n", s.file.c_str(), s.ap_index,
+    std::printf("%-30s %8.1f %8d | %7d %8s %6s | %6s %5.1f%% %7.2f %7.2f %s\n", s.file.c_str(), s.ap_index,
                 coronal[expected]->section, result.section, std::string(atlas::plane_name(result.plane)).c_str(),
                 result.plane_index ? std::to_string(*result.plane_index).c_str() : "-",
                 result.plane == atlas::Plane::coronal ? std::to_string(steps).c_str() : "-", 100 * result.error,
-                seconds.back(), result.reasons.empty() ? "" : result.reasons.front().c_str());
+                seconds.back(), cpu_seconds.back(), result.reasons.empty() ? "" : result.reasons.front().c_str());
     if (!overlays.empty()) {
       cv::Mat eight = picture;
       if (picture.depth() == CV_16U) picture.convertTo(eight, CV_8U, 1.0 / 257);
@@ -134,9 +137,10 @@ int main(int argc, char** argv) {
   std::printf("%d images: coronal section chosen for %d; the section nearest to DeepSlice's estimate for %d, "
               "it or its neighbour for %d (%.0f%%, goal >= 90%%); flagged %d\n",
               n, coronal_chosen, exact, within_one, 100.0 * within_one / n, flagged);
-  std::printf("error after the fit: median %.2f%%; --section auto over %zu sections: median %.2f s, max %.2f s "
-              "(goal < 5 s); the chosen section's fit: median %.2f s (goal <= 1 s)\n",
+  std::printf("error after the fit: median %.2f%%; --section auto over %zu sections: wall median %.2f s, max %.2f s, "
+              "CPU median %.2f s, max %.2f s (goal < 5 s); the chosen section's fit: wall median %.2f s (goal <= 1 s)\n",
               100 * bench::percentile(errors, 0.5), fitters.size(), bench::percentile(seconds, 0.5),
-              bench::percentile(seconds, 1.0), bench::percentile(fit_seconds, 0.5));
+              bench::percentile(seconds, 1.0), bench::percentile(cpu_seconds, 0.5), bench::percentile(cpu_seconds, 1.0),
+              bench::percentile(fit_seconds, 0.5));
   return 0;
 }

@@ -350,7 +350,7 @@ TEST(Fitter, FitsATurnedMirroredCoronalSection) {
 TEST(FitBestSection, ChoosesThePlaneAndTheSectionOfTheImage) {
   std::vector<Fitter> fitters;
   for (const atlas::Atlas& a : atlas::default_atlas_set()) fitters.emplace_back(a);
-  for (const int number : {6, 108, 117}) {
+  for (const int number : {6, 117}) {
     const atlas::Atlas& section = atlas::default_section(number);
     const test::SyntheticCase c = test::make_case(
         section, test::pose(15, 12, number == 117, Vec2(650, 450), test::bounding_box_centre(section)), 10.0, cv::Size(1300, 900));

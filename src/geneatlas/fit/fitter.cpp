@@ -450,6 +450,18 @@ FitImage scaled_fit_image(const FitImage& image, double factor) {
   return out;
 }
 
+namespace {
+
+// Whether an alignment scales the atlas far from the image's pixel size or stretches it
+// (the rules that flag a fit, FitOptions::flag_scale_ratio and flag_anisotropy).
+bool implausible_scale(const FitResult& aligned, double pixel_size_um, const FitOptions& options) {
+  const Eigen::Vector2d scales = Eigen::JacobiSVD<Eigen::Matrix2d>(aligned.affine.linear).singularValues() * pixel_size_um;
+  return scales(0) > options.flag_scale_ratio || scales(1) < 1 / options.flag_scale_ratio ||
+         scales(0) > options.flag_anisotropy * scales(1);
+}
+
+}  // namespace
+
 SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImage& image, const SectionChoiceOptions& options) {
   if (fitters.empty()) throw Error("fit: no atlas section to choose from");
   SectionChoice choice;
@@ -465,19 +477,27 @@ SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImag
     const Clock::time_point start = Clock::now();
     const double factor = std::min(1.0, static_cast<double>(options.screen_width_px) / image.tissue_mask.cols);
     const FitImage small = factor < 1 ? scaled_fit_image(image, factor) : image;
-    for (std::size_t i = 0; i < n; ++i)
-      choice.affine_errors[i] = fitters[i].align(small, options.screen_affine_iterations).error_affine;
-    std::stable_sort(order.begin(), order.end(),
-                     [&](std::size_t a, std::size_t b) { return choice.affine_errors[a] < choice.affine_errors[b]; });
+    std::vector<bool> implausible(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const FitResult aligned = fitters[i].align(small, options.screen_affine_iterations);
+      choice.affine_errors[i] = aligned.error_affine;
+      implausible[i] = implausible_scale(aligned, small.pixel_size_um, fitters[i].options());
+    }
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      return std::pair(implausible[a], choice.affine_errors[a]) < std::pair(implausible[b], choice.affine_errors[b]);
+    });
     choice.screening_ms = milliseconds_since(start);
   }
   // The best-ranked aligned at full resolution; the least affine error wins and is fitted.
   std::size_t best = order[0];
+  std::vector<bool> implausible(n, true);
   for (std::size_t rank = 0; rank < aligned; ++rank) {
     const std::size_t i = order[rank];
-    choice.affine_errors[i] = fitters[i].align(image).error_affine;
+    const FitResult alignment = fitters[i].align(image);
+    choice.affine_errors[i] = alignment.error_affine;
     choice.aligned_in_full[i] = true;
-    if (choice.affine_errors[i] < choice.affine_errors[best]) best = i;
+    implausible[i] = implausible_scale(alignment, image.pixel_size_um, fitters[i].options());
+    if (std::pair(implausible[i], choice.affine_errors[i]) < std::pair(implausible[best], choice.affine_errors[best])) best = i;
   }
   for (std::size_t rank = 0; rank < aligned; ++rank)
     if (order[rank] != best) choice.margin = std::min(choice.margin, choice.affine_errors[order[rank]] - choice.affine_errors[best]);

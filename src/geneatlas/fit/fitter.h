@@ -170,7 +170,9 @@ FitResult fit_atlas(const atlas::Atlas& atlas, const FitImage& image, const FitO
 // copy of the image scaled down to at most `screen_width_px` wide, with
 // `screen_affine_iterations` refinement steps, which ranks them by outline shape; the
 // `aligned_sections` best-ranked are then aligned at full resolution, and the one with
-// the least affine error among them is fitted in full.
+// the least affine error among them is fitted in full. In both steps a section whose
+// alignment scales the atlas far from the image's pixel size, or stretches it (the
+// FitOptions flag rules), ranks after every section whose alignment does not.
 struct SectionChoiceOptions {
   int aligned_sections = 3;
   int screen_width_px = 500;

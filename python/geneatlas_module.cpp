@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geneatlas/atlas/embedded.h"
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/atlas/subdivided.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/fit/image_fit.h"
@@ -40,7 +41,7 @@ py::object to_python(const nlohmann::json& json) {
 }
 
 nlohmann::json from_python(const py::object& object) {
-  return nlohmann::json::parse(py::str(py::module_::import("json").attr("dumps")(object)).cast<std::string>());
+  return parse_json(py::str(py::module_::import("json").attr("dumps")(object)).cast<std::string>(), "argument");
 }
 
 template <typename T>
@@ -369,7 +370,7 @@ std::string section_text(const py::object& section) {
 py::object fit_image(const std::string& image_path, const py::object& section, const std::optional<std::string>& atlas_path,
                      double pixel_size_um, double internal_weight) {
   const std::string section_name = section_text(section);
-  if (!(pixel_size_um > 0)) throw Error(fmt::format("pixel size {} is not a positive number", pixel_size_um));
+  image::check_pixel_size(pixel_size_um, "fit");
   nlohmann::json record;
   {
     py::gil_scoped_release release;
@@ -387,8 +388,10 @@ py::object fit_image(const std::string& image_path, const py::object& section, c
 }
 
 py::dict analyze(const std::string& image_path, double pixel_size_um, double density_per_mm2, bool internal_edges) {
-  if (!(pixel_size_um > 0)) throw Error(fmt::format("pixel size {} is not a positive number", pixel_size_um));
-  if (!(density_per_mm2 >= 0)) throw Error(fmt::format("density {} is not a non-negative number", density_per_mm2));
+  image::check_pixel_size(pixel_size_um, "analyze");
+  // As the CLI's --density: 1e308 overflowed the none estimate.
+  if (!(density_per_mm2 >= 0 && density_per_mm2 <= 100000))
+    throw Error(fmt::format("density {} cells per mm² is outside [0, 100000]", density_per_mm2));
   image::AnalysisOptions options;
   options.pixel_size_um = pixel_size_um;
   options.cells.density_per_mm2 = density_per_mm2;
@@ -404,16 +407,18 @@ py::dict analyze(const std::string& image_path, double pixel_size_um, double den
   const std::size_t n = cells.size();
   py::array_t<double> x(n), y(n);
   py::array_t<float> signal(n);
+  py::array_t<bool> estimated(n);
   py::list level;
   for (std::size_t i = 0; i < n; ++i) {
     x.mutable_data()[i] = cells[i].position.x();
     y.mutable_data()[i] = cells[i].position.y();
     signal.mutable_data()[i] = cells[i].signal_od;
+    estimated.mutable_data()[i] = cells[i].estimated;
     level.append(image::to_string(cells[i].level));
   }
   py::dict out;
   out["summary"] = to_python(summary);
-  out["cells"] = structured_array(n, {{"x", x}, {"y", y}, {"level", level}, {"signal_od", signal}});
+  out["cells"] = structured_array(n, {{"x", x}, {"y", y}, {"level", level}, {"signal_od", signal}, {"estimated", estimated}});
   out["boundary"] = positions_array(analysis.boundary.points);
   out["normals"] = positions_array(analysis.boundary.normals);
   return out;
@@ -482,6 +487,6 @@ PYBIND11_MODULE(geneatlas, m) {
         "`geneatlas fit`: the fit record (docs/fitting.md) as a dict; vertices in pixels, y down");
   m.def("analyze", &analyze, py::arg("image"), py::arg("pixel_size") = image::kDefaultPixelSizeUm,
         py::arg("density") = image::CellOptions{}.density_per_mm2, py::arg("internal_edges") = false,
-        "`geneatlas analyze`: {summary (its summary.json), cells (x, y pixels y down, level, signal_od), "
+        "`geneatlas analyze`: {summary (its summary.json), cells (x, y pixels y down, level, signal_od, estimated), "
         "boundary, normals}");
 }

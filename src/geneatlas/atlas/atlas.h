@@ -42,8 +42,16 @@ std::string_view plane_name(Plane plane);
 // `text` otherwise.
 Plane parse_plane(std::string_view text);
 
+// Limits on an atlas read from JSON (docs/formats.md): larger files are refused before
+// their arrays are read. The default sections have about 400 quads and 440 vertices.
+inline constexpr int kMaxSectionNumber = 9999;
+inline constexpr int kMaxPlaneIndex = 99999;  // a voxel index along the normal of the volume cut
+inline constexpr int kMaxAtlasQuads = 200000;
+inline constexpr int kMaxAtlasVertices = 400000;
+inline constexpr int kMaxAtlasLevel = 10;
+
 struct Atlas {
-  int section = 0;          // sagittal 1 (most lateral) .. 11; coronal 101 (anterior) ..; 0 if unnumbered
+  int section = 0;          // sagittal 1 (most lateral) .. 11; coronal 101 (anterior) ..; 0 if unnumbered; at most kMaxSectionNumber
   std::string name;         // e.g. "CCFv3 sagittal section 6"
   Plane plane = Plane::unknown;
   // Index of the plane along its normal axis in the label volume it was cut from (the CCFv3

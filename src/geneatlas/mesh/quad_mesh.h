@@ -11,6 +11,7 @@
 // - quad_regions[q] is an id from the atlas's region table.
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "geneatlas/core/geometry.h"
@@ -53,12 +54,25 @@ struct ValidationOptions {
   std::vector<int> known_region_ids;
   // A quad is degenerate when its area is below this fraction of the mean quad area.
   double min_relative_area = 1e-9;
+  // Two quads overlap when their intersection exceeds this fraction of the smaller one's area.
+  double max_relative_overlap = 1e-6;
 };
 
+// Whether a quad's corners (in order) form a simple polygon: no two opposite edges meet
+// (a bow-tie's do, whatever its signed area).
+bool is_simple_quad(const std::array<Vec2, 4>& corners);
+
+// Every pair {a < b} of quads whose intersection exceeds `max_relative_overlap` times the
+// smaller one's area, sorted; found through a uniform grid of about one quad per cell.
+// Quads that share an edge or a corner overlap by rounding error only. Quads that are not
+// counter-clockwise and simple are left out (validate refuses them before).
+std::vector<std::pair<int, int>> overlapping_quads(const QuadMesh& mesh, double max_relative_overlap = 1e-6);
+
 // Checks everything build_edge_topology checks plus: index ranges of crease edges and
-// crease vertices, sizes of quad_regions, degenerate or inverted (clockwise) quads, boundary
-// edges that are not crease edges, edges between quads of different regions that are not
-// crease edges, unknown region ids. Throws geneatlas::Error with the first problem found.
+// crease vertices, sizes of quad_regions, degenerate or inverted (clockwise) quads, quads
+// that cross themselves (a bow-tie), quads that overlap others, boundary edges that are
+// not crease edges, edges between quads of different regions that are not crease edges,
+// unknown region ids. Throws geneatlas::Error with the first problem found.
 void validate(const QuadMesh& mesh, const ValidationOptions& options = {});
 
 }  // namespace geneatlas::mesh

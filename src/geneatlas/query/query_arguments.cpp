@@ -1,26 +1,16 @@
 #include "geneatlas/query/query_arguments.h"
 
-#include <fstream>
 #include <optional>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
 #include "geneatlas/query/query_json.h"
 
 namespace geneatlas::query {
 namespace {
-
-nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(fmt::format("cannot open paint file {}", path));
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error(fmt::format("{}: not valid JSON ({})", path, e.what()));
-  }
-}
 
 // A paint file holds one object of the HTTP API's query body (docs/http_api.md), read by
 // the same parser: `name` is its name there, errors name the file and the field.

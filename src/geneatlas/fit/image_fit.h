@@ -23,7 +23,8 @@ struct ImageFit {
   std::size_t fitter_index = 0;  // of the fitted section, into the fitters
   SectionChoice choice;          // every section's errors
   // to_json(result) with image.file and image.pixel_size_um, and with several fitters
-  // section_choice: {by: "error_affine", margin, candidates: [{section, error_affine, error}]}.
+  // section_choice: {by: "error_affine", margin, screening_ms, candidates: [{section, plane,
+  // plane_index, error_affine, aligned_in_full, error (the chosen section's, else null)}]}.
   nlohmann::json record;
 };
 

@@ -16,6 +16,16 @@ add_test(NAME cli_atlas_report_volume_needs_ontology
          COMMAND geneatlas atlas report --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt)
 set_tests_properties(cli_atlas_build_volume_needs_ontology cli_atlas_report_volume_needs_ontology PROPERTIES
                      PASS_REGULAR_EXPRESSION "--volume needs --ontology")
+# `atlas build` names the plane it needs: --plane with --index, or --x for a sagittal plane.
+add_test(NAME cli_atlas_build_plane_needs_index
+         COMMAND geneatlas atlas build --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt
+                 --ontology ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --plane coronal --out unused.json)
+set_tests_properties(cli_atlas_build_plane_needs_index PROPERTIES
+                     PASS_REGULAR_EXPRESSION "with --index INDEX")
+add_test(NAME cli_atlas_build_x_is_sagittal
+         COMMAND geneatlas atlas build --volume ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt
+                 --ontology ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt --plane coronal --x 3 --out unused.json)
+set_tests_properties(cli_atlas_build_x_is_sagittal PROPERTIES PASS_REGULAR_EXPRESSION "--x is the sagittal plane's index")
 
 # Issue 19: hostile values and files give one clear error naming them, never a crash.
 add_test(NAME cli_pixel_size_out_of_range
@@ -53,7 +63,8 @@ add_test(NAME cli_ingest_of_a_missing_image_fails
 set_tests_properties(cli_ingest_of_a_missing_image_fails PROPERTIES WILL_FAIL TRUE)
 # The analysis runs at both ends of the accepted pixel sizes (1e-300 and 1e308 crashed).
 add_test(NAME cli_pixel_size_bounds_image
-         COMMAND geneatlas phantom --section 6 --pixel-size 10 --out ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.png)
+         COMMAND geneatlas phantom --section 6 --pixel-size 10 --out ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.png
+                 --truth ${CMAKE_CURRENT_BINARY_DIR}/pixel_size_bounds.json)
 set_tests_properties(cli_pixel_size_bounds_image PROPERTIES FIXTURES_SETUP pixel_size_bounds_image)
 foreach(pixel_size 0.2 50)
   add_test(NAME cli_analyze_at_pixel_size_${pixel_size}

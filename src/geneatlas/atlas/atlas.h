@@ -31,16 +31,32 @@ struct Region {
   std::vector<OntologyStructure> covers;
 };
 
+// The plane a section was cut in. Sagittal atlases have x toward posterior, coronal ones
+// (seen from anterior) x toward decreasing first index of the CCFv3 volume, the animal's
+// left in QuickNII's axes; y is dorsal in both (docs/formats.md).
+enum class Plane { unknown, sagittal, coronal };
+
+// "sagittal", "coronal", or "" for unknown.
+std::string_view plane_name(Plane plane);
+// The inverse of plane_name for "sagittal" and "coronal"; throws geneatlas::Error naming
+// `text` otherwise.
+Plane parse_plane(std::string_view text);
+
 // Limits on an atlas read from JSON (docs/formats.md): larger files are refused before
 // their arrays are read. The default sections have about 400 quads and 440 vertices.
 inline constexpr int kMaxSectionNumber = 9999;
+inline constexpr int kMaxPlaneIndex = 99999;  // a voxel index along the normal of the volume cut
 inline constexpr int kMaxAtlasQuads = 200000;
 inline constexpr int kMaxAtlasVertices = 400000;
 inline constexpr int kMaxAtlasLevel = 10;
 
 struct Atlas {
-  int section = 0;          // 1 (most lateral) .. 11 (nearest the midline); 0 if unnumbered; at most kMaxSectionNumber
+  int section = 0;          // sagittal 1 (most lateral) .. 11; coronal 101 (anterior) ..; 0 if unnumbered; at most kMaxSectionNumber
   std::string name;         // e.g. "CCFv3 sagittal section 6"
+  Plane plane = Plane::unknown;
+  // Index of the plane along its normal axis in the label volume it was cut from (the CCFv3
+  // annotation_25.nrrd as stored: first index for sagittal, second for coronal), if known.
+  std::optional<int> plane_index;
   std::string units = "um";
   std::string attribution;  // credit for the data the atlas was derived from
   int level = 0;            // subdivision level of `mesh` (0 for an M0; > 0 for `subdivide` output)

@@ -32,11 +32,20 @@ ImageFit fit_analysed_image(const std::vector<Fitter>& fitters, const image::Ima
   out.record["image"]["pixel_size_um"] = analysis.pixel_size_um;
   if (fitters.size() > 1) {
     nlohmann::json candidates = nlohmann::json::array();
-    for (std::size_t i = 0; i < fitters.size(); ++i)
-      candidates.push_back({{"section", fitters[i].atlas().section},
+    for (std::size_t i = 0; i < fitters.size(); ++i) {
+      const atlas::Atlas& a = fitters[i].atlas();
+      const std::optional<double>& error = out.choice.errors[i];
+      candidates.push_back({{"section", a.section},
+                            {"plane", a.plane == atlas::Plane::unknown ? nlohmann::json() : nlohmann::json(atlas::plane_name(a.plane))},
+                            {"plane_index", a.plane_index ? nlohmann::json(*a.plane_index) : nlohmann::json()},
                             {"error_affine", out.choice.affine_errors[i]},
-                            {"error", out.choice.errors[i]}});
-    out.record["section_choice"] = {{"by", "error_affine"}, {"margin", out.choice.margin}, {"candidates", candidates}};
+                            {"aligned_in_full", static_cast<bool>(out.choice.aligned_in_full[i])},
+                            {"error", error ? nlohmann::json(*error) : nlohmann::json()}});
+    }
+    out.record["section_choice"] = {{"by", "error_affine"},
+                                    {"margin", out.choice.margin},
+                                    {"screening_ms", out.choice.screening_ms},
+                                    {"candidates", candidates}};
   }
   return out;
 }

@@ -224,10 +224,16 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
                       quantile(paler_spread, 0.5) <= options.glass_max_texture_od;
   // Where expression covers much of the section, its blocks form a class of their own and
   // the Otsu split falls between tissue and expression: glass and tissue share the paler
-  // class, which is then textured. Glass is still there when many blocks are smooth; they
-  // are the glass.
+  // class, which is then textured. Glass is still there when many blocks are smooth and
+  // clearly paler than the textured ones (pale tissue can be nearly as smooth, but is
+  // not paler than the tissue around it); they are the glass.
+  std::vector<float> smooth_floors, textured_floors;
+  for (std::size_t i = 0; i < block_values.size(); ++i)
+    (spread_of(i) <= options.glass_max_texture_od ? smooth_floors : textured_floors)
+        .push_back(block_values[i]);
   const bool glass_by_texture =
-      !seg.glass_visible && smooth >= options.min_glass_share * block_values.size();
+      !seg.glass_visible && smooth >= options.min_glass_share * block_values.size() &&
+      quantile(textured_floors, 0.5) - quantile(smooth_floors, 0.5) >= options.min_contrast_od;
   if (glass_by_texture) {
     seg.glass_visible = true;
     for (std::size_t i = 0; i < block_values.size(); ++i)

@@ -46,8 +46,9 @@ struct SegmentationOptions {
   // paler class of blocks is textured, the frame shows (almost) no glass (a crop inside
   // the section) and tissue is every block but the glass-like ones.
   double glass_max_texture_od = 0.008;
-  // ... but when at least this share of the blocks is glass-like, glass is visible and
-  // they are the glass (expression covering much of a section makes a class of its own).
+  // ... but when at least this share of the blocks is glass-like and their median floor
+  // lies min_contrast_od below the textured blocks', glass is visible and they are the
+  // glass (expression covering much of a section makes a class of its own).
   double min_glass_share = 0.1;
   // The section's expected area (e.g. the atlas section's, scaled), 0 when unknown; an
   // area off by more than area_tolerance (a fraction) is flagged. A section with half

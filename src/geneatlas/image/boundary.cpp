@@ -96,7 +96,7 @@ float bilinear(const cv::Mat& field, double x, double y) {
 }
 
 // Offset along the outward normal of the edge's midpoint: where the field falls through
-// half way between the tissue just inside (the lower quartile of 1-4 px in) and the glass
+// half way between the tissue just inside (the lower quartile of 1.5-4 px in) and the glass
 // just outside (the median of 2.5-4 px out), the crossing nearest the start. Real sections
 // fade towards their cut edges, so the tissue level of the whole image is not the level of
 // the step a careful eye marks. Where that step is fainter than `min_step` (no glass
@@ -111,7 +111,7 @@ double edge_crossing(const cv::Mat& field, double threshold, double min_step, co
   for (int i = 0; i < kSamples; ++i) {
     const double t = kInside + i * kStep;
     f[i] = bilinear(field, p.x() + t * n.x(), p.y() + t * n.y());
-    if (t <= -1.0) inside.push_back(f[i]);
+    if (t <= -1.5) inside.push_back(f[i]);
     if (t >= 2.5) outside.push_back(f[i]);
   }
   const double tissue = quantile(inside, 0.25), glass = quantile(outside, 0.5);

@@ -355,7 +355,14 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
     seg.pieces.push_back(piece);
   }
   cv::drawContours(seg.mask, seg.outlines, -1, cv::Scalar(255), cv::FILLED);
-  if (!beyond_edge.empty()) seg.mask.setTo(0, beyond_edge);
+  if (!beyond_edge.empty()) {
+    // Only the outer edge is trimmed in `mask` (holes stay filled): the trimmed pixels
+    // within the trim band's reach of the outside.
+    cv::Mat near_outside;
+    cv::dilate(seg.mask == 0, near_outside, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+    seg.mask.setTo(0, beyond_edge & near_outside);
+    foreground.setTo(0, beyond_edge);
+  }
   cv::bitwise_and(seg.mask, foreground, seg.tissue);
   seg.area_um2 = cv::countNonZero(seg.mask) * px_area_um2;
   seg.tissue_area_um2 = cv::countNonZero(seg.tissue) * px_area_um2;

@@ -7,6 +7,7 @@
 
 #include "geneatlas/image/analysis.h"
 #include "synthetic_section.h"
+#include "truth.h"
 
 namespace geneatlas::image {
 namespace {
@@ -44,6 +45,47 @@ TEST(Segmentation, TypicalSectionMatchesTruth) {
               0.01 * s.tissue_area_um2);
   EXPECT_GT(s.area_um2, s.tissue_area_um2)
       << "the ventricle is a hole in the tissue, not in the outline";
+}
+
+// Real sections fade towards their cut edges (the Prox1 section: 0.020 OD at the edge,
+// 0.075 deep inside). Faint tissue faded to 30% at its outline: at half the tissue level
+// the outline ran 4-8 px inside it.
+TEST(Segmentation, FadedEdgeIsFoundWhereTheTissueEnds) {
+  auto spec = typical_section(1000, 640, 21);
+  spec.tissue_od = 0.05;
+  spec.edge_fade = 0.7;
+  spec.edge_fade_um = 40;
+  const auto section = draw_section(spec);
+  const ImageAnalysis a = analyze_image(section.image);
+  const double outline_dice = test::dice(a.segmentation.mask, section.outline_mask);
+  const test::BoundaryScore b = test::score_boundary(a.boundary, spec.pieces);
+  std::printf("faded edge: outline Dice %.4f, boundary %.3f px (max %.2f), normals %.2f deg\n",
+              outline_dice, b.mean_distance_px, b.max_distance_px, b.median_normal_error_deg);
+  EXPECT_TRUE(a.segmentation.quality.ok()) << issues(a.segmentation);
+  EXPECT_GE(outline_dice, 0.99);
+  EXPECT_LE(b.mean_distance_px, 1.0);
+  EXPECT_LE(b.median_normal_error_deg, 5.0);
+}
+
+// Expression over much of the section (a region-wide gene) makes its blocks a class of
+// their own, darker than tissue: the split of the floors then falls between tissue and
+// expression, and glass and tissue share the paler class. The glass is still there, smooth
+// and clearly paler than the textured blocks.
+TEST(Segmentation, WideExpressionLeavesTheGlassVisible) {
+  auto spec = typical_section(1000, 640, 22);
+  const test::Ellipse& brain = spec.pieces[0];
+  spec.dark_regions = {{{brain.centre.x() - 0.35 * brain.a, brain.centre.y() + 0.2 * brain.b},
+                        0.55 * brain.a, 0.6 * brain.b, 0.3},
+                       {{brain.centre.x() + 0.5 * brain.a, brain.centre.y() + 0.3 * brain.b},
+                        0.4 * brain.a, 0.45 * brain.b, -0.5}};
+  spec.dark_region_od = 0.25;
+  const auto section = draw_section(spec);
+  const Segmentation s = analyze_image(section.image).segmentation;
+  const double outline_dice = test::dice(s.mask, section.outline_mask);
+  std::printf("wide expression: glass visible %d, outline Dice %.4f, tissue level %.3f\n",
+              s.glass_visible, outline_dice, s.tissue_od);
+  EXPECT_TRUE(s.glass_visible);
+  EXPECT_GE(outline_dice, 0.99);
 }
 
 TEST(Segmentation, CropInsideTheSectionIsAllTissue) {

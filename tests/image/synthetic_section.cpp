@@ -128,7 +128,12 @@ SyntheticSection draw_section(const SectionSpec& spec) {
       const Vec2 p(x, y);
       const double outline = union_coverage(spec.pieces, p);
       const double hole = union_coverage(spec.holes, p);
-      tissue_cover.at<float>(y, x) = static_cast<float>(outline * (1 - hole));
+      const double fade =
+          spec.edge_fade > 0
+              ? 1 - spec.edge_fade * std::exp(-std::max(0.0, -distance_to_tissue(spec, p)) *
+                                              spec.pixel_size_um / spec.edge_fade_um)
+              : 1.0;
+      tissue_cover.at<float>(y, x) = static_cast<float>(outline * (1 - hole) * fade);
       dark_cover.at<float>(y, x) = static_cast<float>(union_coverage(spec.dark_regions, p));
       const bool inside = std::any_of(spec.pieces.begin(), spec.pieces.end(),
                                       [&](const Ellipse& e) { return implicit(e, p) < 0; });

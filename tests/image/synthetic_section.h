@@ -42,6 +42,10 @@ struct SectionSpec {
   double dark_region_od = 0.0;
   double tissue_od = 0.08;                       // mean OD of unstained tissue
   double texture_od = 0.012;                     // amplitude of smooth texture
+  // The tissue fades towards its outline as real sections do: its OD times
+  // 1 - edge_fade exp(-depth / edge_fade_um) (depth inside the outline).
+  double edge_fade = 0;
+  double edge_fade_um = 50;
   cv::Vec3d tissue_absorption{0.85, 1.2, 0.95};  // relative OD per channel, B G R (mean 1)
   cv::Vec3d cell_absorption{0.55, 1.15, 1.3};
   double expressing_per_mm2 = 1500;

@@ -250,9 +250,11 @@ Segmentation segment_tissue(const cv::Mat& flat_od, double pixel_size_um,
   seg.background_od = quantile(below, 0.5);
   std::vector<float> tissue_floors, glass_spread, glass_tops;
   for (std::size_t i = 0; i < block_values.size(); ++i) {
-    // Tissue blocks; by texture, not the blocks across the outline (their floor is glass).
-    if (glass_by_texture ? !glass[i] && block_values[i] >= seg.background_od + options.min_contrast_od
-                         : !glass[i])
+    // Tissue blocks: textured and darker than glass (not the blocks across the outline,
+    // whose floor is glass), whichever side of the split: where expression makes a class
+    // of its own, the split falls between tissue and expression.
+    if (spread_of(i) > options.glass_max_texture_od &&
+        block_values[i] >= seg.background_od + options.min_contrast_od)
       tissue_floors.push_back(block_values[i]);
     if (glass[i] && spread_of(i) <= options.glass_max_texture_od) {
       glass_spread.push_back(spread_of(i));

@@ -17,6 +17,8 @@ if(GENEATLAS_BUILD_PYTHON)
   set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 endif()
 # Hardening builds (docs/fuzzing.md), each in its own build folder:
+# The read-only reference data (../shared/data beside the repository; a worktree elsewhere sets it).
+set(GENEATLAS_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Shared reference data (CCFv3, Allen ISH images)")
 option(GENEATLAS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer, stopping at the first report" OFF)
 option(GENEATLAS_FUZZ "Build the libFuzzer targets of fuzz/ (clang; implies the sanitizers)" OFF)
 if(GENEATLAS_FUZZ)

@@ -1,8 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Paths to the project's test data and the read-only shared reference data.
-set(GENEATLAS_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data")
+# Paths to the project's test data and the read-only shared reference data (top-level cache variable).
 configure_file(test_config.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/geneatlas_test_config.h @ONLY)
 add_library(geneatlas_test_config INTERFACE)
 target_include_directories(geneatlas_test_config INTERFACE ${CMAKE_CURRENT_BINARY_DIR}/generated ${CMAKE_CURRENT_SOURCE_DIR})

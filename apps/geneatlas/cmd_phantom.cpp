@@ -22,6 +22,7 @@ struct PhantomArguments {
   phantom::PhantomOptions options;
   std::string artefacts = "illumination,dust";
   bool bad = false;
+  std::string ccf_dir;  // CCFv3 annotation + ontology: the tint follows its structures
 };
 
 // The section from --atlas (a file of one atlas is used whatever its number) or the
@@ -35,7 +36,20 @@ atlas::Atlas section_atlas(const PhantomArguments& args) {
   throw Error(fmt::format("'{}' has no section {}", args.atlas_file, args.section));
 }
 
+phantom::PhantomGenerator make_generator(const PhantomArguments& args) {
+  atlas::Atlas a = section_atlas(args);
+  if (args.ccf_dir.empty()) return phantom::PhantomGenerator(std::move(a));
+  std::optional<phantom::StructureSlice> slice = phantom::StructureSource(args.ccf_dir).slice_for(a);
+  if (!slice) throw Error(fmt::format("atlas '{}' does not name the CCF plane it was built from", a.name));
+  return phantom::PhantomGenerator(std::move(a), 5, std::move(slice));
+}
+
 void add_common_options(CLI::App* cmd, PhantomArguments& args) {
+  cmd->add_option("--ccf", args.ccf_dir,
+                  "Folder with the CCFv3 annotation_25.nrrd and structures.json: the tissue's tint follows its structures");
+  cmd->add_option("--anatomy-contrast", args.options.anatomy_contrast,
+                  "Visibility of the anatomy in the tint (0 none, 1 as measured; default: drawn per slide)")
+      ->check(CLI::Range(0.0, 5.0));
   cmd->add_option("--section", args.section, "Atlas section number (1..11)");
   cmd->add_option("--atlas", args.atlas_file, "Atlas JSON file or folder (default: the embedded set)");
   cmd->add_option("--pixel-size", args.options.pixel_size_um, "Pixel size in µm")->check(number_in(0.5, image::kMaxPixelSizeUm));
@@ -78,7 +92,7 @@ void add_phantom_command(CLI::App& app) {
   library->add_option("--out", directory, "Output folder")->required();
   library->callback([] {
     if (!library_artefacts.empty()) library_options.artefacts = library_artefacts;
-    const phantom::PhantomGenerator generator(section_atlas(library_args));
+    const phantom::PhantomGenerator generator = make_generator(library_args);
     const auto manifest = phantom::write_library(generator, library_args.options, library_options, directory);
     std::cerr << "wrote " << library_options.genes << " phantoms and " << manifest.string() << '\n';
   });
@@ -88,7 +102,7 @@ void add_phantom_command(CLI::App& app) {
     if (out.empty() || truth.empty()) throw CLI::ValidationError("phantom", "--out and --truth are required");
     args.options.artefacts = phantom::Artefacts::parse(args.artefacts, args.options.seed);
     args.options.artefacts.bad = args.options.artefacts.bad || args.bad;
-    const phantom::PhantomGenerator generator(section_atlas(args));
+    const phantom::PhantomGenerator generator = make_generator(args);
     phantom::Phantom result = generator.generate(args.options);
     if (!crop.empty()) {
       const auto colon = crop.rfind(':');

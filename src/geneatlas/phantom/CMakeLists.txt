@@ -1,3 +1,3 @@
 geneatlas_add_module(phantom
-  SOURCES deformation.cpp expression.cpp paint.cpp phantom.cpp
-  DEPS geneatlas::viz)
+  SOURCES deformation.cpp expression.cpp paint.cpp phantom.cpp structures.cpp
+  DEPS geneatlas::viz geneatlas::builder)

@@ -353,6 +353,10 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
     const int l = label_at(i, j);
     return tone_at(i, j) * (look.tone[l] > 0 ? look.grain[l] : 0.15f);
   });
+  const cv::Mat& anatomy_nodes = look.anatomy;
+  auto anatomy = make_lattice<TissueLook::kAnatomyStep>(size, [&](int i, int j) {
+    return anatomy_nodes.empty() ? 1.0f : anatomy_nodes.at<float>(std::min(j, anatomy_nodes.rows - 1), std::min(i, anatomy_nodes.cols - 1));
+  });
   // Illumination: off-centre vignetting and a linear gradient (or flat).
   Rng light_rng(options.illumination_seed);
   const double half_diagonal = 0.5 * std::hypot(width, height);
@@ -408,7 +412,8 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
   std::vector<float> stain_band(static_cast<std::size_t>(kBandRows) * width),
       tint_band(static_cast<std::size_t>(kBandRows) * width);
   std::vector<float> fine_values(width + kRowPadding), base_values(width + kRowPadding),
-      detail_values(width + kRowPadding), light_values(width + kRowPadding), edge_values(width, 1.0f);
+      detail_values(width + kRowPadding), light_values(width + kRowPadding), anatomy_values(width + kRowPadding),
+      edge_values(width, 1.0f);
   RowScratch scratch(width);
   const LightTables tables(options.tissue_colour, options.stain_colour);
   const float strength = static_cast<float>(options.tissue_od);
@@ -438,6 +443,13 @@ cv::Mat compose(const cv::Mat& labels, const cv::Mat& tissue_mask, const TissueL
       fine.expand_row(y, fine_values.data(), active.begin, active.end);
       base.expand_row(y, base_values.data(), active.begin, active.end);
       detail.expand_row(y, detail_values.data(), active.begin, active.end);
+      if (!anatomy_nodes.empty()) {
+        anatomy.expand_row(y, anatomy_values.data(), active.begin, active.end);
+        for (int x = active.begin; x < active.end; ++x) {
+          base_values[x] *= anatomy_values[x];
+          detail_values[x] *= anatomy_values[x];
+        }
+      }
       light.expand_row(y, light_values.data(), 0, width);
       if (!edge_shade.empty()) {
         const std::uint8_t* shade = edge_shade.ptr<std::uint8_t>(y / 2);

@@ -19,6 +19,11 @@ namespace geneatlas::phantom {
 struct TissueLook {
   std::vector<float> tone;   // tissue OD in units of ComposeOptions::tissue_od, 0 for background or holes
   std::vector<float> grain;  // strength of the fine stain texture
+  // Optional tone multiplier by position (the anatomy below the regions): CV_32F nodes
+  // every kAnatomyStep pixels, node (i, j) at pixel (i s, j s), bilinear between them; at
+  // least (width / s + 2) x (height / s + 2). Empty: 1 everywhere.
+  static constexpr int kAnatomyStep = 4;
+  cv::Mat anatomy;
 };
 
 // A deposit of precipitate, in pixel coordinates (y down); overlapping stamps add.

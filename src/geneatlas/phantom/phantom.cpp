@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include <Eigen/LU>
 #include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -33,6 +34,7 @@ enum Stream : std::uint64_t {
   kMissingStream,
   kArtefactChoiceStream,
   kLayerCellStream,
+  kTintStream,
 };
 // The figures below are measured on real Allen ISH images by bench/phantom/real_calibration
 // (docs/phantoms.md, "Calibrated on real images").
@@ -77,6 +79,22 @@ constexpr int kRasterLevel = 3;                           // mesh level of the l
 // Mask values while a phantom is made: tissue, and torn or missing parts (tissue or not),
 // which become 0 once the cells are placed.
 constexpr std::uint8_t kTissue = 255, kRemoved = 1;
+
+// Anatomy in the tint, measured on the real Prox1 section 70 by
+// bench/phantom/phantom_anatomy_calibration (docs/phantoms.md, "Anatomy in the tint"): the
+// background tint with the stained cells taken out, relative to the section's median.
+struct RegionTone {
+  const char* acronym;
+  double tone;
+};
+constexpr RegionTone kRegionTones[] = {{"Isocortex", 1.27}, {"STR", 0.90}, {"TH", 0.92}, {"MY", 1.24}, {"CB", 0.89}};
+constexpr double kFibreTone = 0.66;       // corpus callosum 0.67, cerebellar white matter 0.65
+constexpr double kVentricleTone = 0.45;   // lateral ventricle box 0.46 of the cortex beside it
+constexpr double kLayer1Share = 0.97;     // cortical layer 1 against layers 2-6
+constexpr double kFascicleShare = 0.73;   // striatum q10 / q50 (the fascicles are its pale tail)
+constexpr double kStructureSpread = 0.06; // each structure's tone within +-6% of its region's
+constexpr double kAnatomyContrastMax = 1.2;
+constexpr double kFascicleCellUm = 70;    // one fascicle per grid cell at most
 
 // CPU seconds since `start` (std::clock: this process; phantoms are made on one thread).
 double seconds_since(std::clock_t start) { return static_cast<double>(std::clock() - start) / CLOCKS_PER_SEC; }
@@ -238,8 +256,9 @@ std::string Artefacts::to_string() const {
 // ---------------------------------------------------------------------------------------
 // Generator
 
-PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
-    : atlas_(std::move(atlas)), count_level_(count_level), hierarchy_(atlas_.mesh, count_level) {
+PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level, std::optional<StructureSlice> structures)
+    : atlas_(std::move(atlas)), count_level_(count_level), hierarchy_(atlas_.mesh, count_level),
+      structures_(std::move(structures)) {
   atlas::validate(atlas_);
   if (atlas_.level != 0) throw Error(fmt::format("atlas '{}' is a level-{} mesh; phantoms need an M0 (level 0)", atlas_.name, atlas_.level));
   rest_positions_ = hierarchy_.positions(atlas_.mesh.vertices, count_level_);
@@ -286,6 +305,12 @@ PhantomGenerator::PhantomGenerator(atlas::Atlas atlas, int count_level)
     region_tone_[fibres] = 0.6;
     region_density_[fibres] = 0.6;
   }
+  // The measured grey-matter tones (the others keep their own tone), for the anatomy.
+  region_anatomy_tone_ = region_tone_;
+  for (const RegionTone& t : kRegionTones)
+    if (const int r = index_of(find_any(atlas_, {t.acronym})); r >= 0) region_anatomy_tone_[r] = t.tone;
+  if (fibres >= 0) region_anatomy_tone_[fibres] = kFibreTone;
+  striatum_region_ = index_of(find_any(atlas_, {"STR", "Striatum"}));
 
   // Bounding boxes and sample points (level-0 quad centres) per region.
   const mesh::QuadMesh& m0 = atlas_.mesh;
@@ -361,6 +386,70 @@ double PhantomGenerator::cortical_depth(const Vec2& atlas_um) const {
   const double fx = std::clamp(gx - x, 0.0, 1.0), fy = std::clamp(gy - y, 0.0, 1.0);
   const auto at = [&](int yy, int xx) { return static_cast<double>(depth_um_.at<float>(yy, xx)); };
   return (1 - fy) * ((1 - fx) * at(y, x) + fx * at(y, x + 1)) + fy * ((1 - fx) * at(y + 1, x) + fx * at(y + 1, x + 1));
+}
+
+cv::Mat PhantomGenerator::anatomy_tone(const PhantomTruth& truth, const cv::Mat& labels, std::uint64_t seed) const {
+  constexpr int kStep = TissueLook::kAnatomyStep;
+  const double a = truth.anatomy_contrast;
+  // Per slide: each kind's contrast varies around the measured one.
+  Rng rng(seed);
+  const double fibre = kFibreTone * std::exp(0.15 * rng.normal());
+  const double ventricle = kVentricleTone * std::exp(0.2 * rng.normal());
+  const double fascicle = 1 - (1 - kFascicleShare) * std::exp(0.2 * rng.normal());
+  const double fascicle_angle = rng.uniform(0, kPi);  // their main direction in the atlas frame
+  const Eigen::Matrix2d to_deformed = truth.pixel_map.linear.inverse(), to_warped = truth.affine.linear.inverse();
+  auto rest_of = [&](const Vec2& pixel) {
+    const Vec2 warped = to_warped * (to_deformed * (pixel - truth.pixel_map.offset) - truth.affine.offset);
+    Vec2 x = warped;  // x + warp(x) = warped; the warp's gradient is below 1/2, so this contracts
+    for (int i = 0; i < 4; ++i) x = warped - truth.warp.displacement(x);
+    return x;
+  };
+  // A pale fascicle: one ellipse per grid cell of the rest frame, at most.
+  auto in_fascicle = [&](const Vec2& rest) {
+    const double gx = std::floor(rest.x() / kFascicleCellUm), gy = std::floor(rest.y() / kFascicleCellUm);
+    const std::uint64_t h = mix64(seed ^ mix64(static_cast<std::uint64_t>(static_cast<std::int64_t>(gx)) * 0x9e3779b97f4a7c15ULL ^
+                                               static_cast<std::uint64_t>(static_cast<std::int64_t>(gy))));
+    if (unit_double(h) < 0.4) return false;
+    const Vec2 centre = kFascicleCellUm * Vec2(gx + 0.3 + 0.4 * unit_double(mix64(h + 1)), gy + 0.3 + 0.4 * unit_double(mix64(h + 2)));
+    const double angle = fascicle_angle + 0.5 * (unit_double(mix64(h + 3)) - 0.5);
+    const double half_length = 25 + 20 * unit_double(mix64(h + 4)), half_width = 8 + 5 * unit_double(mix64(h + 5));
+    const Vec2 d = rest - centre, along(std::cos(angle), std::sin(angle));
+    const double u = d.dot(along) / half_length, v = (d.x() * along.y() - d.y() * along.x()) / half_width;
+    return u * u + v * v < 1;
+  };
+  const cv::Mat& l = labels;
+  cv::Mat nodes(l.rows / kStep + 2, l.cols / kStep + 2, CV_32F);
+  for (int j = 0; j < nodes.rows; ++j)
+    for (int i = 0; i < nodes.cols; ++i) {
+      const int x = std::min(i * kStep, l.cols - 1), y = std::min(j * kStep, l.rows - 1);
+      const int label = l.at<std::uint16_t>(y, x);
+      float& out = nodes.at<float>(j, i);
+      out = 1;
+      if (label == 0 || region_tone_[label - 1] <= 0) continue;
+      const int r = label - 1;
+      const Vec2 rest = rest_of(Vec2(x + 0.5, y + 0.5));
+      double target = region_anatomy_tone_[r];
+      if (structures_) {
+        const StructureSlice::Sample s = structures_->at(rest);
+        switch (s.kind) {
+          case StructureKind::kFibreTract: target = fibre; break;
+          case StructureKind::kVentricle: target = ventricle; break;
+          case StructureKind::kCorticalLayer1:
+          case StructureKind::kGrey:
+            // Where the CCF and the atlas's (smoothed) curves disagree the atlas wins: the
+            // visible boundaries between regions are the truth's.
+            if (s.region == r) {
+              target *= 1 + kStructureSpread * (2 * unit_double(mix64(static_cast<std::uint64_t>(s.structure) ^ 0x73747275)) - 1);
+              if (s.kind == StructureKind::kCorticalLayer1) target *= kLayer1Share;
+            }
+            break;
+          case StructureKind::kOutside: break;
+        }
+      }
+      if (r == striatum_region_ && in_fascicle(rest)) target *= fascicle;
+      out = static_cast<float>(1 + a * (target / region_tone_[r] - 1));
+    }
+  return nodes;
 }
 
 DenseLayer PhantomGenerator::layer_at(const Vec2& atlas_um, int region) const {
@@ -709,6 +798,13 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* ti
     look.tone[r + 1] = static_cast<float>(region_tone_[r]);
     look.grain[r + 1] = static_cast<float>(region_grain_[r]);
   }
+  if (options.anatomy_contrast && !(*options.anatomy_contrast >= 0))
+    throw Error(fmt::format("anatomy contrast {} must be at least 0", *options.anatomy_contrast));
+  truth.anatomy_contrast = options.anatomy_contrast.value_or(
+      Rng(stream_seed(options.seed, kTintStream)).uniform(0, kAnatomyContrastMax));
+  truth.anatomy_structures = structures_.has_value();
+  if (truth.anatomy_contrast > 0)
+    look.anatomy = anatomy_tone(truth, phantom.labels, stream_seed(options.seed, kTintStream) ^ 0x616e61);
   ComposeOptions compose_options;
   compose_options.texture_seed = stream_seed(options.seed, kTextureStream);
   compose_options.tissue_od = tissue_od;
@@ -822,6 +918,8 @@ nlohmann::json truth_to_json(const Phantom& phantom, const std::string& image_fi
                     {"missing_piece", t.artefacts.missing_piece}, {"bad", t.artefacts.bad}};
   j["bad"] = t.artefacts.bad;
   j["stain_strength"] = t.stain_strength;
+  j["anatomy_contrast"] = t.anatomy_contrast;
+  j["anatomy_structures"] = t.anatomy_structures;
   j["levels"] = {{"none", 0}, {"low", 1}, {"medium", 2}, {"high", 3}};
   nlohmann::json xs = nlohmann::json::array(), ys = nlohmann::json::array(), levels = nlohmann::json::array(),
                  quads = nlohmann::json::array();

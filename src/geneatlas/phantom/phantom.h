@@ -24,6 +24,7 @@
 #include "geneatlas/atlas/atlas.h"
 #include "geneatlas/phantom/deformation.h"
 #include "geneatlas/phantom/expression.h"
+#include "geneatlas/phantom/structures.h"
 #include "geneatlas/subdiv/hierarchy.h"
 #include "geneatlas/viz/raster.h"
 
@@ -62,6 +63,10 @@ struct PhantomOptions {
   double cell_density_per_mm2 = 4000;
   DeformationOptions deformation;
   Artefacts artefacts;
+  // How visible the anatomy is in the unstained tissue (docs/phantoms.md, "Anatomy in the
+  // tint"): 0 = only the regions' faint tones, 1 = the contrasts measured on a real section.
+  // Unset: drawn per slide, uniform in [0, 1.2] (faint on about a sixth of the slides).
+  std::optional<double> anatomy_contrast;
 };
 
 // A cell of the truth: every cell of the imaged tissue, expressing or not.
@@ -89,6 +94,8 @@ struct PhantomTruth {
   // real images (measured 0.014-0.087). The cells' ODs do not follow it: their levels are
   // absolute ODs above the tissue (docs/phantoms.md).
   double stain_strength = 1;
+  double anatomy_contrast = 0;  // PhantomOptions::anatomy_contrast as drawn
+  bool anatomy_structures = false;  // the tint follows the CCF's structures (a StructureSlice was given)
   std::vector<Cell> cells;
   int count_level = 5;
   int raster_level = 3;  // mesh level the label image (and so the mask) is drawn from
@@ -121,7 +128,10 @@ struct StageTimes {
 class PhantomGenerator {
  public:
   // `count_level`: the mesh level for the label image and the per-quad counts (paper: 5).
-  explicit PhantomGenerator(atlas::Atlas atlas, int count_level = 5);
+  // `structures`: the CCF structures of the section's plane (StructureSource::slice_for),
+  // for the tint's anatomy below the regions; without them only the regions' tones and
+  // the drawn fascicles show.
+  explicit PhantomGenerator(atlas::Atlas atlas, int count_level = 5, std::optional<StructureSlice> structures = std::nullopt);
 
   // `times`, when given, receives the CPU time of each stage.
   Phantom generate(const PhantomOptions& options, StageTimes* times = nullptr) const;
@@ -137,6 +147,8 @@ class PhantomGenerator {
   DenseLayer layer_at(const Vec2& atlas_um, int region) const;
   // Whether the quad with these undeformed corners may hold part of `layer`.
   bool quad_may_hold(const std::array<Vec2, 4>& rest_corners, int region, DenseLayer layer) const;
+  // The tint's tone multiplier on TissueLook's anatomy lattice (see generate).
+  cv::Mat anatomy_tone(const PhantomTruth& truth, const cv::Mat& labels, std::uint64_t seed) const;
 
   atlas::Atlas atlas_;
   int count_level_;
@@ -149,6 +161,9 @@ class PhantomGenerator {
   std::vector<double> region_density_;  // cell density factor per region index
   std::vector<double> region_tone_;     // tissue stain factor per region index
   std::vector<double> region_grain_;    // fine texture strength per region index
+  std::vector<double> region_anatomy_tone_;  // measured tone of the region's grey matter (docs/phantoms.md)
+  int striatum_region_ = -1;
+  std::optional<StructureSlice> structures_;
   int hippocampus_region_ = -1, cerebellum_region_ = -1;
   // The dentate granule band: a C-shaped elliptic arc in HPF (atlas frame).
   Vec2 dentate_centre_ = Vec2::Zero(), dentate_axes_ = Vec2::Ones();

@@ -12,3 +12,4 @@ endif()
 # Phantom images of the default sections, analysed and fitted as `geneatlas fit` does.
 add_executable(fit_phantom_report fit_phantom_report.cpp)
 target_link_libraries(fit_phantom_report PRIVATE geneatlas::fit geneatlas::phantom)
+target_compile_definitions(fit_phantom_report PRIVATE GENEATLAS_SHARED_DATA_DIR="${GENEATLAS_SHARED_DATA_DIR}")

@@ -13,6 +13,8 @@
 #include <chrono>
 #include <cstdio>
 #include <map>
+#include <optional>
+#include <filesystem>
 #include <memory>
 #include <regex>
 #include <string>
@@ -28,6 +30,8 @@
 #include "geneatlas/image/analysis.h"
 #include "geneatlas/image/boundary.h"
 #include "geneatlas/phantom/phantom.h"
+#include "geneatlas/subdiv/curves.h"
+#include "geneatlas/viz/raster.h"
 
 #include "statistics.h"
 
@@ -70,7 +74,19 @@ std::string reason_kind(const std::string& reason) {
 struct Section {
   phantom::PhantomGenerator generator;
   fit::Fitter fitter;
+  fit::Fitter baseline;  // the same options without the interior term (outline only)
+  std::vector<char> interior;  // per M0 vertex: not on the outer boundary
 };
+
+// Median distance (µm) of the fitted M0 vertices from the true ones, over the vertices
+// with `select` set (all when empty).
+double median_offset_um(const fit::FitResult& result, const phantom::PhantomTruth& truth, const std::vector<char>& select) {
+  const Positions true_px = viz::to_pixels(truth.m0_deformed_um, truth.pixel_map);
+  std::vector<double> offsets;
+  for (Eigen::Index v = 0; v < true_px.rows(); ++v)
+    if (select.empty() || select[v]) offsets.push_back((result.vertices.row(v) - true_px.row(v)).norm() * truth.pixel_size_um);
+  return percentile(offsets, 0.5);
+}
 
 // What the phantom's truth says about one fit, for the failure classification.
 struct Diagnosis {
@@ -89,6 +105,11 @@ struct Outcome {
   fit::FitResult result;
   double dice = 0;
   Diagnosis diagnosis;
+  fit::FitResult baseline;  // outline only
+  double baseline_dice = 0;
+  double offset_um = 0, interior_offset_um = 0, baseline_offset_um = 0, baseline_interior_offset_um = 0;
+  double tint_ms = 0;  // fit::fit_image (the background tint), one core
+  double anatomy_contrast = 0;
 };
 
 // The section's outline with holes (ventricles) filled, as the image module's mask is.
@@ -122,9 +143,13 @@ bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth
 
 class Runner {
  public:
-  Runner(double pixel_size_um, fit::FitOptions fit_options)
-      : pixel_size_um_(pixel_size_um), fit_options_(fit_options) {
+  Runner(double pixel_size_um, fit::FitOptions fit_options, std::optional<double> anatomy_contrast, bool structures)
+      : pixel_size_um_(pixel_size_um), fit_options_(fit_options), anatomy_contrast_(anatomy_contrast) {
     for (const atlas::Atlas& a : atlas::default_atlas_set()) section_numbers_.push_back(a.section);
+    const std::filesystem::path ccf = std::filesystem::path(GENEATLAS_SHARED_DATA_DIR) / "allen_ccf2017";
+    if (!structures) return;
+    if (std::filesystem::exists(ccf / "annotation_25.nrrd")) structures_ = std::make_unique<phantom::StructureSource>(ccf);
+    else std::fprintf(stderr, "no CCF at %s: the phantoms' tint shows the regions only\n", ccf.string().c_str());
   }
 
   const std::vector<int>& section_numbers() const { return section_numbers_; }
@@ -139,6 +164,7 @@ class Runner {
     options.min_height_px = static_cast<int>(2000 * phantom::PhantomOptions{}.pixel_size_um / pixel_size_um_);
     options.artefacts = phantom::Artefacts::random(seed);
     options.artefacts.bad = bad;
+    options.anatomy_contrast = anatomy_contrast_;
     const phantom::Phantom p = s.generator.generate(options);
 
     // As cmd_fit.cpp: analysis, fit image, fit, then the image's quality issues flag it.
@@ -146,15 +172,24 @@ class Runner {
     analysis_options.pixel_size_um = pixel_size_um_;
     analysis_options.find_internal_edges = fit_options_.internal_weight > 0;
     const image::ImageAnalysis analysis = image::analyze_image(p.image, analysis_options);
+    const auto tint_start = std::chrono::steady_clock::now();
     const fit::FitImage input = fit::fit_image(analysis);
     Outcome outcome;
+    outcome.tint_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tint_start).count();
+    outcome.anatomy_contrast = p.truth.anatomy_contrast;
     outcome.result = s.fitter.fit(input);
+    outcome.baseline = s.baseline.fit(input);
     for (const image::QualityIssue& issue : analysis.segmentation.quality.issues) {
       outcome.result.flagged = true;
       outcome.result.reasons.push_back("image: " + issue.reason);
     }
     const std::size_t regions = s.generator.atlas().regions.size();
     outcome.dice = mean_region_dice(fit::label_image(s.fitter, outcome.result), p.labels, regions);
+    outcome.baseline_dice = mean_region_dice(fit::label_image(s.baseline, outcome.baseline), p.labels, regions);
+    outcome.offset_um = median_offset_um(outcome.result, p.truth, {});
+    outcome.interior_offset_um = median_offset_um(outcome.result, p.truth, s.interior);
+    outcome.baseline_offset_um = median_offset_um(outcome.baseline, p.truth, {});
+    outcome.baseline_interior_offset_um = median_offset_um(outcome.baseline, p.truth, s.interior);
 
     Diagnosis& d = outcome.diagnosis;
     d.artefacts = p.truth.artefacts.to_string();
@@ -183,14 +218,24 @@ class Runner {
     auto it = sections_.find(number);
     if (it == sections_.end()) {
       const atlas::Atlas& a = atlas::default_section(number);
-      it = sections_.emplace(number, std::make_unique<Section>(Section{phantom::PhantomGenerator(a), fit::Fitter(a, fit_options_)}))
-               .first;
+      fit::FitOptions baseline = fit_options_;
+      baseline.interior_weight = 0;
+      auto section = std::make_unique<Section>(Section{
+          phantom::PhantomGenerator(a, 5, structures_ ? structures_->slice_for(a) : std::nullopt),
+          fit::Fitter(a, fit_options_), fit::Fitter(a, baseline), std::vector<char>(a.mesh.num_vertices(), 1)});
+      const fit::Fitter& f = section->fitter;
+      for (const subdiv::CreaseCurve& curve : f.curves())
+        if (curve.on_outer_boundary())
+          for (int v : subdiv::curve_vertex_ids(f.hierarchy(), curve, 0)) section->interior[v] = 0;
+      it = sections_.emplace(number, std::move(section)).first;
     }
     return *it->second;
   }
 
   double pixel_size_um_;
   fit::FitOptions fit_options_;
+  std::optional<double> anatomy_contrast_;
+  std::unique_ptr<phantom::StructureSource> structures_;
   std::vector<int> section_numbers_;
   std::map<int, std::unique_ptr<Section>> sections_;
 };
@@ -231,8 +276,15 @@ int main(int argc, char** argv) {
   if (argc > 5) fit_options.deformation_weight = std::stod(argv[5]);
   if (argc > 6) fit_options.internal_weight = std::stod(argv[6]);
   if (argc > 7) fit_options.level = std::stoi(argv[7]);
+  if (argc > 8) fit_options.interior_weight = std::stod(argv[8]);
+  std::optional<double> anatomy_contrast;  // negative: drawn per slide
+  if (argc > 9 && std::stod(argv[9]) >= 0) anatomy_contrast = std::stod(argv[9]);
   cv::setNumThreads(1);  // one core, as the speed goal says
-  Runner runner(pixel_size_um, fit_options);
+  const bool structures = argc <= 10 || std::stoi(argv[10]) != 0;  // 0: the tint shows the regions only
+  Runner runner(pixel_size_um, fit_options, anatomy_contrast, structures);
+  std::vector<double> baseline_dice, offsets, interior_offsets, baseline_offsets, baseline_interior_offsets, tint_ms,
+      baseline_ms;
+  int interior_used = 0;
   const std::vector<int>& sections = runner.section_numbers();
 
   std::vector<double> errors, errors_affine, dice, fit_ms, unflagged_errors, unflagged_dice;
@@ -253,6 +305,21 @@ int main(int argc, char** argv) {
     errors_affine.push_back(o.result.error_affine);
     dice.push_back(o.dice);
     fit_ms.push_back(o.result.timings.total_ms);
+    baseline_dice.push_back(o.baseline_dice);
+    offsets.push_back(o.offset_um);
+    interior_offsets.push_back(o.interior_offset_um);
+    baseline_offsets.push_back(o.baseline_offset_um);
+    baseline_interior_offsets.push_back(o.baseline_interior_offset_um);
+    tint_ms.push_back(o.tint_ms);
+    baseline_ms.push_back(o.baseline.timings.total_ms);
+    interior_used += o.result.interior.used;
+    std::printf("  seed %3d s%-2d anatomy %.2f interior %-12s curves %2d/%2d matched %4d contrast %.2f | Dice %.4f -> %.4f"
+                " | interior offset %5.1f -> %5.1f um, all %5.1f -> %5.1f um | fit %4.0f -> %4.0f ms (tint %3.0f ms)\n",
+                seed, section, o.anatomy_contrast, o.result.interior.used ? "anatomy" : "outline only",
+                o.result.interior.visible_curves, o.result.interior.curves, o.result.interior.matched,
+                o.result.interior.median_contrast, o.baseline_dice, o.dice, o.baseline_interior_offset_um,
+                o.interior_offset_um, o.baseline_offset_um, o.offset_um, o.baseline.timings.total_ms,
+                o.result.timings.total_ms, o.tint_ms);
     flagged += o.result.flagged;
     if (!o.result.flagged) {
       unflagged_errors.push_back(o.result.error);
@@ -300,8 +367,18 @@ int main(int argc, char** argv) {
   if (!silent_causes.empty()) std::printf("unflagged images with a wrong candidate or Dice < 0.9, by cause:\n");
   for (const auto& [cause, n] : silent_causes) std::printf("  %3d x %s\n", n, cause.c_str());
   std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);
-  std::printf("fit options: deformation_weight %g, internal_weight %g, level %d\n", fit_options.deformation_weight,
-              fit_options.internal_weight, fit_options.level);
+  std::printf("fit options: deformation_weight %g, internal_weight %g, level %d, interior_weight %g\n",
+              fit_options.deformation_weight, fit_options.internal_weight, fit_options.level, fit_options.interior_weight);
+  std::printf("before (outline only) -> after (interior term), same images:\n");
+  std::printf("  mean region Dice %.4f -> %.4f (median %.4f -> %.4f)\n", mean(baseline_dice), mean(dice),
+              percentile(baseline_dice, 0.5), percentile(dice, 0.5));
+  std::printf("  interior M0 vertex offset, median of the per-image medians %.1f -> %.1f um (per image %.1f-%.1f -> %.1f-%.1f)\n",
+              percentile(baseline_interior_offsets, 0.5), percentile(interior_offsets, 0.5),
+              percentile(baseline_interior_offsets, 0), percentile(baseline_interior_offsets, 1),
+              percentile(interior_offsets, 0), percentile(interior_offsets, 1));
+  std::printf("  all M0 vertices: %.1f -> %.1f um\n", percentile(baseline_offsets, 0.5), percentile(offsets, 0.5));
+  std::printf("  fit time median %.0f -> %.0f ms, + tint %.0f ms median; interior term used on %d of %d images\n",
+              percentile(baseline_ms, 0.5), percentile(fit_ms, 0.5), percentile(tint_ms, 0.5), interior_used, count);
   std::printf("(report ran %.1f min)\n", minutes);
   return 0;
 }

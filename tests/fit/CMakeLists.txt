@@ -6,3 +6,4 @@ geneatlas_add_test(fit_energy_test SOURCES energy_test.cpp DEPS geneatlas_fit_sy
 geneatlas_add_test(fit_alignment_test SOURCES alignment_test.cpp DEPS geneatlas_fit_synthetic)
 geneatlas_add_test(fit_fitter_test SOURCES fitter_test.cpp DEPS geneatlas_fit_synthetic)
 geneatlas_add_test(fit_from_image_test SOURCES from_image_test.cpp DEPS geneatlas_fit_synthetic)
+geneatlas_add_test(fit_interior_test SOURCES interior_test.cpp DEPS geneatlas_fit_synthetic)

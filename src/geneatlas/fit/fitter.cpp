@@ -47,10 +47,12 @@ ColMatrix kron_identity2(const ColMatrix& a) {
   return out;
 }
 
-CurveVertices internal_vertices(const subdiv::Hierarchy& hierarchy,
-                                const std::vector<subdiv::CreaseCurve>& curves, int k) {
+// The vertices of the internal crease curves, and the curve of each.
+CurveVertices internal_vertices(const subdiv::Hierarchy& hierarchy, const std::vector<subdiv::CreaseCurve>& curves,
+                                int k, std::vector<int>& curve_of) {
   CurveVertices out;
-  for (const subdiv::CreaseCurve& curve : curves) {
+  for (std::size_t c = 0; c < curves.size(); ++c) {
+    const subdiv::CreaseCurve& curve = curves[c];
     if (curve.on_outer_boundary()) continue;
     const std::vector<int> ids = subdiv::curve_vertex_ids(hierarchy, curve, k);
     const int n = static_cast<int>(ids.size());
@@ -58,6 +60,7 @@ CurveVertices internal_vertices(const subdiv::Hierarchy& hierarchy,
       out.ids.push_back(ids[i]);
       out.prev.push_back(ids[curve.closed ? (i + n - 1) % n : std::max(i - 1, 0)]);
       out.next.push_back(ids[curve.closed ? (i + 1) % n : std::min(i + 1, n - 1)]);
+      curve_of.push_back(static_cast<int>(c));
     }
   }
   return out;
@@ -120,7 +123,7 @@ Fitter::Fitter(atlas::Atlas atlas, FitOptions options)
   }
   if (outline_.empty()) throw Error(fmt::format("atlas '{}': no outer boundary curve", atlas_.name));
   outer_ = loop_vertices(outline_);
-  internal_ = internal_vertices(hierarchy_, curves_, k);
+  internal_ = internal_vertices(hierarchy_, curves_, k, internal_curve_);
   outer_rows_ = interleaved_rows(subdivision_, outer_.ids);
   internal_rows_ = interleaved_rows(subdivision_, internal_.ids);
   const ColMatrix ds = ColMatrix(deformation_operator(level, atlas_level_)) * ColMatrix(subdivision_);
@@ -207,6 +210,112 @@ bool Fitter::folded(const Positions& level_positions, double orientation) const 
   return false;
 }
 
+Fitter::InteriorTargets Fitter::interior_targets(const TintImage& tint, const Positions& level, double um_to_px,
+                                                 InteriorEvidence& evidence) const {
+  evidence = {};
+  InteriorTargets out;
+  const int n = internal_.size();
+  const double step = tint.step;  // profile spacing: one tint pixel
+  const int reach = static_cast<int>(std::ceil(options_.interior_search_um * um_to_px / step));
+  const int window = std::max(1, static_cast<int>(std::lround(options_.interior_window_um * um_to_px / step)));
+  const int half = reach + window;
+  const Positions positions = gather(level, internal_.ids);
+  const Positions normals = curve_normals(internal_, level, 1.0);
+  // Profile of vertex v: tint at p + (k - half) step n, k = 0 .. 2 half; NaN off the tissue.
+  const int length = 2 * half + 1;
+  std::vector<float> profiles(static_cast<std::size_t>(n) * length);
+  for (int v = 0; v < n; ++v)
+    for (int k = 0; k < length; ++k) {
+      const double s = (k - half) * step;
+      profiles[static_cast<std::size_t>(v) * length + k] =
+          tint.at(positions(v, 0) + s * normals(v, 0), positions(v, 1) + s * normals(v, 1));
+    }
+  // Step at offset t (profile index): mean over [t - w, t) minus mean over (t, t + w].
+  auto step_at = [&](int v, int t, int w = 0) {
+    const int window_here = w > 0 ? w : window;
+    const float* f = &profiles[static_cast<std::size_t>(v) * length];
+    double before = 0, after = 0;
+    int nb = 0, na = 0;
+    for (int i = t - window_here; i < t; ++i)
+      if (!std::isnan(f[i])) before += f[i], ++nb;
+    for (int i = t + 1; i <= t + window_here; ++i)
+      if (!std::isnan(f[i])) after += f[i], ++na;
+    return nb * 2 >= window_here && na * 2 >= window_here ? before / nb - after / na
+                                                          : std::numeric_limits<double>::quiet_NaN();
+  };
+  // Each curve's step between its two regions, from the means over the whole search range
+  // on either side (so that a curve that is off by up to half the range still shows its
+  // sign), and the tissue's level.
+  std::vector<std::vector<double>> curve_steps(curves_.size());
+  std::vector<float> levels;
+  for (int v = 0; v < n; ++v) {
+    const double d = normals.row(v).squaredNorm() > 0 ? step_at(v, half, half) : std::numeric_limits<double>::quiet_NaN();
+    if (!std::isnan(d)) curve_steps[internal_curve_[v]].push_back(d);
+    const float centre = profiles[static_cast<std::size_t>(v) * length + half];
+    if (!std::isnan(centre)) levels.push_back(centre);
+  }
+  if (levels.empty()) {
+    evidence.note = "no tint along the internal crease curves";
+    return out;
+  }
+  std::nth_element(levels.begin(), levels.begin() + levels.size() / 2, levels.end());
+  const double tissue_level = std::max(1e-4, static_cast<double>(levels[levels.size() / 2]));
+  constexpr int kMinCurveVertices = 3;
+  std::vector<double> curve_contrast(curves_.size(), 0), contrasts;
+  for (std::size_t c = 0; c < curves_.size(); ++c) {
+    std::vector<double>& d = curve_steps[c];
+    if (static_cast<int>(d.size()) < kMinCurveVertices) continue;
+    ++evidence.curves;
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    const double median = d[d.size() / 2];
+    if (std::abs(median) < options_.interior_min_contrast * tissue_level) continue;
+    ++evidence.visible_curves;
+    curve_contrast[c] = median;
+    contrasts.push_back(std::abs(median) / tissue_level);
+  }
+  if (!contrasts.empty()) {
+    std::nth_element(contrasts.begin(), contrasts.begin() + contrasts.size() / 2, contrasts.end());
+    evidence.median_contrast = contrasts[contrasts.size() / 2];
+  }
+  // Each vertex of a visible curve: the offset along its normal, within the search range,
+  // of the strongest step of its curve's sign that is at least half the curve's step,
+  // accepted when the tint's gradient there lies within the normal cone.
+  const double min_cos = std::cos(options_.normal_cone_degrees * M_PI / 180);
+  std::vector<Vec2> points, data_normals;
+  for (int v = 0; v < n; ++v) {
+    const double contrast = curve_contrast[internal_curve_[v]];
+    if (contrast == 0 || normals.row(v).squaredNorm() == 0) continue;
+    const double sign = contrast > 0 ? 1 : -1;
+    double best = 0.5 * std::abs(contrast);
+    int best_t = -1;
+    for (int t = half - reach; t <= half + reach; ++t) {
+      const double d = sign * step_at(v, t);
+      if (d > best) best = d, best_t = t;
+    }
+    if (best_t < 0) continue;
+    const Vec2 p = positions.row(v).transpose(), nv = normals.row(v).transpose();
+    const Vec2 b = p + (best_t - half) * step * nv;
+    // The tint's gradient points to the darker side; the step's sign says that side is -n.
+    const Vec2 gradient(tint.at(b.x() + step, b.y()) - tint.at(b.x() - step, b.y()),
+                        tint.at(b.x(), b.y() + step) - tint.at(b.x(), b.y() - step));
+    if (!gradient.allFinite() || gradient.squaredNorm() == 0) continue;
+    const Vec2 edge_normal = -sign * gradient.normalized();
+    const double c = edge_normal.dot(nv);
+    if (c < min_cos) continue;
+    out.matches.push_back({static_cast<int>(points.size()), v, 2 * c * c - 1});
+    points.push_back(b);
+    data_normals.push_back(edge_normal);
+  }
+  out.points.resize(static_cast<Eigen::Index>(points.size()), 2);
+  out.normals.resize(static_cast<Eigen::Index>(points.size()), 2);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    out.points.row(static_cast<Eigen::Index>(i)) = points[i].transpose();
+    out.normals.row(static_cast<Eigen::Index>(i)) = data_normals[i].transpose();
+  }
+  evidence.matched = static_cast<int>(out.matches.size());
+  return out;
+}
+
 void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& result) const {
   const Eigen::Index n = 2 * result.vertices.rows();
   const double det = result.affine.linear.determinant();
@@ -229,6 +338,10 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
   MatchOptions internal_match = outer_match;
   internal_match.either_sign = true;
   const bool use_internal = options_.internal_weight > 0 && image.edge_points.rows() > 0 && internal_.size() > 0;
+  const bool use_interior = options_.interior_weight > 0 && !image.tint.empty() && internal_.size() > 0;
+  const double um_to_px = std::sqrt(std::abs(det));
+  if (!use_interior)
+    result.interior.note = options_.interior_weight > 0 && internal_.size() > 0 ? "no tint image" : "interior term off";
 
   for (int iteration = 0; iteration < options_.max_iterations; ++iteration) {
     const Positions outer_positions = gather(level, outer_.ids);
@@ -252,6 +365,25 @@ void Fitter::local_fit(const FitImage& image, double tissue_area, FitResult& res
       system.hessian += internal.hessian;
       system.rhs += internal.rhs;
       system.total_weight += internal.total_weight;
+    }
+    if (use_interior) {
+      const InteriorTargets interior = interior_targets(image.tint, level, um_to_px, result.interior);
+      const std::vector<Correspondence> kept =
+          reject_outliers(interior.matches, interior.points, interior.normals, gather(level, internal_.ids),
+                          options_.outlier_factor, min_distance);
+      result.interior.matched = static_cast<int>(kept.size());
+      result.interior.used = result.interior.matched >= options_.interior_min_matches;
+      if (result.interior.used) {
+        const FitSystem term = fit_system(fit_quadratic(kept, interior.points, interior.normals, internal_.size()),
+                                          internal_rows_, options_.interior_weight);
+        system.hessian += term.hessian;
+        system.rhs += term.rhs;
+        system.total_weight += term.total_weight;
+      } else if (result.interior.note.empty()) {
+        result.interior.note = fmt::format(
+            "no anatomy visible: {} of {} internal curves show a tint step, {} vertices matched (fewer than {}); outline fit only",
+            result.interior.visible_curves, result.interior.curves, result.interior.matched, options_.interior_min_matches);
+      }
     }
     if (!(system.total_weight > 0)) {
       result.flagged = true;
@@ -383,7 +515,9 @@ FitResult Fitter::fit(const FitImage& image) const {
       const Clock::time_point local_start = Clock::now();
       const FitResult aligned = result;
       local_fit(image, tissue_area, result);
-      if (result.error > result.error_affine) {
+      // The interior term may trade a little of the outline for the inside (0.5% of the area).
+      constexpr double kInteriorAllowance = 0.005;
+      if (result.error > result.error_affine + (result.interior.used ? kInteriorAllowance : 0)) {
         result.vertices = aligned.vertices;
         result.error = aligned.error;
         result.flagged = true;

@@ -55,6 +55,19 @@ struct FitOptions {
   // Beyond the paper: weight of internal edge points (FitImage::edge_points) against
   // the boundary points; 0 uses the outer boundary only, as the paper does.
   double internal_weight = 0;
+  // Beyond the paper: the interior term (docs/fitting.md, "Interior term"). Each vertex of
+  // an internal crease curve looks along its normal, within interior_search_um (atlas µm)
+  // of where it is, for the step in FitImage::tint that its curve shows between its two
+  // regions (the means over interior_window_um on either side); its weight against a
+  // boundary point; 0 = outline only, as the paper.
+  double interior_weight = 2;
+  double interior_search_um = 80;
+  double interior_window_um = 30;
+  // A curve counts as visible when the median step across it is at least this share of
+  // the tissue's median tint; fewer than interior_min_matches matched vertices in an image
+  // and the fit is the outline fit alone (FitResult::interior says so).
+  double interior_min_contrast = 0.08;
+  int interior_min_matches = 30;
   bool local_fit = true;
   double flag_error = 0.08;  // flag images whose final error is above this fraction
   // ... or whose affine error is above this one. The paper flags poor affine alignments
@@ -66,6 +79,16 @@ struct FitOptions {
   // by more than this factor, or the two axis scales differ by more than flag_anisotropy.
   double flag_scale_ratio = 1.5;
   double flag_anisotropy = 1.25;
+};
+
+// What the interior term found (FitOptions::interior_weight), in the last iteration.
+struct InteriorEvidence {
+  bool used = false;       // the interior term was part of the fit
+  int curves = 0;          // internal crease curves with enough tint on both sides
+  int visible_curves = 0;  // ... of them, with a step of at least interior_min_contrast
+  int matched = 0;         // crease vertices matched to a tint step
+  double median_contrast = 0;  // median |step| over the visible curves / the tissue's median tint
+  std::string note;        // why the fit is the outline fit alone, when it is
 };
 
 struct FitTimings {
@@ -85,6 +108,7 @@ struct FitResult {
   int iterations = 0;
   int matched_points = 0;  // correspondences in the last iteration
   double deformation_weight = 0;  // the weight finally used (raised when a step folded)
+  InteriorEvidence interior;
   FitTimings timings;
 };
 
@@ -116,6 +140,13 @@ class Fitter {
   viz::PixelMap refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area) const;
   void local_fit(const FitImage& image, double tissue_area, FitResult& result) const;
   bool folded(const Positions& level_positions, double orientation) const;
+  // The interior term's targets at the current level-k positions (docs/fitting.md).
+  struct InteriorTargets {
+    Positions points, normals;
+    std::vector<Correspondence> matches;
+  };
+  InteriorTargets interior_targets(const TintImage& tint, const Positions& level, double um_to_px,
+                                   InteriorEvidence& evidence) const;
 
   atlas::Atlas atlas_;
   FitOptions options_;
@@ -126,6 +157,7 @@ class Fitter {
   Moments atlas_moments_;
   std::vector<std::vector<int>> outline_;  // outer loops; holes left out
   CurveVertices outer_, internal_;
+  std::vector<int> internal_curve_;  // index into curves_ of each internal_ vertex
   SparseMatrix outer_rows_, internal_rows_;  // rows of S_k for those vertices, x/y interleaved
   Eigen::SparseMatrix<double> deformation_normal_;  // (D S)^T (D S) (x) I_2, atlas frame
   std::vector<std::int8_t> triangle_signs_;  // sign of each level-k triangle in the atlas

@@ -13,6 +13,9 @@ FitImage fit_image(const image::ImageAnalysis& analysis) {
     out.edge_normals = analysis.internal.normals;
   }
   out.pixel_size_um = analysis.pixel_size_um;
+  if (!analysis.flat.od.empty() && !analysis.segmentation.tissue.empty())
+    out.tint = background_tint(analysis.flat.od, analysis.segmentation.tissue, analysis.cells.cells,
+                               analysis.cells.dense_areas, analysis.pixel_size_um);
   return out;
 }
 

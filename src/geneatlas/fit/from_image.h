@@ -6,7 +6,8 @@
 namespace geneatlas::fit {
 
 // Tissue = the section's outline with holes filled (the atlas fits the outline); boundary
-// points and internal edges with their normals. The image module puts pixel centres at
+// points and internal edges with their normals; the background tint with the detected
+// cells and dense stained areas taken out (tint.h), for the interior term. The image module puts pixel centres at
 // integers, the fitter (like viz) at i + 0.5, so points are shifted by half a pixel.
 FitImage fit_image(const image::ImageAnalysis& analysis);
 

@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 
 #include "geneatlas/core/geometry.h"
+#include "geneatlas/fit/tint.h"
 
 namespace geneatlas::fit {
 
@@ -20,6 +21,9 @@ struct FitImage {
   // sign); used only when FitOptions::internal_weight > 0.
   Positions edge_points;
   Positions edge_normals;
+  // Optional: the tissue's background tint with the stained cells taken out (tint.h), the
+  // evidence of the interior term (FitOptions::interior_weight). Empty: outline only.
+  TintImage tint;
   // Micrometres per pixel, for the plausibility check of the affine scale.
   double pixel_size_um = 3.3;
 };

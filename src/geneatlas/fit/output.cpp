@@ -27,6 +27,13 @@ nlohmann::json to_json(const FitResult& result) {
       {"iterations", result.iterations},
       {"matched_points", result.matched_points},
       {"deformation_weight", result.deformation_weight},
+      {"interior",
+       {{"term", result.interior.used ? "anatomy" : "outline only"},
+        {"curves", result.interior.curves},
+        {"visible_curves", result.interior.visible_curves},
+        {"matched", result.interior.matched},
+        {"median_contrast", result.interior.median_contrast},
+        {"note", result.interior.note}}},
       {"timings_ms",
        {{"affine", result.timings.affine_ms}, {"local", result.timings.local_ms}, {"total", result.timings.total_ms}}},
   };

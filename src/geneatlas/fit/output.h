@@ -11,8 +11,9 @@ namespace geneatlas::fit {
 // {"section", "atlas", "level", "image": {"width", "height"}, "affine": {"linear": [[a, b],
 // [c, d]], "offset": [x, y]} (pixel = linear * atlas_um + offset), "vertices": [[x, y] ...]
 // (fitted M0, pixels, y down), "error_affine", "error" (fractions), "flagged", "reasons",
-// "iterations", "matched_points", "deformation_weight", "timings_ms": {"affine", "local",
-// "total"}}. docs/fitting.md.
+// "iterations", "matched_points", "deformation_weight", "interior": {"term" ("anatomy" or
+// "outline only"), "curves", "visible_curves", "matched", "median_contrast", "note"},
+// "timings_ms": {"affine", "local", "total"}}. docs/fitting.md.
 nlohmann::json to_json(const FitResult& result);
 
 // CV_16U at the image size: 1 + the index of the pixel's region in the atlas's region

@@ -49,8 +49,10 @@ void run_fit(const FitArguments& args) {
   const fit::ImageFit fitted = fit::fit_analysed_image(fitters, analysis, args.image);
   const fit::FitResult& result = fitted.result;
   if (fitters.size() > 1)
-    std::cerr << fmt::format("section {} chosen: affine error {:.2f}%, {:.2f} points below the next section\n",
-                             result.section, 100 * result.error_affine, 100 * fitted.choice.margin);
+    std::cerr << fmt::format("section {} ({} {}) chosen: affine error {:.2f}%, {:.2f} points below the next section\n",
+                             result.section, atlas::plane_name(result.plane),
+                             result.plane_index ? std::to_string(*result.plane_index) : "-", 100 * result.error_affine,
+                             100 * fitted.choice.margin);
   std::ofstream file(args.out);
   file << fitted.record.dump(2) << '\n';
   if (!file) throw Error(fmt::format("{}: cannot write the fit", args.out));
@@ -66,7 +68,7 @@ void add_fit_command(CLI::App& app) {
   auto* cmd = app.add_subcommand("fit", "Deform an atlas section onto a section image (PCA alignment + local fit)");
   static FitArguments args;
   cmd->add_option("image", args.image, "Section image (PNG, JPEG or TIFF)")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--section", args.section, "Atlas section number, or 'auto' to fit every section and keep the best")
+  cmd->add_option("--section", args.section, "Atlas section number, or 'auto' to rank every section (sagittal and coronal) by its outline and keep the best")
       ->required();
   cmd->add_option("--atlas", args.atlas, "Atlas file or folder (default: the embedded default set)");
   cmd->add_option("--out", args.out, "Fit JSON file (docs/fitting.md)")->required();

@@ -13,3 +13,7 @@ endif()
 add_executable(fit_phantom_report fit_phantom_report.cpp)
 target_link_libraries(fit_phantom_report PRIVATE geneatlas::fit geneatlas::phantom)
 target_compile_definitions(fit_phantom_report PRIVATE GENEATLAS_SHARED_DATA_DIR="${GENEATLAS_SHARED_DATA_DIR}")
+
+# `--section auto` on DeepSlice's real coronal sections against DeepSlice's own positions.
+add_executable(deepslice_report deepslice_report.cpp)
+target_link_libraries(deepslice_report PRIVATE geneatlas::fit nlohmann_json::nlohmann_json)

@@ -5,10 +5,18 @@
 // analysis, one core), flagged images with their reasons, and how many bad-mode phantoms
 // (`phantom --bad`) are flagged.
 // Usage: fit_phantom_report [count=100] [bad_count=20] [pixel_size_um=3.3] [first_seed=1]
-//        [deformation_weight=default] [internal_weight=0] [level=3]
-// (the last three tune FitOptions; internal_weight > 0 also makes the image module find
-// internal edges, as `geneatlas fit --internal-weight` does)
+//        [deformation_weight=default] [internal_weight=0] [level=3] [plane=sagittal] [choose=0]
+//        [interior_weight=default] [anatomy_contrast=-1] [structures=1]
+// (deformation_weight, internal_weight and level tune FitOptions; internal_weight > 0 also
+// makes the image module find internal edges, as `geneatlas fit --internal-weight` does;
+// plane: the default sections the phantoms are made of, sagittal or coronal; choose = 1
+// also runs `--section auto` over the whole default set, both planes, and counts how often
+// it chooses the phantom's own section, the one nearest to its plane)
 // (a larger pixel size gives smaller images; the canvas keeps its physical size).
+// Every image is also fitted without the interior term (outline only), and both fits'
+// Dice and median M0 vertex offsets from the truth (all, and interior vertices) are
+// printed; anatomy_contrast < 0 draws it per slide; structures = 0 leaves the CCF out of
+// the phantoms' tint (when the CCF is in $GENEATLAS_SHARED_DATA_DIR/allen_ccf2017).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -16,10 +24,13 @@
 #include <optional>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <regex>
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -102,7 +113,7 @@ struct Diagnosis {
 };
 
 struct Outcome {
-  fit::FitResult result;
+  fit::FitResult result;  // the fit of the phantom's own section
   double dice = 0;
   Diagnosis diagnosis;
   fit::FitResult baseline;  // outline only
@@ -110,6 +121,8 @@ struct Outcome {
   double offset_um = 0, interior_offset_um = 0, baseline_offset_um = 0, baseline_interior_offset_um = 0;
   double tint_ms = 0;  // fit::fit_image (the background tint), one core
   double anatomy_contrast = 0;
+  std::optional<int> chosen_section;  // by --section auto over the default set (choose = 1)
+  double choice_seconds = 0;
 };
 
 // The section's outline with holes (ventricles) filled, as the image module's mask is.
@@ -135,17 +148,26 @@ image::Segmentation true_segmentation(const cv::Mat& outline) {
 
 // The true atlas -> pixel linear map is the phantom's pixel map after its affine part
 // (the warp is small); the chosen candidate agrees in orientation and handedness when
-// their quotient has a positive determinant and trace.
-bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth& truth) {
+// their quotient has a positive determinant and trace. A coronal section is its own
+// mirror image across the midline, so there only dorsal has to stay dorsal.
+bool same_orientation(const Eigen::Matrix2d& chosen, const phantom::PhantomTruth& truth, atlas::Plane plane) {
   const Eigen::Matrix2d quotient = (truth.pixel_map.linear * truth.affine.linear).inverse() * chosen;
+  if (plane == atlas::Plane::coronal) return quotient(1, 1) > 0;
   return quotient.determinant() > 0 && quotient.trace() > 0;
 }
 
+// Flagged or failed images are printed with the fit on the true outline (a second fit).
+bool needs_diagnosis(const Outcome& o) { return o.result.flagged || !o.diagnosis.candidate_ok || o.dice < 0.9; }
+
 class Runner {
  public:
-  Runner(double pixel_size_um, fit::FitOptions fit_options, std::optional<double> anatomy_contrast, bool structures)
+  Runner(double pixel_size_um, fit::FitOptions fit_options, atlas::Plane plane, bool choose,
+         std::optional<double> anatomy_contrast, bool structures)
       : pixel_size_um_(pixel_size_um), fit_options_(fit_options), anatomy_contrast_(anatomy_contrast) {
-    for (const atlas::Atlas& a : atlas::default_atlas_set()) section_numbers_.push_back(a.section);
+    for (const atlas::Atlas& a : atlas::default_atlas_set()) {
+      if (a.plane == plane) section_numbers_.push_back(a.section);
+      if (choose) all_fitters_.emplace_back(a, fit_options_);
+    }
     const std::filesystem::path ccf = std::filesystem::path(GENEATLAS_SHARED_DATA_DIR) / "allen_ccf2017";
     if (!structures) return;
     if (std::filesystem::exists(ccf / "annotation_25.nrrd")) structures_ = std::make_unique<phantom::StructureSource>(ccf);
@@ -177,7 +199,14 @@ class Runner {
     Outcome outcome;
     outcome.tint_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tint_start).count();
     outcome.anatomy_contrast = p.truth.anatomy_contrast;
-    outcome.result = s.fitter.fit(input);
+    if (!all_fitters_.empty()) {
+      const auto start = std::chrono::steady_clock::now();
+      fit::SectionChoice choice = fit::fit_best_section(all_fitters_, input);
+      outcome.choice_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      outcome.chosen_section = choice.best.section;
+      if (choice.best.section == section) outcome.result = std::move(choice.best);
+    }
+    if (outcome.chosen_section != section) outcome.result = s.fitter.fit(input);
     outcome.baseline = s.baseline.fit(input);
     for (const image::QualityIssue& issue : analysis.segmentation.quality.issues) {
       outcome.result.flagged = true;
@@ -196,8 +225,9 @@ class Runner {
     const cv::Mat outline = filled_outline(p.mask);
     d.segmentation_error = fit::overlap_error(analysis.segmentation.mask, outline);
     d.lost = fit::overlap_error(filled_outline(p.labels > 0), outline);
-    d.candidate_ok = same_orientation(outcome.result.affine.linear, p.truth);
+    d.candidate_ok = same_orientation(outcome.result.affine.linear, p.truth, s.generator.atlas().plane);
     d.true_error = fit::overlap_error(s.fitter.outline_mask(outcome.result), outline);
+    if (!needs_diagnosis(outcome)) return outcome;
     image::BoundaryOptions boundary_options;
     boundary_options.refine_subpixel = false;
     const image::Segmentation truth_segmentation = true_segmentation(outline);
@@ -209,7 +239,7 @@ class Runner {
     truth_input.pixel_size_um = pixel_size_um_;
     d.on_truth = s.fitter.fit(truth_input);
     d.on_truth_dice = mean_region_dice(fit::label_image(s.fitter, d.on_truth), p.labels, regions);
-    d.on_truth_candidate_ok = same_orientation(d.on_truth.affine.linear, p.truth);
+    d.on_truth_candidate_ok = same_orientation(d.on_truth.affine.linear, p.truth, s.generator.atlas().plane);
     return outcome;
   }
 
@@ -237,6 +267,7 @@ class Runner {
   std::optional<double> anatomy_contrast_;
   std::unique_ptr<phantom::StructureSource> structures_;
   std::vector<int> section_numbers_;
+  std::vector<fit::Fitter> all_fitters_;  // the whole default set, for the section choice
   std::map<int, std::unique_ptr<Section>> sections_;
 };
 
@@ -272,16 +303,18 @@ int main(int argc, char** argv) {
   // Normal phantom i (0-based) has seed first_seed + i and section (seed - 1) mod 11 + 1;
   // other seeds give a separate set for tuning.
   const int first_seed = argc > 4 ? std::stoi(argv[4]) : 1;
+  const atlas::Plane plane = argc > 8 ? atlas::parse_plane(argv[8]) : atlas::Plane::sagittal;
+  const bool choose = argc > 9 && std::stoi(argv[9]) != 0;
   fit::FitOptions fit_options;
   if (argc > 5) fit_options.deformation_weight = std::stod(argv[5]);
   if (argc > 6) fit_options.internal_weight = std::stod(argv[6]);
   if (argc > 7) fit_options.level = std::stoi(argv[7]);
-  if (argc > 8) fit_options.interior_weight = std::stod(argv[8]);
+  if (argc > 10) fit_options.interior_weight = std::stod(argv[10]);
   std::optional<double> anatomy_contrast;  // negative: drawn per slide
-  if (argc > 9 && std::stod(argv[9]) >= 0) anatomy_contrast = std::stod(argv[9]);
+  if (argc > 11 && std::stod(argv[11]) >= 0) anatomy_contrast = std::stod(argv[11]);
   cv::setNumThreads(1);  // one core, as the speed goal says
-  const bool structures = argc <= 10 || std::stoi(argv[10]) != 0;  // 0: the tint shows the regions only
-  Runner runner(pixel_size_um, fit_options, anatomy_contrast, structures);
+  const bool structures = argc <= 12 || std::stoi(argv[12]) != 0;  // 0: the tint shows the regions only
+  Runner runner(pixel_size_um, fit_options, plane, choose, anatomy_contrast, structures);
   std::vector<double> baseline_dice, offsets, interior_offsets, baseline_offsets, baseline_interior_offsets, tint_ms,
       baseline_ms;
   int interior_used = 0;
@@ -293,7 +326,9 @@ int main(int argc, char** argv) {
               "chosen PCA candidate; err: vs the image's mask; true: vs the true outline):\n");
   std::map<int, std::vector<double>> section_errors;
   std::map<int, int> section_flagged;
-  int flagged = 0;
+  int flagged = 0, right_sections = 0;
+  std::vector<std::string> wrong_sections;
+  std::vector<double> choice_seconds;
   cv::Size size;
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < count; ++i) {
@@ -328,7 +363,12 @@ int main(int argc, char** argv) {
     section_errors[section].push_back(o.result.error);
     section_flagged[section] += o.result.flagged;
     for (const std::string& r : o.result.reasons) ++reasons[reason_kind(r)];
-    if (o.result.flagged || !o.diagnosis.candidate_ok || o.dice < 0.9) {
+    if (o.chosen_section) {
+      choice_seconds.push_back(o.choice_seconds);
+      if (*o.chosen_section == section) ++right_sections;
+      else wrong_sections.push_back(fmt::format("{} -> {}", section, *o.chosen_section));
+    }
+    if (needs_diagnosis(o)) {
       if (o.result.flagged) ++causes[failure_cause(o)];
       else ++silent_causes[failure_cause(o)];
       print_diagnosis(seed, section, o);
@@ -341,8 +381,8 @@ int main(int argc, char** argv) {
   }
   const double minutes = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 60;
 
-  std::printf("%d phantoms of the default sections (%d..%d in turn), seeds %d..%d, random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
-              count, sections.front(), sections.back(), first_seed, first_seed + count - 1, pixel_size_um, size.width, size.height);
+  std::printf("%d phantoms of the default %s sections (%d..%d in turn), seeds %d..%d, random artefacts, %.2f um/px (last image %d x %d px), fit of the known section\n",
+              count, std::string(atlas::plane_name(plane)).c_str(), sections.front(), sections.back(), first_seed, first_seed + count - 1, pixel_size_um, size.width, size.height);
   std::printf("error after the full fit: median %.2f%%  p95 %.2f%%  max %.2f%%   (goals <= 1.5%%, <= 3%%)\n",
               100 * percentile(errors, 0.5), 100 * percentile(errors, 0.95), 100 * percentile(errors, 1.0));
   std::printf("error affine only:        median %.2f%%  p95 %.2f%%  max %.2f%%\n", 100 * percentile(errors_affine, 0.5),
@@ -367,6 +407,11 @@ int main(int argc, char** argv) {
   if (!silent_causes.empty()) std::printf("unflagged images with a wrong candidate or Dice < 0.9, by cause:\n");
   for (const auto& [cause, n] : silent_causes) std::printf("  %3d x %s\n", n, cause.c_str());
   std::printf("bad-mode phantoms flagged: %d of %d\n", bad_flagged, bad_count);
+  if (!choice_seconds.empty())
+    std::printf("--section auto over the default set: the phantom's own section for %d of %d (%.0f%%, goal >= 95%%), "
+                "median %.2f s, max %.2f s; wrong: %s\n",
+                right_sections, count, 100.0 * right_sections / count, percentile(choice_seconds, 0.5),
+                percentile(choice_seconds, 1.0), fmt::format("{}", fmt::join(wrong_sections, ", ")).c_str());
   std::printf("fit options: deformation_weight %g, internal_weight %g, level %d, interior_weight %g\n",
               fit_options.deformation_weight, fit_options.internal_weight, fit_options.level, fit_options.interior_weight);
   std::printf("before (outline only) -> after (interior term), same images:\n");

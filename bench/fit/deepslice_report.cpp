@@ -102,7 +102,7 @@ int main(int argc, char** argv) {
     image::AnalysisOptions options;
     options.pixel_size_um = s.pixel_size_um;
     const image::ImageAnalysis analysis = image::analyze_image(picture, options);
-    fit::FitImage input = fit::fit_image(analysis);
+    fit::FitImage input = fit::fit_image(analysis, fit::FitOptions{});
     const auto start = std::chrono::steady_clock::now();
     const std::clock_t cpu_start = std::clock();  // one thread: the process's CPU time is the choice's
     const fit::SectionChoice choice = fit::fit_best_section(fitters, input);

@@ -121,7 +121,7 @@ void report_prox1_section(const fs::path& file) {
   // The fit (every default section), then each region's cells per mm² of its fitted area.
   std::vector<fit::Fitter> fitters;
   for (const atlas::Atlas& section : atlas::default_atlas_set()) fitters.emplace_back(section);
-  const fit::SectionChoice choice = fit::fit_best_section(fitters, fit::fit_image(a));
+  const fit::SectionChoice choice = fit::fit_best_section(fitters, fit::fit_image(a, fitters.front().options()));
   const fit::Fitter& fitter = fitters[choice.best_index];
   const cv::Mat labels = fit::label_image(fitter, choice.best);
   const auto& regions = fitter.atlas().regions;

@@ -26,7 +26,7 @@ TEST(FitImage, AnalysedPictureFitsAsWellAsTheMask) {
 
   image::AnalysisOptions options;
   options.pixel_size_um = um_per_px;
-  const FitImage input = fit_image(image::analyze_image(picture, options));
+  const FitImage input = fit_image(image::analyze_image(picture, options), FitOptions{});
   ASSERT_GT(input.boundary_points.rows(), 100);
   EXPECT_EQ(input.pixel_size_um, um_per_px);
   const Fitter fitter(egg);

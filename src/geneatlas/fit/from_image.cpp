@@ -2,7 +2,7 @@
 
 namespace geneatlas::fit {
 
-FitImage fit_image(const image::ImageAnalysis& analysis) {
+FitImage fit_image(const image::ImageAnalysis& analysis, const FitOptions& options) {
   FitImage out;
   out.tissue_mask = analysis.segmentation.mask;
   const Eigen::RowVector2d half_pixel(0.5, 0.5);
@@ -13,6 +13,9 @@ FitImage fit_image(const image::ImageAnalysis& analysis) {
     out.edge_normals = analysis.internal.normals;
   }
   out.pixel_size_um = analysis.pixel_size_um;
+  if (options.interior_weight > 0 && !analysis.flat.od.empty() && !analysis.segmentation.tissue.empty())
+    out.tint = background_tint(analysis.flat.od, analysis.segmentation.tissue, analysis.cells.cells,
+                               analysis.cells.dense_areas, analysis.pixel_size_um);
   return out;
 }
 

@@ -20,7 +20,7 @@ std::vector<Fitter> section_fitters(std::vector<atlas::Atlas> sections, const st
 ImageFit fit_analysed_image(const std::vector<Fitter>& fitters, const image::ImageAnalysis& analysis,
                             const std::string& image_file) {
   ImageFit out;
-  out.choice = fit_best_section(fitters, fit_image(analysis));
+  out.choice = fit_best_section(fitters, fit_image(analysis, fitters.front().options()));
   out.fitter_index = out.choice.best_index;
   out.result = out.choice.best;
   for (const image::QualityIssue& issue : analysis.segmentation.quality.issues) {

@@ -158,7 +158,7 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
       e.flags.push_back(issue.reason);
     }
 
-    const fit::FitImage fit_input = fit::fit_image(analysis);
+    const fit::FitImage fit_input = fit::fit_image(analysis, options.fit);
     const auto fit_start = std::chrono::steady_clock::now();
     std::size_t index = 0;
     fit::FitResult result;

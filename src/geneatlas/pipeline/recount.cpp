@@ -79,7 +79,9 @@ RecountResult recount_image(Database& db, std::int64_t image_id, const Positions
   corrected.level = options.fit.level;
   corrected.image_size = analysis.segmentation.tissue.size();
   corrected.vertices = vertices;
-  const double error = fit::overlap_error(fitter.outline_mask(corrected), fit::fit_image(analysis).tissue_mask);
+  // The outline only: its mask is all the error needs.
+  const double error =
+      fit::overlap_error(fitter.outline_mask(corrected), fit::fit_image(analysis, fit::FitOptions{}).tissue_mask);
   std::vector<std::string> reasons;
   if (error > options.fit.flag_error)
     reasons.push_back(fmt::format("corrected fit: error {:.1f}% is above {:.1f}%", 100 * error,

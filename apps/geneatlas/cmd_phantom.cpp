@@ -48,7 +48,7 @@ void add_common_options(CLI::App* cmd, PhantomArguments& args) {
   cmd->add_option("--ccf", args.ccf_dir,
                   "Folder with the CCFv3 annotation_25.nrrd and structures.json: the tissue's tint follows its structures");
   cmd->add_option("--anatomy-contrast", args.options.anatomy_contrast,
-                  "Visibility of the anatomy in the tint (0 none, 1 as measured; default: drawn per slide)")
+                  "Visibility of the anatomy in the tint (0 none, 1 as measured; default: drawn per slide with --ccf, else 0)")
       ->check(CLI::Range(0.0, 5.0));
   cmd->add_option("--section", args.section, "Atlas section number (default set: sagittal 1..11, coronal 101..125)");
   cmd->add_option("--atlas", args.atlas_file, "Atlas JSON file or folder (default: the embedded set)");

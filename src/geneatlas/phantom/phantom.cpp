@@ -800,8 +800,11 @@ Phantom PhantomGenerator::generate(const PhantomOptions& options, StageTimes* ti
   }
   if (options.anatomy_contrast && !(*options.anatomy_contrast >= 0))
     throw Error(fmt::format("anatomy contrast {} must be at least 0", *options.anatomy_contrast));
+  // Anatomy is drawn when asked for: with the CCF's structures (a contrast drawn per
+  // slide) or an explicit contrast; the default phantoms stay those the image analysis is
+  // measured on (docs/image_analysis.md).
   truth.anatomy_contrast = options.anatomy_contrast.value_or(
-      Rng(stream_seed(options.seed, kTintStream)).uniform(0, kAnatomyContrastMax));
+      structures_ ? Rng(stream_seed(options.seed, kTintStream)).uniform(0, kAnatomyContrastMax) : 0.0);
   truth.anatomy_structures = structures_.has_value();
   if (truth.anatomy_contrast > 0)
     look.anatomy = anatomy_tone(truth, phantom.labels, stream_seed(options.seed, kTintStream) ^ 0x616e61);

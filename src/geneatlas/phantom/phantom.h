@@ -65,7 +65,8 @@ struct PhantomOptions {
   Artefacts artefacts;
   // How visible the anatomy is in the unstained tissue (docs/phantoms.md, "Anatomy in the
   // tint"): 0 = only the regions' faint tones, 1 = the contrasts measured on a real section.
-  // Unset: drawn per slide, uniform in [0, 1.2] (faint on about a sixth of the slides).
+  // Unset: with the CCF's structures drawn per slide, uniform in [0, 1.2] (faint on about a
+  // sixth of the slides); without them 0.
   std::optional<double> anatomy_contrast;
 };
 

@@ -1,5 +1,6 @@
 #include "geneatlas/server/http_server.h"
 
+#include <netinet/in.h>
 #include <sys/socket.h>
 
 #include <atomic>
@@ -353,6 +354,30 @@ Server::Server(std::vector<atlas::Atlas> sections, ServerOptions options, std::s
 
 Server::~Server() { stop(); }
 
+namespace {
+
+// Debian's compiled cpp-httplib listens with a backlog of 5: in a burst of connections the
+// kernel drops SYNs beyond it, and their clients retry a second later (a health check
+// then takes 1 s). Listening again on the bound socket raises the backlog; the socket is
+// found by its port, as httplib does not expose it.
+void raise_listen_backlog(int port) {
+  constexpr int kListenBacklog = 512;
+  for (int fd = 0; fd < 4096; ++fd) {
+    int listening = 0;
+    socklen_t size = sizeof listening;
+    if (getsockopt(fd, SOL_SOCKET, SO_ACCEPTCONN, &listening, &size) != 0 || !listening) continue;
+    sockaddr_storage address{};
+    socklen_t address_size = sizeof address;
+    if (getsockname(fd, reinterpret_cast<sockaddr*>(&address), &address_size) != 0) continue;
+    int bound = -1;
+    if (address.ss_family == AF_INET) bound = ntohs(reinterpret_cast<const sockaddr_in&>(address).sin_port);
+    if (address.ss_family == AF_INET6) bound = ntohs(reinterpret_cast<const sockaddr_in6&>(address).sin6_port);
+    if (bound == port) ::listen(fd, kListenBacklog);
+  }
+}
+
+}  // namespace
+
 int Server::bind() {
   auto& impl = *impl_;
   if (impl.options.port == 0) {
@@ -363,6 +388,7 @@ int Server::bind() {
   if (impl.bound_port < 0)
     throw Error(fmt::format("serve: cannot listen on {}:{} (in use, or not an address of this machine)",
                             impl.options.host, impl.options.port));
+  raise_listen_backlog(impl.bound_port);
   return impl.bound_port;
 }
 

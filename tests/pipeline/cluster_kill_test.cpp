@@ -171,9 +171,12 @@ int uncommitted_wal_frames(const fs::path& wal) {
 
 TEST(ClusterKillTest, Rank0KilledMidCommitLeavesAConsistentDatabaseAndARerunCompletes) {
   // Counts of the real size (400 level-0 quads), no delay: rank 0 commits most of the time.
-  const MpiRun run = make_run("rank0", 40, 20, 0);
+  // A transaction's ~170 pages reach the WAL within about a millisecond, so the kill, sent
+  // when the first of them is written, lands inside it only on some attempts (3 attempts
+  // missed on a quiet machine): up to 10, each storing a few of the 80 images.
+  const MpiRun run = make_run("rank0", 80, 20, 0);
   bool mid_commit = false;
-  for (int attempt = 0; attempt < 3 && !mid_commit; ++attempt) {
+  for (int attempt = 0; attempt < 10 && !mid_commit; ++attempt) {
     const fs::path log = run.dir / fmt::format("attempt{}.log", attempt);
     const int before = run.stored();
     const pid_t mpirun = run.start(log);
@@ -193,9 +196,9 @@ TEST(ClusterKillTest, Rank0KilledMidCommitLeavesAConsistentDatabaseAndARerunComp
     mid_commit = uncommitted_wal_frames(run.db().string() + "-wal") > 0;
     // Opening runs SQLite's recovery: the torn transaction is dropped, the rest is intact.
     Database::open(run.db(), OpenMode::read_only).check_integrity();
-    EXPECT_LT(run.stored(), 40);
+    EXPECT_LT(run.stored(), 80);
   }
-  EXPECT_TRUE(mid_commit) << "three kills, none inside a transaction";
+  EXPECT_TRUE(mid_commit) << "ten kills, none inside a transaction";
   run.complete_and_check("final.log");
   fs::remove_all(run.dir);
 }

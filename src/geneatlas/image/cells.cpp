@@ -221,7 +221,12 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
                           std::clamp(static_cast<int>(std::lround(p.x())), 0, labels.cols - 1));
   };
   std::vector<int> peaks(count, 0), rejected(count, 0);
-  for (const Cell& c : detection.cells) ++peaks[label_at(c.position)];
+  std::vector<std::vector<float>> peak_signals(count);  // of the detected (not estimated) peaks
+  for (const Cell& c : detection.cells) {
+    const int label = label_at(c.position);
+    ++peaks[label];
+    if (!c.estimated) peak_signals[label].push_back(c.signal_od);
+  }
   for (const Vec2& p : off_colour) ++rejected[label_at(p)];
   // One cell's integrated signal: over a disc of one diameter's radius around each peak
   // that is alone in its area, so that its flanks below low_od count as in a dense area.
@@ -272,10 +277,7 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
       }
     if (detection.dense_areas.empty()) detection.dense_areas = cv::Mat::zeros(signal.size(), CV_8U);
     detection.dense_areas(grown).setTo(255, member);
-    std::vector<float> peak_signals;
-    for (const Cell& c : detection.cells)
-      if (!c.estimated && label_at(c.position) == label) peak_signals.push_back(c.signal_od);
-    const CellLevel level = level_of(quantile(peak_signals, 0.5), options);
+    const CellLevel level = level_of(quantile(peak_signals[label], 0.5), options);
     // One cell of the area's level, measured on the isolated cells of that level (dense
     // areas are mostly strongly expressing; a high cell holds more signal than the
     // image's typical isolated cell).

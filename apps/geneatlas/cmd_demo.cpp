@@ -337,9 +337,12 @@ void run_demo(const DemoArgs& args) {
   {
     store::Database db = store::Database::open(db_file, store::OpenMode::read_write);
     for (const auto& a : sections) db.add_section(a);
-    summary = pipeline::ingest(db, pipeline::read_manifest(manifest), pipeline::make_image_processor(sections), {kThreads, stderr});
+    // With the query's summaries, so that every later query opens without reading level 5.
+    pipeline::ProcessorOptions processing;
+    processing.summarize = query::ingest_summaries;
+    summary = pipeline::ingest(db, pipeline::read_manifest(manifest), pipeline::make_image_processor(sections, processing),
+                               {kThreads, stderr});
     std::cout << pipeline::format_summary(summary, db.status_counts());
-    query::store_query_summaries(db);  // so that every later query opens without reading level 5
   }
   const store::Database db = store::Database::open(db_file, store::OpenMode::read_only);
   const query::DatabaseStore engine_store(db_file);

@@ -30,6 +30,7 @@ void add_ingest_command(CLI::App& app) {
   cmd->add_option("--manifest", manifest, "CSV with columns file,gene,section[,pixel_size_um]")
       ->check(CLI::ExistingFile);
   static pipeline::ProcessorOptions processing;
+  processing.summarize = query::ingest_summaries;  // where each image is processed, not on the writer
   add_pixel_size_option(cmd, pixel_size_um,
                         "Micrometres per pixel of the images (a manifest's pixel_size_um column overrides it)")
       ->capture_default_str();
@@ -79,7 +80,8 @@ void add_ingest_command(CLI::App& app) {
       summary = pipeline::ingest(*db, work, pipeline::make_image_processor(std::move(sections), processing), {jobs, stderr});
     }
     std::cout << pipeline::format_summary(summary, db->status_counts());
-    // The query's summaries of the new images, so that a query opens without reading level 5.
+    // The query's summaries of images stored without them (by an older version), so that a
+    // query opens without reading level 5.
     const int summarized = query::store_query_summaries(*db);
     if (summarized > 0) std::cout << fmt::format("stored query summaries of {} images\n", summarized);
     // A script must see that images failed (they are stored as failed and not retried).

@@ -5,12 +5,16 @@
 //
 // - BM_WriterCeiling/B: images per second rank 0 reads (B bytes per file), hashes, sends,
 //   receives and commits, its workers answering at once with a precomputed result of the
-//   real size: section 6's 408,576 level-5 quads, encoded at every level (~260 KB).
+//   real size: section 6's 408,576 level-5 quads, encoded at every level (~260 KB), and
+//   the query's summaries of them.
 // - BM_CommitOnly/N: the database alone, N such images per transaction (no MPI).
-// - BM_PhantomScaling/W: the real processor on the same phantom images (section 6, 3.3 µm
-//   per pixel, about 1 image per second per core) with W = 1 and 2 workers.
-// - BM_QuerySummaries: what `geneatlas ingest` does on rank 0 after the workers are done,
-//   per image.
+// - BM_PhantomScaling/W: the real processor on the same 16 phantom images (section 6,
+//   3.3 µm per pixel) with W = 1 and 2 workers; BM_ThreadedScaling/J, the baseline: the
+//   same images ingested by J threads of one process without MPI (ingest.h), which is what
+//   this machine's cores give when nothing coordinates.
+// - BM_QuerySummaryOnWorker: what a worker adds per image for the query's summaries
+//   (query::ingest_summaries), which it sends with the counts, so rank 0 does not compute
+//   them.
 // At the end every rank prints its peak resident memory.
 #include <sys/resource.h>
 
@@ -23,6 +27,7 @@
 #include <thread>
 
 #include <mpi.h>
+#include <opencv2/core/utility.hpp>
 
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
@@ -44,7 +49,7 @@ enum Kind : int { kSynthetic = 0, kPhantom = 1 };
 
 // Counts shaped like a phantom's at section 6 (docs/store.md: 260-268 KB per image, all
 // levels): none about 0.7 per quad, expression in patches of level-2 blocks.
-store::EncodedCounts section_like_counts() {
+store::CountGrid section_like_counts() {
   const int level0 = atlas::default_section(kSection).mesh.num_quads();
   std::mt19937 rng(1);
   std::poisson_distribution<int> none(0.7), expressing(0.4);
@@ -59,25 +64,29 @@ store::EncodedCounts section_like_counts() {
       if (expressed) g.quads[q][level] = expressing(rng);
     }
   }
-  return store::encode_levels(g);
+  return g;
+}
+
+// A counted image as a worker sends it: counts encoded, with their summaries.
+store::ImageEntry section_like_entry() {
+  const store::CountGrid counts = section_like_counts();
+  store::ImageEntry e;
+  e.status = store::ImageStatus::ok;
+  e.section = kSection;
+  e.encoded_counts = store::encode_levels(counts);
+  e.summaries = query::ingest_summaries(counts, "synthetic counts");
+  return e;
 }
 
 ImageProcessor synthetic_processor() {
-  auto counts = std::make_shared<const store::EncodedCounts>(section_like_counts());
+  auto entry = std::make_shared<store::ImageEntry>(section_like_entry());
   // A fit record of the real size: one fitted vertex per atlas vertex.
   nlohmann::json vertices = nlohmann::json::array();
   for (Eigen::Index v = 0; v < atlas::default_section(kSection).mesh.vertices.rows(); ++v)
     vertices.push_back({1000.0 + v / 3.0, 2000.0 - v / 7.0});
-  const nlohmann::json fit = {{"vertices", vertices}, {"error", 0.01}};
-  return [counts, fit](const IngestJob&, std::span<const std::uint8_t>) {
-    store::ImageEntry e;
-    e.status = store::ImageStatus::ok;
-    e.section = kSection;
-    e.fit = fit;
-    e.fit_error = 0.01;
-    e.encoded_counts = *counts;
-    return e;
-  };
+  entry->fit = {{"vertices", vertices}, {"error", 0.01}};
+  entry->fit_error = 0.01;
+  return [entry](const IngestJob&, std::span<const std::uint8_t>) { return *entry; };
 }
 
 fs::path bench_dir() {
@@ -154,28 +163,26 @@ BENCHMARK(BM_WriterCeiling)->Arg(0)->Arg(1 << 20)->Unit(benchmark::kSecond)->Use
 
 void BM_CommitOnly(benchmark::State& state) {
   const fs::path dir = bench_dir();
-  const store::EncodedCounts counts = section_like_counts();
+  const store::ImageEntry counted = section_like_entry();
   const auto batch_size = static_cast<std::size_t>(state.range(0));
   store::Database db = fresh_database(dir / "commit.db");
   std::size_t next = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    std::vector<store::ImageEntry> batch(batch_size);
+    std::vector<store::ImageEntry> batch(batch_size, counted);
     for (store::ImageEntry& e : batch) {
       e.path = fmt::format("G{}.png", next);
       e.sha256 = fmt::format("{:064}", next++);
       e.gene = e.path.substr(0, e.path.size() - 4);
-      e.status = store::ImageStatus::ok;
-      e.section = kSection;
-      e.encoded_counts = counts;
     }
     state.ResumeTiming();
     db.add_images(batch);
   }
   state.counters["images_per_s"] = benchmark::Counter(static_cast<double>(next), benchmark::Counter::kIsRate);
   std::size_t bytes = 0;
-  for (const auto& level : counts.levels) bytes += level.size();
+  for (const auto& level : counted.encoded_counts->levels) bytes += level.size();
   state.counters["count_bytes_per_image"] = static_cast<double>(bytes);
+  state.counters["summary_bytes_per_image"] = static_cast<double>(counted.summaries.front().bytes.size());
   fs::remove_all(dir);
 }
 BENCHMARK(BM_CommitOnly)->Arg(1)->Arg(8)->Arg(32)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
@@ -190,7 +197,7 @@ const PhantomSet& phantoms() {
     PhantomSet s{bench_dir() / "phantoms", {}};
     const phantom::PhantomGenerator generator(atlas::default_section(kSection));
     phantom::LibraryOptions library;
-    library.genes = 8;
+    library.genes = 16;  // fewer lets one slow image's tail decide the 2-worker time
     const fs::path manifest = phantom::write_library(generator, {}, library, s.dir);
     s.jobs = read_manifest(manifest);
     return s;
@@ -214,36 +221,39 @@ void BM_PhantomScaling(benchmark::State& state) {
 }
 BENCHMARK(BM_PhantomScaling)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
-void BM_QuerySummaries(benchmark::State& state) {
-  const fs::path dir = bench_dir();
-  int images = 0;
+ProcessorOptions as_the_cli_processes() {
+  ProcessorOptions processing;
+  processing.summarize = query::ingest_summaries;
+  return processing;
+}
+
+void BM_ThreadedScaling(benchmark::State& state) {
+  const PhantomSet& set = phantoms();
+  cv::setNumThreads(1);  // one core per job, as each worker rank runs
+  const ImageProcessor processor = make_image_processor({atlas::default_section(kSection)}, as_the_cli_processes());
+  double images = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    store::Database db = fresh_database(dir / "summaries.db");
-    std::vector<store::ImageEntry> entries(64);
-    const store::EncodedCounts counts = section_like_counts();
-    for (std::size_t i = 0; i < entries.size(); ++i) {
-      entries[i].path = fmt::format("G{}.png", i);
-      entries[i].sha256 = fmt::format("{:064}", i);
-      entries[i].gene = fmt::format("G{}", i);
-      entries[i].status = store::ImageStatus::ok;
-      entries[i].section = kSection;
-      entries[i].encoded_counts = counts;
-    }
-    db.add_images(entries);
+    store::Database db = fresh_database(set.dir / "threaded.db");
     state.ResumeTiming();
-    images += query::store_query_summaries(db);
+    images += ingest(db, set.jobs, processor, {static_cast<int>(state.range(0)), nullptr}).processed();
   }
   state.counters["images_per_s"] = benchmark::Counter(images, benchmark::Counter::kIsRate);
-  fs::remove_all(dir);
 }
-BENCHMARK(BM_QuerySummaries)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+BENCHMARK(BM_ThreadedScaling)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
+
+void BM_QuerySummaryOnWorker(benchmark::State& state) {
+  const store::CountGrid counts = section_like_counts();
+  for (auto _ : state) benchmark::DoNotOptimize(query::ingest_summaries(counts, "synthetic counts"));
+  state.counters["images_per_s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_QuerySummaryOnWorker)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // A worker rank: joins each round rank 0 announces, until told to quit.
 void serve_rounds(int rank) {
   const ProcessorFactory synthetic = [](std::vector<atlas::Atlas>) { return synthetic_processor(); };
   const ProcessorFactory real = [](std::vector<atlas::Atlas> sections) {
-    return make_image_processor(std::move(sections));
+    return make_image_processor(std::move(sections), as_the_cli_processes());
   };
   for (;;) {
     int arrived = 0;

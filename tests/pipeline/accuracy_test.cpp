@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <vector>
@@ -68,7 +69,16 @@ class ProcessorAccuracy : public ::testing::Test {
     phantom_ = new phantom::Phantom(generator.generate(options));
     std::vector<std::uint8_t> png;
     ASSERT_TRUE(cv::imencode(".png", phantom_->image, png));
-    entry_ = new ImageEntry(make_image_processor({*section_})({"phantom.png", "gene0001", kSection}, png));
+    // A summarizer that keeps the image's name and total cells, to see what it is given.
+    ProcessorOptions processing;
+    processing.summarize = [](const CountGrid& fine, const std::string& source) {
+      std::uint64_t cells = 0;
+      for (const CellCounts& c : fine.quads) cells += total(c);
+      std::vector<std::uint8_t> bytes(sizeof cells);
+      std::memcpy(bytes.data(), &cells, sizeof cells);
+      return std::vector<store::DerivedSummary>{{source, bytes}};
+    };
+    entry_ = new ImageEntry(make_image_processor({*section_}, processing)({"phantom.png", "gene0001", kSection}, png));
   }
   static void TearDownTestSuite() {
     delete entry_;
@@ -91,6 +101,20 @@ TEST_F(ProcessorAccuracy, PerQuadCountsAtLevels0To2WithinTheGoal) {
   ASSERT_EQ(entry_->counts->num_quads(), truth.num_quads());
   for (int level = 0; level <= 2; ++level)
     EXPECT_LE(median_quad_error(*entry_->counts, truth, level), kGoal) << "level " << level;
+}
+
+TEST_F(ProcessorAccuracy, TheSummarizerSeesTheImagesFineCounts) {
+  ASSERT_TRUE(entry_->counts.has_value());
+  ASSERT_EQ(entry_->summaries.size(), 1u);
+  EXPECT_EQ(entry_->summaries[0].kind, "phantom.png");
+  std::uint64_t summarized = 0, counted = 0;
+  ASSERT_EQ(entry_->summaries[0].bytes.size(), sizeof summarized);
+  std::memcpy(&summarized, entry_->summaries[0].bytes.data(), sizeof summarized);
+  for (const CellCounts& c : entry_->counts->quads) counted += total(c);
+  EXPECT_EQ(entry_->counts->level, kFineLevel);
+  EXPECT_EQ(summarized, counted);
+  EXPECT_GT(counted, 0u);
+  EXPECT_TRUE(entry_->timings.contains("summaries"));
 }
 
 // Per region of the section: cells the counts hold, true cells and the true tissue area.

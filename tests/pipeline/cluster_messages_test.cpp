@@ -41,6 +41,7 @@ TEST(ClusterMessagesTest, AResultArrivesBitForBitWithItsEncodedCounts) {
   e.height = 2894;
   e.pixel_size_um = 3.3;
   e.encoded_counts = encode_levels(test::fake_counts(4, 9));
+  e.summaries = {{"query.band_sums", {7, 0, 255}}, {"empty", {}}};
   const ResultMessage got = unpack_result(pack_result(sent));
   EXPECT_EQ(got.index, 3u);
   EXPECT_EQ(got.entry.path, e.path);
@@ -59,6 +60,11 @@ TEST(ClusterMessagesTest, AResultArrivesBitForBitWithItsEncodedCounts) {
   ASSERT_TRUE(got.entry.encoded_counts);
   EXPECT_EQ(*got.entry.encoded_counts, *e.encoded_counts);
   EXPECT_FALSE(got.entry.counts);
+  ASSERT_EQ(got.entry.summaries.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(got.entry.summaries[i].kind, e.summaries[i].kind);
+    EXPECT_EQ(got.entry.summaries[i].bytes, e.summaries[i].bytes);
+  }
 }
 
 TEST(ClusterMessagesTest, AFailedResultHasNoCounts) {
@@ -95,6 +101,7 @@ TEST(ClusterMessagesTest, DamagedMessagesAreRefusedWithAReason) {
   sent.entry.status = ImageStatus::ok;
   sent.entry.section = 1;
   sent.entry.encoded_counts = encode_levels(test::fake_counts(4, 2));
+  sent.entry.summaries = {{"query.band_sums", std::vector<std::uint8_t>(40, 3)}};
   const std::vector<std::uint8_t> good = pack_result(sent);
   const auto refuses = [](std::vector<std::uint8_t> bytes, const std::string& reason) {
     try {
@@ -106,10 +113,11 @@ TEST(ClusterMessagesTest, DamagedMessagesAreRefusedWithAReason) {
     }
   };
   refuses({1, 0}, "truncated");
-  refuses({std::vector<std::uint8_t>(good.begin(), good.end() - 10)}, "truncated");
+  refuses({std::vector<std::uint8_t>(good.begin(), good.end() - 10)}, "the summaries are truncated");
+  refuses({std::vector<std::uint8_t>(good.begin(), good.end() - 50)}, "the count blobs are truncated");
   std::vector<std::uint8_t> longer = good;
   longer.push_back(0);
-  refuses(longer, "bytes after the count blobs");
+  refuses(longer, "bytes after the count blobs and summaries");
   std::vector<std::uint8_t> not_cbor = good;
   not_cbor[4] = 0xff;
   refuses(not_cbor, "not valid CBOR");

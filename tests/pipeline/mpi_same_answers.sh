@@ -40,6 +40,10 @@ fi
 [ "$(sqlite3 "$work/mpi.db" "SELECT count(*) FROM counts")" = \
   "$(sqlite3 "$work/mpi.db" "SELECT 6 * count(*) FROM images WHERE status != 'failed'")" ]
 sqlite3 "$work/mpi.db" "SELECT error FROM images WHERE path LIKE '%Broken_x.png'" | grep -q .
+# The workers sent each counted image's query summary with its counts: rank 0 computed none.
+[ "$(sqlite3 "$work/mpi.db" "SELECT count(*) FROM summaries")" = \
+  "$(sqlite3 "$work/mpi.db" "SELECT count(*) FROM images WHERE status != 'failed'")" ]
+if grep -q "stored query summaries" "$work/mpi.log" "$work/one.log"; then echo "rank 0 computed summaries"; exit 1; fi
 # Progress on rank 0 counted every image, and the summary is the plain run's.
 grep -q '^\[4/4\]' "$work/mpi.log"
 diff <(grep '^ingest:' "$work/one.log" | sed 's/ in .*//') <(grep '^ingest:' "$work/mpi.log" | sed 's/ in .*//')

@@ -101,6 +101,8 @@ TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
       e.status = store::ImageStatus::ok;
       e.counts = store::CountGrid{store::kFineLevel, {}};
       for (const QuadCounts& c : g.finest) e.counts->quads.push_back({c.high, c.medium, c.low, c.none});
+      // Every other image arrives with its query summary, as an ingest's workers send it.
+      if (db.images().size() % 2 == 1) e.summaries = ingest_summaries(*e.counts, e.path);
       db.add_image(e);
     }
   }
@@ -141,13 +143,14 @@ TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
     }
   }
   EXPECT_THROW(store.section(99), Error);
-  EXPECT_EQ(dynamic_cast<const DatabaseSource&>(source).genes_summarized_at_open(), 24);
+  EXPECT_EQ(dynamic_cast<const DatabaseSource&>(source).genes_summarized_at_open(), 12);
 
-  // With the query summaries stored, a source opens without reading level 5 and answers
-  // the same (band sums decoded from the database equal those computed from level 5).
+  // With the query summaries stored (the rest now), a source opens without reading level 5
+  // and answers the same (band sums decoded from the database equal those computed from
+  // level 5, for the summaries sent with the images as for those computed afterwards).
   {
     store::Database db = store::Database::open(dir / "q.db", store::OpenMode::read_write);
-    EXPECT_EQ(store_query_summaries(db), 24);
+    EXPECT_EQ(store_query_summaries(db), 12);
     EXPECT_EQ(store_query_summaries(db), 0);
   }
   const DatabaseStore summarized(dir / "q.db");
@@ -211,6 +214,25 @@ TEST(DatabaseSource, AnswersLikeTheInMemorySource) {
     EXPECT_THROW(pack_section(db, 99, dir / "s99.pack", false), Error);
   }
   fs::remove_all(dir);
+}
+
+TEST(DatabaseSource, QuerySummariesNeedWholeFineCounts) {
+  const store::CountGrid level4{4, std::vector<store::CellCounts>(256)};
+  EXPECT_THROW(query_summary(level4, "img.png"), Error);
+  const store::CountGrid partial{store::kFineLevel, std::vector<store::CellCounts>(1000)};
+  EXPECT_THROW(query_summary(partial, "img.png"), Error);
+  store::CountGrid too_many{store::kFineLevel, std::vector<store::CellCounts>(1024)};
+  too_many.quads[3][0] = 70000;
+  try {
+    query_summary(too_many, "img.png");
+    ADD_FAILURE() << "a count over 16 bits was summarized";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("img.png"), std::string::npos) << e.what();
+  }
+  // One level-0 quad: the summary holds its band sums at levels 0, 1, 2 (1 + 4 + 16 quads).
+  const store::DerivedSummary one = query_summary(store::CountGrid{store::kFineLevel, std::vector<store::CellCounts>(1024)}, "x");
+  EXPECT_EQ(one.bytes.size(), 21 * sizeof(BandSums));
+  EXPECT_FALSE(one.kind.empty());
 }
 
 }  // namespace

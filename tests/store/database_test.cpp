@@ -212,6 +212,15 @@ TEST_F(DatabaseTest, RejectsInconsistentEntriesWithoutStoringAnything) {
   ImageEntry unknown_section = entry("Npy", 1, 3);
   unknown_section.section = 5;
   EXPECT_THROW(db.add_image(unknown_section), Error);
+  ImageEntry nameless_summary = entry("Npy", 1, 5);
+  nameless_summary.summaries = {{"", {1, 2}}};
+  EXPECT_THAT([&] { db.add_image(nameless_summary); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("a summary without a kind name")));
+  ImageEntry failed_with_summary = entry("Npy", 1, 6, ImageStatus::failed);
+  failed_with_summary.counts.reset();
+  failed_with_summary.summaries = {{"query-bounds", {1}}};
+  EXPECT_THAT([&] { db.add_image(failed_with_summary); },
+              ::testing::ThrowsMessage<Error>(::testing::HasSubstr("cannot have counts or summaries")));
   for (double pixel_size : {0.0, -3.3, std::nan("")}) {
     ImageEntry bad_pixels = entry("Npy", 1, 4);
     bad_pixels.pixel_size_um = pixel_size;
@@ -333,6 +342,23 @@ TEST_F(DatabaseTest, FailedImagesAreKeptWithTheirReason) {
   EXPECT_EQ(db.image(id).status, ImageStatus::failed);
   EXPECT_THROW(db.image_counts(id, 0), Error);
   EXPECT_FALSE(db.chosen_image(db.find_gene("Npy")->id, 1, ImagePolicy::allow_flagged));
+}
+
+TEST_F(DatabaseTest, SummariesSentWithAnImageAreStoredWithIt) {
+  Database db = fresh();
+  ImageEntry e = entry("Npy", 1, 1);
+  e.summaries = {{"query-bounds", {1, 2, 3}}, {"other", {}}};
+  ImageEntry duplicate = entry("Gad1", 1, 2);
+  duplicate.sha256 = e.sha256;
+  duplicate.summaries = {{"query-bounds", {9}}};
+  // A batch refused as a whole stores neither image's summaries.
+  EXPECT_THROW(db.add_images(std::vector<ImageEntry>{e, duplicate}), Error);
+  EXPECT_TRUE(db.images().empty());
+  const auto id = db.add_image(e);
+  EXPECT_EQ(db.summary(id, "query-bounds"), std::vector<std::uint8_t>({1, 2, 3}));
+  EXPECT_EQ(db.summary(id, "other"), std::vector<std::uint8_t>());
+  EXPECT_FALSE(db.summary(id, "unknown"));
+  db.check_integrity();
 }
 
 TEST_F(DatabaseTest, UpdatedFitReplacesCountsAndDropsSummaries) {

@@ -106,6 +106,11 @@ std::vector<std::uint8_t> pack_result(const ResultMessage& m) {
               {"total_cells", e.encoded_counts->total_cells},
               {"sizes", sizes}};
   }
+  json summaries = json::array();
+  for (const store::DerivedSummary& summary : e.summaries) {
+    summaries.push_back({{"kind", summary.kind}, {"size", summary.bytes.size()}});
+    tail += summary.bytes.size();
+  }
   const json header = {{"index", m.index},
                        {"path", e.path},
                        {"sha256", e.sha256},
@@ -120,10 +125,12 @@ std::vector<std::uint8_t> pack_result(const ResultMessage& m) {
                        {"width", e.width},
                        {"height", e.height},
                        {"pixel_size_um", e.pixel_size_um},
-                       {"counts", counts}};
+                       {"counts", counts},
+                       {"summaries", summaries}};
   std::vector<std::uint8_t> out = frame(header, tail);
   if (e.encoded_counts)
     for (const auto& level : e.encoded_counts->levels) out.insert(out.end(), level.begin(), level.end());
+  for (const store::DerivedSummary& summary : e.summaries) out.insert(out.end(), summary.bytes.begin(), summary.bytes.end());
   return out;
 }
 
@@ -149,19 +156,28 @@ ResultMessage unpack_result(std::span<const std::uint8_t> bytes) {
     e.pixel_size_um = field<double>(f.header, "pixel_size_um");
     const json counts = field<json>(f.header, "counts");
     std::size_t at = 0;
+    const auto take_tail = [&](std::size_t size, const char* what) {
+      if (f.tail.size() - at < size) fail(fmt::format("{}: the {} are truncated", e.path, what));
+      std::vector<std::uint8_t> part(f.tail.begin() + static_cast<std::ptrdiff_t>(at),
+                                     f.tail.begin() + static_cast<std::ptrdiff_t>(at + size));
+      at += size;
+      return part;
+    };
     if (!counts.is_null()) {
       store::EncodedCounts c;
       c.fine_level = field<int>(counts, "fine_level");
       c.total_cells = field<std::uint64_t>(counts, "total_cells");
-      for (const std::size_t size : field<std::vector<std::size_t>>(counts, "sizes")) {
-        if (f.tail.size() - at < size) fail(fmt::format("{}: the count blobs are truncated", e.path));
-        c.levels.emplace_back(f.tail.begin() + static_cast<std::ptrdiff_t>(at),
-                              f.tail.begin() + static_cast<std::ptrdiff_t>(at + size));
-        at += size;
-      }
+      for (const std::size_t size : field<std::vector<std::size_t>>(counts, "sizes"))
+        c.levels.push_back(take_tail(size, "count blobs"));
       e.encoded_counts = std::move(c);
     }
-    if (at != f.tail.size()) fail(fmt::format("{}: {} bytes after the count blobs", e.path, f.tail.size() - at));
+    const json summaries = field<json>(f.header, "summaries");
+    if (!summaries.is_array()) fail("'summaries' is not a list");
+    for (const json& summary : summaries) {
+      const auto kind = field<std::string>(summary, "kind");
+      e.summaries.push_back({kind, take_tail(field<std::size_t>(summary, "size"), "summaries")});
+    }
+    if (at != f.tail.size()) fail(fmt::format("{}: {} bytes after the count blobs and summaries", e.path, f.tail.size() - at));
     return m;
   } catch (const json::exception& e) {
     fail(fmt::format("a result's header is not valid CBOR ({})", e.what()));

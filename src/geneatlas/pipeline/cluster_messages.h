@@ -2,7 +2,7 @@
 // The messages between an MPI ingest's coordinator (rank 0) and its workers (cluster.h), as
 // bytes, so that the wire format is tested without MPI. Each is a 4-byte little-endian
 // length, a CBOR header (exact doubles, so a fit record arrives bit for bit) and a raw
-// tail: the image file's bytes in a job, the encoded count blobs in a result.
+// tail: the image file's bytes in a job, the encoded count blobs and summaries in a result.
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -24,7 +24,8 @@ struct JobMessage {
 std::vector<std::uint8_t> pack_job(const JobMessage& message);
 JobMessage unpack_job(std::span<const std::uint8_t> bytes);
 
-// A worker's answer: the entry to store, its counts (unless failed) in `encoded_counts`.
+// A worker's answer: the entry to store, its counts (unless failed) in `encoded_counts`,
+// with the summaries the worker derived from them.
 struct ResultMessage {
   std::size_t index = 0;
   store::ImageEntry entry;

@@ -183,6 +183,11 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
     QuadCounting counted = count_analysis(analysis, model.fine, result.vertices, analysis_options);
     e.counts = std::move(counted.counts);
     e.timings["count"] = seconds_since(count_start);
+    if (options.summarize) {
+      const auto summary_start = std::chrono::steady_clock::now();
+      e.summaries = options.summarize(*e.counts, job.file.string());
+      e.timings["summaries"] = seconds_since(summary_start);
+    }
     e.fit["cells_outside"] = counted.cells_outside;
     e.status = e.flags.empty() ? ImageStatus::ok : ImageStatus::flagged;
     return e;

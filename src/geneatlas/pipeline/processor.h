@@ -12,6 +12,7 @@
 #include <array>
 #include <functional>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "geneatlas/atlas/atlas.h"
@@ -23,10 +24,17 @@
 
 namespace geneatlas::pipeline {
 
+// Summaries a consumer derives from an image's fine counts (`source` names the image for
+// errors), stored with them (store::ImageEntry::summaries).
+using Summarizer = std::function<std::vector<store::DerivedSummary>(const store::CountGrid& fine, const std::string& source)>;
+
 struct ProcessorOptions {
   image::DecodeLimits decode;  // checked from each image's header before it is decoded
   image::AnalysisOptions analysis;
   fit::FitOptions fit;
+  // Run on every counted image where it is processed (a worker thread or rank), so that
+  // the single writer does not (the CLI sets the query engine's: query::query_summary).
+  Summarizer summarize;
 };
 
 // A detected cell in the fit's pixel frame.

@@ -55,6 +55,17 @@ GeneSummaries summarize_image(const store::Database& db, std::int64_t image, int
 
 }  // namespace
 
+store::DerivedSummary query_summary(const store::CountGrid& fine, const std::string& source,
+                                    const std::vector<int>& summary_levels) {
+  check_summary_levels(summary_levels, source);
+  const std::size_t per_level0 = std::size_t{1} << (2 * store::kFineLevel);
+  if (fine.level != store::kFineLevel || fine.quads.empty() || fine.quads.size() % per_level0 != 0)
+    throw Error(fmt::format("{}: query summaries need level-{} counts of whole level-0 quads", source, store::kFineLevel));
+  const int num_level0_quads = static_cast<int>(fine.quads.size() / per_level0);
+  return {band_sums_kind(summary_levels),
+          encode_band_sums(summarize(to_quad_counts(fine.quads, source), num_level0_quads), summary_levels)};
+}
+
 std::vector<QuadCounts> image_finest_counts(const store::Database& db, std::int64_t image) {
   return to_quad_counts(db.image_counts(image, store::kFineLevel).quads,
                         fmt::format("{} image {}", db.file().string(), image));
@@ -66,6 +77,10 @@ std::vector<store::ExpressionRef> query_genes(const store::Database& db, int sec
   return genes;
 }
 
+std::vector<store::DerivedSummary> ingest_summaries(const store::CountGrid& fine, const std::string& source) {
+  return {query_summary(fine, source)};
+}
+
 int store_query_summaries(store::Database& db, const std::vector<int>& summary_levels) {
   check_summary_levels(summary_levels, db.file().string());
   const std::string kind = band_sums_kind(summary_levels);
@@ -73,7 +88,10 @@ int store_query_summaries(store::Database& db, const std::vector<int>& summary_l
   for (const store::SectionInfo& section : db.sections())
     for (const store::ImageRecord& image : db.images({}, section.number)) {
       if (image.status == store::ImageStatus::failed || db.summary(image.id, kind)) continue;
-      db.put_summary(image.id, kind, encode_band_sums(summarize_image(db, image.id, section.num_level0_quads), summary_levels));
+      db.put_summary(image.id, kind,
+                     query_summary(db.image_counts(image.id, store::kFineLevel),
+                                   fmt::format("{} image {}", db.file().string(), image.id), summary_levels)
+                         .bytes);
       ++stored;
     }
   return stored;

@@ -92,9 +92,21 @@ class DatabaseStore final : public ExpressionStore {
   mutable std::map<int, std::unique_ptr<DatabaseSource>> sections_;
 };
 
+// The summary a DatabaseSource reads for an image instead of its level-5 counts: the band
+// sums at `summary_levels`, computed from the image's counts at level store::kFineLevel
+// (`fine`). Whoever computes an image's counts computes this too and stores it with them
+// (store::ImageEntry::summaries), e.g. an MPI ingest's workers. Throws geneatlas::Error
+// naming `source` for counts at another level or of a count over 16 bits.
+store::DerivedSummary query_summary(const store::CountGrid& fine, const std::string& source,
+                                    const std::vector<int>& summary_levels = {0, 1, 2});
+// What an ingest stores with each image's counts (pipeline::ProcessorOptions::summarize):
+// the query_summary at the default levels, the one DatabaseStore reads.
+std::vector<store::DerivedSummary> ingest_summaries(const store::CountGrid& fine, const std::string& source);
+
 // Computes and stores in the database (opened read-write) the band sums at
-// `summary_levels` of every image with counts that lacks them, so that a DatabaseSource
-// opens without reading level-5 data. Returns the number of images summarized.
+// `summary_levels` of every image with counts that lacks them (an image stored without
+// its query_summary), so that a DatabaseSource opens without reading level-5 data.
+// Returns the number of images summarized.
 int store_query_summaries(store::Database& db, const std::vector<int>& summary_levels = {0, 1, 2});
 
 // Level-5 counts of the store as the query engine's QuadCounts; throws geneatlas::Error

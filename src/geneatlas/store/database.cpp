@@ -460,8 +460,11 @@ std::vector<std::int64_t> Database::add_images(std::span<const ImageEntry> entri
       throw Error(fmt::format("{}: pixel size {} µm is not a positive number", e.path, e.pixel_size_um));
     std::optional<SectionInfo> info;
     if (e.section) info = section(*e.section);
+    for (const DerivedSummary& summary : e.summaries)
+      if (summary.kind.empty()) throw Error(fmt::format("{}: a summary without a kind name", e.path));
     if (e.status == ImageStatus::failed) {
-      if (e.counts || e.encoded_counts) throw Error(fmt::format("{}: a failed image cannot have counts", e.path));
+      if (e.counts || e.encoded_counts || !e.summaries.empty())
+        throw Error(fmt::format("{}: a failed image cannot have counts or summaries", e.path));
     } else {
       if (!info) throw Error(fmt::format("{}: a counted image needs a section", e.path));
       impl_->check_counts(e, *info);
@@ -484,6 +487,7 @@ std::vector<std::int64_t> Database::add_images(std::span<const ImageEntry> entri
     const std::int64_t id = impl_->connection.last_insert_rowid();
     if (e.counts) impl_->insert_counts(id, *e.counts);
     if (e.encoded_counts) impl_->insert_counts(id, *e.encoded_counts);
+    for (const DerivedSummary& summary : e.summaries) put_summary(id, summary.kind, summary.bytes);
     if (e.section) impl_->count_section_change(*e.section);
     ids.push_back(id);
   }

@@ -66,6 +66,13 @@ struct GeneInfo {
   std::vector<std::string> aliases;
 };
 
+// Data a consumer derives from an image's counts and keeps under its own kind name
+// (Database::put_summary).
+struct DerivedSummary {
+  std::string kind;
+  std::vector<std::uint8_t> bytes;
+};
+
 // What an ingest stores for one image, in one transaction.
 struct ImageEntry {
   std::string path;    // as given to the ingest
@@ -85,6 +92,9 @@ struct ImageEntry {
   // (the same counts at every level, already encoded: encode_levels); neither when failed.
   std::optional<CountGrid> counts;
   std::optional<EncodedCounts> encoded_counts;
+  // Summaries of those counts, stored with them (whoever computed the counts computes
+  // these too, so the single writer of an MPI ingest does not: docs/cluster.md).
+  std::vector<DerivedSummary> summaries;
 };
 
 struct ImageRecord : ImageEntry {

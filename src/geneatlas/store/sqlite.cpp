@@ -62,7 +62,9 @@ Statement& Statement::bind(int index, std::string_view text) {
   return *this;
 }
 Statement& Statement::bind_blob(int index, std::span<const std::uint8_t> bytes) {
-  if (sqlite3_bind_blob64(stmt_, index, bytes.data(), bytes.size(), SQLITE_TRANSIENT) != SQLITE_OK)
+  // SQLite binds a null pointer as NULL: an empty blob is a zero-length one.
+  static constexpr std::uint8_t kEmpty = 0;
+  if (sqlite3_bind_blob64(stmt_, index, bytes.empty() ? &kEmpty : bytes.data(), bytes.size(), SQLITE_TRANSIENT) != SQLITE_OK)
     connection_.fail("bind");
   return *this;
 }

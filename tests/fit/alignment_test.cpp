@@ -1,5 +1,10 @@
 #include "geneatlas/fit/alignment.h"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
@@ -73,6 +78,54 @@ TEST(TrimmedOutlineDistance, IgnoresTheFarthestPointsAndVertices) {
   EXPECT_NEAR(trimmed_outline_distance(as_positions(points), {loop}, square, 0.9), 2 + near_vertex, 1e-9);
   EXPECT_GT(trimmed_outline_distance(as_positions(points), {loop}, square, 1.0), 2 + near_vertex + 10);
   EXPECT_THROW(trimmed_outline_distance(Positions(0, 2), {loop}, square, 0.9), Error);
+}
+
+// The grid search (grid_index.h) against the brute-force definition, on random point
+// clouds and outlines, some far apart, some with many points on one spot.
+TEST(TrimmedOutlineDistance, EqualsTheBruteForceDistances) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> unit(0, 1);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int n_points = 1 + static_cast<int>(rng() % 300), n_vertices = 3 + static_cast<int>(rng() % 200);
+    const double spread = trial % 4 == 0 ? 1e-3 : 100;  // some clouds nearly one point
+    Positions points(n_points, 2), positions(n_vertices, 2);
+    for (int j = 0; j < n_points; ++j) points.row(j) << spread * unit(rng), spread * unit(rng) + (trial % 3 == 0 ? 500 : 0);
+    for (int v = 0; v < n_vertices; ++v) positions.row(v) << 100 * unit(rng), 100 * unit(rng);
+    std::vector<std::vector<int>> loops(1 + trial % 3);
+    for (int v = 0; v < n_vertices; ++v) loops[static_cast<std::size_t>(v) % loops.size()].push_back(v);
+    const double keep = 0.5 + 0.5 * unit(rng);
+    // Brute force: every point against every segment, every vertex against every point.
+    const auto segment_distance = [](const Vec2& p, const Vec2& a, const Vec2& b) {
+      const Vec2 ab = b - a;
+      const double t = ab.squaredNorm() > 0 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+      return (a + t * ab - p).norm();
+    };
+    std::vector<double> to_outline, to_points;
+    for (int j = 0; j < n_points; ++j) {
+      double best = std::numeric_limits<double>::max();
+      for (const auto& loop : loops)
+        for (std::size_t i = 0; i < loop.size(); ++i)
+          best = std::min(best, segment_distance(points.row(j).transpose(), positions.row(loop[i]).transpose(),
+                                                 positions.row(loop[(i + 1) % loop.size()]).transpose()));
+      to_outline.push_back(best);
+    }
+    for (const auto& loop : loops)
+      for (int v : loop) {
+        double best = std::numeric_limits<double>::max();
+        for (int j = 0; j < n_points; ++j) best = std::min(best, (positions.row(v) - points.row(j)).norm());
+        to_points.push_back(best);
+      }
+    const auto mean_of_smallest = [keep](std::vector<double> d) {
+      std::sort(d.begin(), d.end());
+      const std::size_t n = std::max<std::size_t>(1, static_cast<std::size_t>(keep * d.size()));
+      double sum = 0;
+      for (std::size_t i = 0; i < n; ++i) sum += d[i];
+      return sum / static_cast<double>(n);
+    };
+    EXPECT_NEAR(trimmed_outline_distance(points, loops, positions, keep), mean_of_smallest(to_outline) + mean_of_smallest(to_points),
+                1e-9)
+        << "trial " << trial;
+  }
 }
 
 TEST(Outline, LoopBoundsTheSameAreaAsTheQuads) {

@@ -104,6 +104,51 @@ TEST(MatchPoints, NearestVertexInsideTheNormalConeAndRadius) {
   EXPECT_EQ(either[0].vertex, 1);
 }
 
+// The grid search against the brute-force definition: random points, normals and
+// vertices, on a lattice for some trials so that equally near vertices (ties) occur, and
+// points far outside the vertices' extent.
+TEST(MatchPoints, EqualsTheBruteForceScan) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> unit(0, 1);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int n_points = 1 + static_cast<int>(rng() % 400), n_vertices = 1 + static_cast<int>(rng() % 300);
+    const bool lattice = trial % 2 == 0;
+    const auto coordinate = [&](double extent) { return lattice ? std::floor(unit(rng) * 8) * extent / 8 : unit(rng) * extent; };
+    Positions points(n_points, 2), normals(n_points, 2), vertices(n_vertices, 2), vertex_normals(n_vertices, 2);
+    for (int j = 0; j < n_points; ++j) {
+      points.row(j) << coordinate(300) - 100, coordinate(300) - 100;
+      const double angle = lattice ? std::floor(unit(rng) * 4) * M_PI / 2 : unit(rng) * 2 * M_PI;
+      normals.row(j) << std::cos(angle), std::sin(angle);
+    }
+    for (int v = 0; v < n_vertices; ++v) {
+      vertices.row(v) << coordinate(100), coordinate(100);
+      const double angle = lattice ? std::floor(unit(rng) * 4) * M_PI / 2 : unit(rng) * 2 * M_PI;
+      vertex_normals.row(v) << std::cos(angle), std::sin(angle);
+    }
+    const MatchOptions options{45, 5 + 30 * unit(rng), trial % 3 == 0};
+    std::vector<Correspondence> want;
+    const double min_cos = std::cos(options.max_angle_degrees * M_PI / 180);
+    for (int j = 0; j < n_points; ++j) {
+      double best = options.max_distance * options.max_distance, best_cos = 0;
+      int best_vertex = -1;
+      for (int v = 0; v < n_vertices; ++v) {
+        const double d2 = (vertices.row(v) - points.row(j)).squaredNorm();
+        double c = normals.row(j).dot(vertex_normals.row(v));
+        if (options.either_sign) c = std::abs(c);
+        if (d2 <= best && c >= min_cos) best = d2, best_vertex = v, best_cos = c;
+      }
+      if (best_vertex >= 0) want.push_back({j, best_vertex, 2 * best_cos * best_cos - 1});
+    }
+    const std::vector<Correspondence> got = match_points(points, normals, vertices, vertex_normals, options);
+    ASSERT_EQ(got.size(), want.size()) << "trial " << trial;
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      EXPECT_EQ(got[i].point, want[i].point) << "trial " << trial;
+      EXPECT_EQ(got[i].vertex, want[i].vertex) << "trial " << trial;
+      EXPECT_EQ(got[i].weight, want[i].weight) << "trial " << trial;
+    }
+  }
+}
+
 TEST(RejectOutliers, DropsMatchesFarAlongTheNormalRelativeToTheMedian) {
   // Points on the line y = 0 with normals (0, 1); vertex v at height offsets[v].
   const std::vector<double> offsets = {0.5, -1, 1.5, -0.8, 1, 40, -60, 0.2};

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/fit/grid_index.h"
 
 namespace geneatlas::fit {
 
@@ -186,22 +187,58 @@ double segment_distance2(const Vec2& p, const Vec2& a, const Vec2& b) {
 double trimmed_outline_distance(const Positions& points, const std::vector<std::vector<int>>& loops,
                                 const Positions& positions, double keep) {
   std::vector<int> vertices;
-  for (const std::vector<int>& loop : loops) vertices.insert(vertices.end(), loop.begin(), loop.end());
+  std::vector<std::pair<int, int>> segments;  // consecutive vertices of a loop
+  for (const std::vector<int>& loop : loops)
+    for (std::size_t i = 0; i < loop.size(); ++i) {
+      vertices.push_back(loop[i]);
+      segments.push_back({loop[i], loop[(i + 1) % loop.size()]});
+    }
   if (points.rows() == 0 || vertices.empty()) throw Error("outline distance: no boundary point or no outline vertex");
-  std::vector<double> to_outline(points.rows()), to_points(vertices.size(), std::numeric_limits<double>::max());
+  // Both ways through grids over everything (grid_index.h), about two items per cell.
+  Box bounds{points.row(0).transpose(), points.row(0).transpose()};
+  const auto include = [&](const Vec2& p) {
+    bounds.min = bounds.min.cwiseMin(p);
+    bounds.max = bounds.max.cwiseMax(p);
+  };
+  for (Eigen::Index j = 0; j < points.rows(); ++j) include(points.row(j).transpose());
+  for (int v : vertices) include(positions.row(v).transpose());
+  const Vec2 extent = bounds.max - bounds.min;
+  const double items = static_cast<double>(points.rows() + vertices.size());
+  const double cell = std::max({std::sqrt(extent.x() * extent.y() * 2 / items), (extent.x() + extent.y()) / 4096, 1e-9});
+
+  std::vector<Box> segment_boxes;
+  for (const auto& [a, b] : segments) {
+    const Vec2 pa = positions.row(a).transpose(), pb = positions.row(b).transpose();
+    segment_boxes.push_back({pa.cwiseMin(pb), pa.cwiseMax(pb)});
+  }
+  const GridIndex outline_grid(segment_boxes, bounds, cell);
+  std::vector<double> to_outline(points.rows());
   for (Eigen::Index j = 0; j < points.rows(); ++j) {
     const Vec2 p = points.row(j).transpose();
     double best = std::numeric_limits<double>::max();
-    std::size_t v = 0;
-    for (const std::vector<int>& loop : loops)
-      for (std::size_t i = 0; i < loop.size(); ++i, ++v) {
-        const Vec2 a = positions.row(loop[i]).transpose();
-        best = std::min(best, segment_distance2(p, a, positions.row(loop[(i + 1) % loop.size()]).transpose()));
-        to_points[v] = std::min(to_points[v], (a - p).squaredNorm());
-      }
+    outline_grid.visit_nearest(
+        p,
+        [&](std::uint32_t s) {
+          best = std::min(best, segment_distance2(p, positions.row(segments[s].first).transpose(),
+                                                  positions.row(segments[s].second).transpose()));
+        },
+        [&] { return std::sqrt(best); });
     to_outline[j] = std::sqrt(best);
   }
-  for (double& d : to_points) d = std::sqrt(d);
+
+  std::vector<Box> point_boxes(static_cast<std::size_t>(points.rows()));
+  for (Eigen::Index j = 0; j < points.rows(); ++j)
+    point_boxes[static_cast<std::size_t>(j)].min = point_boxes[static_cast<std::size_t>(j)].max = points.row(j).transpose();
+  const GridIndex point_grid(point_boxes, bounds, cell);
+  std::vector<double> to_points(vertices.size());
+  for (std::size_t i = 0; i < vertices.size(); ++i) {
+    const Vec2 a = positions.row(vertices[i]).transpose();
+    double best = std::numeric_limits<double>::max();
+    point_grid.visit_nearest(
+        a, [&](std::uint32_t j) { best = std::min(best, (a - points.row(j).transpose()).squaredNorm()); },
+        [&] { return std::sqrt(best); });
+    to_points[i] = std::sqrt(best);
+  }
   return mean_of_smallest(std::move(to_outline), keep) + mean_of_smallest(std::move(to_points), keep);
 }
 

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "geneatlas/core/error.h"
+#include "geneatlas/fit/grid_index.h"
 
 namespace geneatlas::fit {
 
@@ -87,24 +88,39 @@ std::vector<Correspondence> match_points(const Positions& points, const Position
                                          const Positions& vertex_positions, const Positions& vertex_normals,
                                          const MatchOptions& options) {
   GENEATLAS_ASSERT(points.rows() == normals.rows(), "points and normals differ in number");
+  GENEATLAS_ASSERT(options.max_distance > 0, "a match needs a positive search radius");
+  std::vector<Correspondence> matches;
+  if (vertex_positions.rows() == 0) return matches;
   const double min_cos = std::cos(options.max_angle_degrees * M_PI / 180);
   const double max_distance2 = options.max_distance * options.max_distance;
-  std::vector<Correspondence> matches;
+  // Cells as wide as the search radius: every vertex within it of a point lies in the
+  // 3 x 3 cells around the point's.
+  std::vector<Box> boxes(static_cast<std::size_t>(vertex_positions.rows()));
+  Box bounds{vertex_positions.colwise().minCoeff().transpose(), vertex_positions.colwise().maxCoeff().transpose()};
+  for (Eigen::Index v = 0; v < vertex_positions.rows(); ++v)
+    boxes[static_cast<std::size_t>(v)].min = boxes[static_cast<std::size_t>(v)].max = vertex_positions.row(v).transpose();
+  const GridIndex grid(boxes, bounds, options.max_distance);
   matches.reserve(points.rows());
   for (Eigen::Index j = 0; j < points.rows(); ++j) {
     const double bx = points(j, 0), by = points(j, 1), nx = normals(j, 0), ny = normals(j, 1);
     double best = max_distance2;
     int best_vertex = -1;
     double best_cos = 0;
-    for (Eigen::Index v = 0; v < vertex_positions.rows(); ++v) {
+    // The nearest vertex in the cone; of equally near ones the last (what a scan in
+    // vertex order keeps).
+    const auto consider = [&](std::uint32_t index) {
+      const auto v = static_cast<Eigen::Index>(index);
       const double dx = vertex_positions(v, 0) - bx, dy = vertex_positions(v, 1) - by;
       const double d2 = dx * dx + dy * dy;
-      if (d2 > best) continue;
+      if (d2 > best || (d2 == best && v <= best_vertex)) return;
       double c = nx * vertex_normals(v, 0) + ny * vertex_normals(v, 1);
       if (options.either_sign) c = std::abs(c);
-      if (c < min_cos) continue;
+      if (c < min_cos) return;
       best = d2, best_vertex = static_cast<int>(v), best_cos = c;
-    }
+    };
+    const int cx = grid.column(bx), cy = grid.row(by);
+    grid.visit_ring(cx, cy, 0, consider);
+    grid.visit_ring(cx, cy, 1, consider);
     if (best_vertex >= 0)
       matches.push_back({static_cast<int>(j), best_vertex, 2 * best_cos * best_cos - 1});
   }

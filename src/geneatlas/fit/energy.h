@@ -55,7 +55,8 @@ struct Correspondence {
 
 // For every data point b_j with unit normal n_j, the closest curve vertex whose normal
 // is within the cone and which lies within max_distance; w_j = cos(2 angle). Points with
-// no such vertex are left out. Brute force over the vertices.
+// no such vertex are left out. max_distance must be positive (the vertices are bucketed
+// in cells that wide: grid_index.h).
 std::vector<Correspondence> match_points(const Positions& points, const Positions& normals,
                                          const Positions& vertex_positions, const Positions& vertex_normals,
                                          const MatchOptions& options);

@@ -444,7 +444,8 @@ FitResult Fitter::finish(FitResult result, Clock::time_point start) const {
   return result;
 }
 
-bool Fitter::align_into(const FitImage& image, int affine_iterations, FitResult& result, int& tissue_area) const {
+bool Fitter::align_into(const FitImage& image, int affine_iterations, int refined_candidates, FitResult& result,
+                        int& tissue_area) const {
   const Clock::time_point start = Clock::now();
   const cv::Mat& mask = image.tissue_mask;
   if (mask.empty() || mask.type() != CV_8U) throw Error("fit: the tissue mask must be a non-empty CV_8U image");
@@ -486,17 +487,29 @@ bool Fitter::align_into(const FitImage& image, int affine_iterations, FitResult&
   // Each candidate refined by the robust affine fit, then judged by the trimmed distance
   // of its outline to the boundary points (the overlap error when there are none).
   const bool have_points = image.boundary_points.rows() > 0;
+  const auto affine_error = [&](const viz::PixelMap& map) {
+    return overlap_error(rasterize_outline(outline_, viz::to_pixels(atlas_level_, map), mask.size()), mask);
+  };
+  const auto score = [&](const viz::PixelMap& map) {
+    return have_points ? trimmed_outline_distance(image.boundary_points, outline_, viz::to_pixels(atlas_level_, map),
+                                                  options_.candidate_keep)
+                       : affine_error(map);
+  };
+  if (refined_candidates > 0 && candidates.size() > static_cast<std::size_t>(refined_candidates)) {
+    std::vector<std::pair<double, std::size_t>> unrefined;
+    for (std::size_t c = 0; c < candidates.size(); ++c) unrefined.push_back({score(candidates[c]), c});
+    std::stable_sort(unrefined.begin(), unrefined.end());
+    std::vector<viz::PixelMap> nearest;
+    for (std::size_t r = 0; r < static_cast<std::size_t>(refined_candidates); ++r) nearest.push_back(candidates[unrefined[r].second]);
+    candidates = std::move(nearest);
+  }
   double best_score = std::numeric_limits<double>::max();
   for (const viz::PixelMap& pca : candidates) {
     const viz::PixelMap candidate =
         refine_affine(image, pca, tissue_area, affine_iterations >= 0 ? affine_iterations : options_.affine_iterations);
-    const Positions level = viz::to_pixels(atlas_level_, candidate);
-    const double error = overlap_error(rasterize_outline(outline_, level, mask.size()), mask);
-    const double score = have_points
-                             ? trimmed_outline_distance(image.boundary_points, outline_, level, options_.candidate_keep)
-                             : error;
-    if (score < best_score) best_score = score, result.error_affine = error, result.affine = candidate;
+    if (const double s = score(candidate); s < best_score) best_score = s, result.affine = candidate;
   }
+  result.error_affine = affine_error(result.affine);
   result.vertices = viz::to_pixels(atlas_.mesh.vertices, result.affine);
   result.error = result.error_affine;
   // Scales along the principal axes, relative to the nominal pixel size: far from 1, or far
@@ -524,11 +537,11 @@ bool Fitter::align_into(const FitImage& image, int affine_iterations, FitResult&
   return true;
 }
 
-FitResult Fitter::align(const FitImage& image, int affine_iterations) const {
+FitResult Fitter::align(const FitImage& image, int affine_iterations, int refined_candidates) const {
   const Clock::time_point start = Clock::now();
   FitResult result;
   int tissue_area = 0;
-  align_into(image, affine_iterations, result, tissue_area);
+  align_into(image, affine_iterations, refined_candidates, result, tissue_area);
   return finish(std::move(result), start);
 }
 
@@ -536,7 +549,7 @@ FitResult Fitter::fit(const FitImage& image) const {
   const Clock::time_point start = Clock::now();
   FitResult result;
   int tissue_area = 0;
-  if (!align_into(image, -1, result, tissue_area)) return finish(std::move(result), start);
+  if (!align_into(image, -1, 0, result, tissue_area)) return finish(std::move(result), start);
 
   constexpr int kMinBoundaryPoints = 10;
   if (options_.local_fit) {
@@ -590,10 +603,34 @@ namespace {
 
 // Whether an alignment scales the atlas far from the image's pixel size or stretches it
 // (the rules that flag a fit, FitOptions::flag_scale_ratio and flag_anisotropy).
+// `slack` (>= 1) widens both rules.
+bool implausible_scale(const Eigen::Matrix2d& linear, double pixel_size_um, const FitOptions& options, double slack = 1) {
+  const Eigen::Vector2d scales = Eigen::JacobiSVD<Eigen::Matrix2d>(linear).singularValues() * pixel_size_um;
+  return scales(0) > options.flag_scale_ratio * slack || scales(1) < 1 / (options.flag_scale_ratio * slack) ||
+         scales(0) > options.flag_anisotropy * slack * scales(1);
+}
 bool implausible_scale(const FitResult& aligned, double pixel_size_um, const FitOptions& options) {
-  const Eigen::Vector2d scales = Eigen::JacobiSVD<Eigen::Matrix2d>(aligned.affine.linear).singularValues() * pixel_size_um;
-  return scales(0) > options.flag_scale_ratio || scales(1) < 1 / options.flag_scale_ratio ||
-         scales(0) > options.flag_anisotropy * scales(1);
+  return implausible_scale(aligned.affine.linear, pixel_size_um, options);
+}
+
+// The tissue's moments, or nothing for a mask too degenerate to have them.
+std::optional<Moments> small_mask_moments(const cv::Mat& mask) {
+  try {
+    return mask_moments(mask);
+  } catch (const Error&) {
+    return std::nullopt;
+  }
+}
+
+// Whether the PCA map alone (every candidate's scales are its) breaks the scale rules by
+// `slack` more than they allow.
+bool far_implausible_pca(const Fitter& fitter, const Moments& tissue, double pixel_size_um, double slack) {
+  try {
+    return implausible_scale(pca_candidates(fitter.atlas_moments(), tissue)[0].linear, pixel_size_um, fitter.options(),
+                             slack);
+  } catch (const Error&) {
+    return false;  // a degenerate outline: let the alignment say so
+  }
 }
 
 }  // namespace
@@ -613,9 +650,18 @@ SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImag
     const Clock::time_point start = Clock::now();
     const double factor = std::min(1.0, static_cast<double>(options.screen_width_px) / image.tissue_mask.cols);
     const FitImage small = factor < 1 ? scaled_fit_image(image, factor) : image;
-    std::vector<bool> implausible(n);
+    std::vector<bool> implausible(n, false), pruned(n, false);
+    if (const std::optional<Moments> tissue = small_mask_moments(small.tissue_mask))
+      for (std::size_t i = 0; i < n; ++i)
+        pruned[i] = far_implausible_pca(fitters[i], *tissue, small.pixel_size_um, options.screen_scale_slack);
+    if (std::all_of(pruned.begin(), pruned.end(), [](bool p) { return p; })) pruned.assign(n, false);
     for (std::size_t i = 0; i < n; ++i) {
-      const FitResult aligned = fitters[i].align(small, options.screen_affine_iterations);
+      if (pruned[i]) {
+        implausible[i] = true;  // its affine error stays 1: not screened
+        continue;
+      }
+      const FitResult aligned =
+          fitters[i].align(small, options.screen_affine_iterations, options.screen_refined_candidates);
       choice.affine_errors[i] = aligned.error_affine;
       implausible[i] = implausible_scale(aligned, small.pixel_size_um, fitters[i].options());
     }

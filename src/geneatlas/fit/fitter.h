@@ -139,12 +139,16 @@ class Fitter {
   FitResult fit(const FitImage& image) const;
   // The affine alignment alone (PCA candidates, robust refinement, the choice between
   // them and its flags): fit() without the local fit. `affine_iterations` >= 0 overrides
-  // FitOptions::affine_iterations (a quicker alignment for ranking sections).
-  FitResult align(const FitImage& image, int affine_iterations = -1) const;
+  // FitOptions::affine_iterations, and `refined_candidates` > 0 refines only that many of
+  // the candidates, those whose unrefined outline lies nearest the boundary points (both:
+  // a quicker alignment for ranking sections).
+  FitResult align(const FitImage& image, int affine_iterations = -1, int refined_candidates = 0) const;
 
   const atlas::Atlas& atlas() const { return atlas_; }
   const FitOptions& options() const { return options_; }
   const subdiv::Hierarchy& hierarchy() const { return hierarchy_; }
+  // Moments of the atlas's level-k outline (µm), what PCA alignment matches.
+  const Moments& atlas_moments() const { return atlas_moments_; }
   const std::vector<subdiv::CreaseCurve>& curves() const { return curves_; }
   // Level-k vertex positions (pixels) of a result.
   Positions level_positions(const FitResult& result) const;
@@ -170,7 +174,8 @@ class Fitter {
   const LocalOperators& local_operators() const;
   // The affine stage of fit(); returns false when the result is final (no tissue, a
   // degenerate mask), with the tissue area in pixels.
-  bool align_into(const FitImage& image, int affine_iterations, FitResult& result, int& tissue_area) const;
+  bool align_into(const FitImage& image, int affine_iterations, int refined_candidates, FitResult& result,
+                  int& tissue_area) const;
   FitResult finish(FitResult result, std::chrono::steady_clock::time_point start) const;
   viz::PixelMap refine_affine(const FitImage& image, viz::PixelMap map, double tissue_area, int iterations) const;
   void local_fit(const FitImage& image, double tissue_area, FitResult& result) const;
@@ -211,6 +216,14 @@ struct SectionChoiceOptions {
   int aligned_sections = 3;
   int screen_width_px = 500;
   int screen_affine_iterations = 3;
+  // In the screening, the candidate poses refined per section (Fitter::align): a nearly
+  // round outline has 28, most of them far off before any refinement.
+  int screen_refined_candidates = 6;
+  // A section is not screened at all when the PCA alignment alone (the principal axes,
+  // before refinement, which moves them little) breaks the scale rules by this factor
+  // more (scale beyond 1.5 x 1.25, stretch beyond 1.25 x 1.25): it would rank after every
+  // plausible section anyway.
+  double screen_scale_slack = 1.25;
 };
 struct SectionChoice {
   FitResult best;

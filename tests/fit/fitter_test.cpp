@@ -294,6 +294,50 @@ TEST(FitBestSection, ScreensEverySectionAndFitsOnlyTheBestRanked) {
   EXPECT_GT(choice.affine_errors[0], choice.affine_errors[3]);
 }
 
+// A section three times the tissue's size breaks the scale rule by far more than the
+// screening's slack: it is not screened (its affine error stays 1) and cannot be chosen.
+// When every section is that far off, all are screened as before.
+TEST(FitBestSection, SkipsSectionsWhosePcaScaleIsFarOff) {
+  std::vector<Fitter> fitters;
+  for (int section = 1; section <= 4; ++section) {
+    const double size = section == 2 ? 3 : 1;  // section 2 three times too large
+    atlas::Atlas a = test::egg_atlas(12, 8, 5000 * size, 2800 * size, section == 4 ? 0.3 : 0.0);
+    a.section = section;
+    fitters.emplace_back(std::move(a));
+  }
+  const SectionChoice choice =
+      fit_best_section(fitters, warped().synthetic.image, {.aligned_sections = 2, .screen_width_px = 500});
+  EXPECT_EQ(choice.best.section, 4);
+  EXPECT_EQ(choice.affine_errors[1], 1.0) << "section 2 was screened";
+  EXPECT_FALSE(choice.aligned_in_full[1]);
+  for (std::size_t i : {0u, 2u, 3u}) EXPECT_LT(choice.affine_errors[i], 1.0) << "section " << i + 1;
+
+  std::vector<Fitter> all_far;
+  for (int section = 1; section <= 3; ++section) {
+    atlas::Atlas a = test::egg_atlas(12, 8, 15000, 8400, 0.1 * section);
+    a.section = section;
+    all_far.emplace_back(std::move(a));
+  }
+  const SectionChoice far = fit_best_section(all_far, warped().synthetic.image, {.aligned_sections = 1, .screen_width_px = 500});
+  for (double error : far.affine_errors) EXPECT_LT(error, 1.0);
+  EXPECT_TRUE(far.best.flagged);
+}
+
+// The quick alignment of the screening refines 6 of a round outline's 28 candidate poses,
+// those nearest before refinement: on a turned, mirrored coronal section it finds the pose
+// that refining all 28 finds.
+TEST(Fitter, TheNearestCandidatesRefineToThePoseAllCandidatesFind) {
+  const atlas::Atlas& section = atlas::default_section(113);
+  const test::SyntheticCase c = test::make_case(
+      section, test::pose(160, 12, true, Vec2(650, 450), test::bounding_box_centre(section)), 12.0, cv::Size(1300, 900));
+  const Fitter fitter(section);
+  const FitResult all = fitter.align(c.image, 3);
+  const FitResult nearest = fitter.align(c.image, 3, 6);
+  EXPECT_LT(nearest.error_affine, 0.05);
+  EXPECT_NEAR(nearest.error_affine, all.error_affine, 0.005);
+  EXPECT_TRUE(nearest.affine.linear.isApprox(all.affine.linear, 0.05));
+}
+
 TEST(ScaledFitImage, ShrinksTheMaskAndThinsThePoints) {
   const FitImage& image = warped().synthetic.image;
   const FitImage half = scaled_fit_image(image, 0.5);

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "commands.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/image/analysis.h"
 #include "geneatlas/image/decode.h"
 #include "geneatlas/image/report.h"
@@ -40,6 +41,7 @@ void add_analyze_command(CLI::App& app) {
   cmd->add_flag("--internal-edges", options.find_internal_edges,
                 "Also find long internal intensity edges");
   cmd->callback([] {
+    keep_large_buffers_in_the_heap();
     const cv::Mat picture = image::load_image(input, limits);
     const image::ImageAnalysis analysis = image::analyze_image(picture, options);
     image::write_analysis(out_dir, picture, analysis, options);

@@ -20,6 +20,7 @@
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/atlas/json_input.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/fit/output.h"
 #include "geneatlas/phantom/phantom.h"
 #include "geneatlas/query/query.h"
@@ -465,7 +466,10 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--out", args.out, "Output folder (images, demo.db, report.html)");
   cmd->add_option("--atlas", args.atlas, "Atlas sections (default: the built-in set)");
   cmd->add_option("--top", args.top, "Genes listed per query")->check(CLI::Range(1, 100));
-  cmd->callback([] { run_demo(args); });
+  cmd->callback([] {
+    keep_large_buffers_in_the_heap();
+    run_demo(args);
+  });
 }
 
 const CommandRegistrar demo_registrar{5, add_demo_command};

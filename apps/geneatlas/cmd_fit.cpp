@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/fit/image_fit.h"
 #include "geneatlas/fit/output.h"
 #include "geneatlas/image/analysis.h"
@@ -79,7 +80,10 @@ void add_fit_command(CLI::App& app) {
   cmd->add_option("--internal-weight", args.internal_weight,
                   "Weight of detected internal edges in the fit (0: outer boundary only, as the paper)")
       ->check(CLI::NonNegativeNumber);
-  cmd->callback([] { run_fit(args); });
+  cmd->callback([] {
+    keep_large_buffers_in_the_heap();
+    run_fit(args);
+  });
 }
 
 const CommandRegistrar fit_registrar{40, add_fit_command};

@@ -10,6 +10,7 @@
 #include "commands.h"
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/pipeline/cluster.h"
 #include "geneatlas/pipeline/ingest.h"
 #include "geneatlas/pipeline/processor.h"
@@ -40,6 +41,7 @@ void add_ingest_command(CLI::App& app) {
   cmd->add_option("--jobs", jobs, "Images processed at once")->check(CLI::Range(1, 64));
   cmd->add_option("images", images, "Image files; the gene is the file name up to its first '_' or '.'");
   cmd->callback([cmd] {
+    keep_large_buffers_in_the_heap();
     if (manifest.empty() == images.empty()) throw Error("ingest: give either image files or --manifest, not both");
     if (!manifest.empty() && cmd->count("--section") > 0)
       throw Error("ingest: --section applies to image files; a manifest has its own section column");

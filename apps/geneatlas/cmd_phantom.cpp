@@ -10,6 +10,7 @@
 #include "geneatlas/atlas/atlas.h"
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/phantom/phantom.h"
 
 namespace geneatlas::cli {
@@ -91,6 +92,7 @@ void add_phantom_command(CLI::App& app) {
       ->check(CLI::IsMember({".png", ".jpg", ".tif"}))->capture_default_str();
   library->add_option("--out", directory, "Output folder")->required();
   library->callback([] {
+    keep_large_buffers_in_the_heap();
     if (!library_artefacts.empty()) library_options.artefacts = library_artefacts;
     const phantom::PhantomGenerator generator = make_generator(library_args);
     const auto manifest = phantom::write_library(generator, library_args.options, library_options, directory);
@@ -98,6 +100,7 @@ void add_phantom_command(CLI::App& app) {
   });
 
   cmd->callback([library] {
+    keep_large_buffers_in_the_heap();
     if (library->parsed()) return;
     if (out.empty() || truth.empty()) throw CLI::ValidationError("phantom", "--out and --truth are required");
     args.options.artefacts = phantom::Artefacts::parse(args.artefacts, args.options.seed);

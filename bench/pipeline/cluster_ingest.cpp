@@ -31,6 +31,7 @@
 
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/phantom/phantom.h"
 #include "geneatlas/pipeline/cluster.h"
 #include "geneatlas/pipeline/processor.h"
@@ -283,6 +284,7 @@ void serve_rounds(int rank) {
 
 int main(int argc, char** argv) {
   using namespace geneatlas;
+  keep_large_buffers_in_the_heap();  // as `geneatlas ingest` runs, on every rank
   const auto mpi = pipeline::MpiSession::join_if_launched();
   if (!mpi || mpi->size() < 3) {
     std::fprintf(stderr, "run under MPI with 3 processes: mpirun --oversubscribe -n 3 %s\n", argv[0]);

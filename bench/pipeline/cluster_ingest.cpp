@@ -8,7 +8,7 @@
 //   real size: section 6's 408,576 level-5 quads, encoded at every level (~260 KB), and
 //   the query's summaries of them.
 // - BM_CommitOnly/N: the database alone, N such images per transaction (no MPI).
-// - BM_PhantomScaling/W: the real processor on the same 16 phantom images (section 6,
+// - BM_PhantomScaling/W: the real processor on the same 32 phantom images (section 6,
 //   3.3 µm per pixel) with W = 1 and 2 workers; BM_ThreadedScaling/J, the baseline: the
 //   same images ingested by J threads of one process without MPI (ingest.h), which is what
 //   this machine's cores give when nothing coordinates.
@@ -198,7 +198,7 @@ const PhantomSet& phantoms() {
     PhantomSet s{bench_dir() / "phantoms", {}};
     const phantom::PhantomGenerator generator(atlas::default_section(kSection));
     phantom::LibraryOptions library;
-    library.genes = 16;  // fewer lets one slow image's tail decide the 2-worker time
+    library.genes = 32;  // fewer lets the last images' tail weigh on the 2-worker time
     const fs::path manifest = phantom::write_library(generator, {}, library, s.dir);
     s.jobs = read_manifest(manifest);
     return s;

@@ -1,9 +1,11 @@
 #include "geneatlas/image/cells.h"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <functional>
+
+#include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
 #include "geneatlas/image/analysis.h"
@@ -145,7 +147,7 @@ constexpr double kBandInner = 60, kBandOuter = 68;
 // Cells of radius 1.5 px packed closer than their diameter (2.6 px apart, hexagonal) in the
 // band, as in a granule layer where the peaks of touching cells merge. Returns the centres.
 std::vector<Vec2> stamp_dense_band(cv::Mat& image, const test::SyntheticSection& section,
-                                   double od, const cv::Vec3d& absorption) {
+                                   const std::function<double(const Vec2&)>& od, const cv::Vec3d& absorption) {
   constexpr double kSpacing = 2.6;
   std::vector<Vec2> centres;
   int row = 0;
@@ -156,7 +158,7 @@ std::vector<Vec2> stamp_dense_band(cv::Mat& image, const test::SyntheticSection&
       if (r < kBandInner || r > kBandOuter ||
           !section.tissue_mask.at<std::uint8_t>(static_cast<int>(y), static_cast<int>(x)))
         continue;
-      stamp(image, p, 1.5, od, absorption);
+      stamp(image, p, 1.5, od(p), absorption);
       centres.push_back(p);
     }
   return centres;
@@ -174,10 +176,10 @@ TEST(Cells, DenseLayerIsCountedFromItsIntegratedSignalButItsTintIsNot) {
   const ImageAnalysis plain = analyze_image(base);
 
   cv::Mat tinted = base.clone();
-  const auto band = stamp_dense_band(tinted, section, 0.12, spec.tissue_absorption);
+  const auto band = stamp_dense_band(tinted, section, [](const Vec2&) { return 0.12; }, spec.tissue_absorption);
   const ImageAnalysis with_tint = analyze_image(tinted);
   cv::Mat stained = base.clone();
-  stamp_dense_band(stained, section, 0.6, spec.cell_absorption);
+  stamp_dense_band(stained, section, [](const Vec2&) { return 0.6; }, spec.cell_absorption);
   const ImageAnalysis with_stain = analyze_image(stained);
 
   const auto extra = [&](const ImageAnalysis& a) {
@@ -194,6 +196,33 @@ TEST(Cells, DenseLayerIsCountedFromItsIntegratedSignalButItsTintIsNot) {
       EXPECT_GE(band_radius(stained, c.position), kBandInner - 4) << "estimated inside the band";
       EXPECT_LE(band_radius(stained, c.position), kBandOuter + 4) << "estimated inside the band";
     }
+}
+
+// One dense band, stained strongly on the image's left half and faintly on its right: the
+// cells placed in it take the level of the peaks near them, not one level for the band.
+TEST(Cells, CellsPlacedInADenseAreaTakeTheLevelOfTheirNearestPeak) {
+  auto spec = test::typical_section(700, 450, 13);
+  spec.expressing_per_mm2 = 0;
+  const auto section = test::draw_section(spec);
+  cv::Mat image = section.image.clone();
+  for (const Vec2& p : grid_in_tissue(section, 24, 10))
+    if (std::abs(band_radius(image, p) - 0.5 * (kBandInner + kBandOuter)) > 20) stamp(image, p, 1.5, 0.6, spec.cell_absorption);
+  const double middle = image.cols / 2.0;
+  stamp_dense_band(image, section, [&](const Vec2& p) { return p.x() < middle ? 0.8 : 0.3; }, spec.cell_absorption);
+  const ImageAnalysis a = analyze_image(image);
+  std::array<int, 2> estimated{}, high{};
+  for (const Cell& c : a.cells.cells)
+    if (c.estimated && std::abs(c.position.x() - middle) > 20) {
+      const int side = c.position.x() < middle ? 0 : 1;
+      ++estimated[side];
+      high[side] += c.level == CellLevel::high;
+    }
+  std::printf("placed cells: %d on the dark side (%d high), %d on the pale side (%d high)\n", estimated[0], high[0],
+              estimated[1], high[1]);
+  ASSERT_GT(estimated[0], 30);
+  ASSERT_GT(estimated[1], 30);
+  EXPECT_GT(high[0], 0.8 * estimated[0]);
+  EXPECT_LT(high[1], 0.2 * estimated[1]);
 }
 
 TEST(Cells, EdgeShadingAndOpaqueInkAreNotCells) {

@@ -203,12 +203,32 @@ cv::Mat edge_band(const cv::Mat& tissue, double distance_px) {
   return inside & ~core;
 }
 
+// Per pixel of `box` (row-major), the level of the nearest of `peaks` (which lie in it):
+// OpenCV's distance transform labels every pixel with its nearest zero pixel.
+std::vector<CellLevel> nearest_peak_levels(const std::vector<Cell>& peaks, const cv::Rect& box) {
+  cv::Mat seeds(box.size(), CV_8U, cv::Scalar(255)), distance, nearest;
+  const auto pixel_of = [&](const Cell& c) {
+    return cv::Point(std::clamp(static_cast<int>(std::lround(c.position.x())) - box.x, 0, box.width - 1),
+                     std::clamp(static_cast<int>(std::lround(c.position.y())) - box.y, 0, box.height - 1));
+  };
+  for (const Cell& c : peaks) seeds.at<std::uint8_t>(pixel_of(c)) = 0;
+  cv::distanceTransform(seeds, distance, nearest, cv::DIST_L2, cv::DIST_MASK_5, cv::DIST_LABEL_PIXEL);
+  std::vector<CellLevel> level_of_label(static_cast<std::size_t>(box.area()) + 1, CellLevel::low);
+  for (const Cell& c : peaks) level_of_label[static_cast<std::size_t>(nearest.at<int>(pixel_of(c)))] = c.level;
+  std::vector<CellLevel> out(static_cast<std::size_t>(box.area()));
+  for (int y = 0; y < box.height; ++y)
+    for (int x = 0; x < box.width; ++x)
+      out[static_cast<std::size_t>(y) * box.width + x] = level_of_label[static_cast<std::size_t>(nearest.at<int>(y, x))];
+  return out;
+}
+
 // Adds estimated cells to the dense areas: connected areas of signal >= low_od of at least
 // dense_min_cells cell areas. Each holds round(integrated signal / one isolated cell's)
 // cells, at most one per cell area; the detected peaks inside count toward it and the rest
-// are placed on its pixels in order of signal, spread over the whole range. They take the
-// level of the median signal of the area's detected peaks (the cells' centres: its pixels
-// include the gaps between them).
+// are placed on its pixels in order of signal, spread over the whole range. Each takes the
+// level of the detected peak nearest to it (the cells' centres: the area's pixels include
+// the gaps between them); one cell's integrated signal is that of the isolated cells at the
+// level of the area's median peak.
 void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double diameter_px,
                           const std::vector<Vec2>& off_colour, const CellOptions& options,
                           CellDetection& detection) {
@@ -221,11 +241,11 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
                           std::clamp(static_cast<int>(std::lround(p.x())), 0, labels.cols - 1));
   };
   std::vector<int> peaks(count, 0), rejected(count, 0);
-  std::vector<std::vector<float>> peak_signals(count);  // of the detected (not estimated) peaks
+  std::vector<std::vector<Cell>> detected(count);  // the detected (not estimated) peaks of each area
   for (const Cell& c : detection.cells) {
     const int label = label_at(c.position);
     ++peaks[label];
-    if (!c.estimated) peak_signals[label].push_back(c.signal_od);
+    if (!c.estimated) detected[label].push_back(c);
   }
   for (const Vec2& p : off_colour) ++rejected[label_at(p)];
   // One cell's integrated signal: over a disc of one diameter's radius around each peak
@@ -277,7 +297,9 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
       }
     if (detection.dense_areas.empty()) detection.dense_areas = cv::Mat::zeros(signal.size(), CV_8U);
     detection.dense_areas(grown).setTo(255, member);
-    const CellLevel level = level_of(quantile(peak_signals[label], 0.5), options);
+    std::vector<float> peak_signals;
+    for (const Cell& c : detected[label]) peak_signals.push_back(c.signal_od);
+    const CellLevel level = level_of(quantile(peak_signals, 0.5), options);
     // One cell of the area's level, measured on the isolated cells of that level (dense
     // areas are mostly strongly expressing; a high cell holds more signal than the
     // image's typical isolated cell).
@@ -288,10 +310,14 @@ void estimate_dense_areas(const cv::Mat& signal, const cv::Mat& allowed, double 
     if (missing <= 0) continue;
     std::sort(pixels.begin(), pixels.end(),
               [](const auto& a, const auto& b) { return a.first > b.first; });
+    // Each placed cell takes the level of the detected peak nearest to it (the local OD
+    // of the cells themselves: a layer whose stain fades along it keeps the gradient).
+    const std::vector<CellLevel> nearest = nearest_peak_levels(detected[label], grown);
     for (long k = 0; k < missing; ++k) {
       const auto& [s, p] = pixels[static_cast<std::size_t>(
           (k + 0.5) * static_cast<double>(pixels.size()) / static_cast<double>(missing))];
-      detection.cells.push_back({Vec2(p.x, p.y), level, s, true});
+      const CellLevel local = nearest[static_cast<std::size_t>(p.y - grown.y) * grown.width + (p.x - grown.x)];
+      detection.cells.push_back({Vec2(p.x, p.y), local, s, true});
     }
     detection.estimated_cells += static_cast<int>(missing);
   }

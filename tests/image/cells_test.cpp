@@ -164,15 +164,29 @@ std::vector<Vec2> stamp_dense_band(cv::Mat& image, const test::SyntheticSection&
   return centres;
 }
 
+// A section without expression but for isolated cells like a band's (OD 0.6), away from
+// the band, to learn one cell's signal from.
+struct BandSection {
+  test::SectionSpec spec = test::typical_section(700, 450, 13);
+  test::SyntheticSection section;
+  cv::Mat image;
+};
+BandSection section_for_a_band() {
+  BandSection out;
+  out.spec.expressing_per_mm2 = 0;
+  out.section = test::draw_section(out.spec);
+  out.image = out.section.image.clone();
+  for (const Vec2& p : grid_in_tissue(out.section, 24, 10))
+    if (std::abs(band_radius(out.image, p) - 0.5 * (kBandInner + kBandOuter)) > 20)
+      stamp(out.image, p, 1.5, 0.6, out.spec.cell_absorption);
+  return out;
+}
+
 TEST(Cells, DenseLayerIsCountedFromItsIntegratedSignalButItsTintIsNot) {
-  auto spec = test::typical_section(700, 450, 13);
-  spec.expressing_per_mm2 = 0;
-  const auto section = test::draw_section(spec);
-  // Isolated cells like the layer's, away from it, to learn one cell's signal from.
-  cv::Mat base = section.image.clone();
-  for (const Vec2& p : grid_in_tissue(section, 24, 10))
-    if (std::abs(band_radius(base, p) - 0.5 * (kBandInner + kBandOuter)) > 20)
-      stamp(base, p, 1.5, 0.6, spec.cell_absorption);
+  const BandSection b = section_for_a_band();
+  const auto& spec = b.spec;
+  const auto& section = b.section;
+  const cv::Mat& base = b.image;
   const ImageAnalysis plain = analyze_image(base);
 
   cv::Mat tinted = base.clone();
@@ -201,12 +215,10 @@ TEST(Cells, DenseLayerIsCountedFromItsIntegratedSignalButItsTintIsNot) {
 // One dense band, stained strongly on the image's left half and faintly on its right: the
 // cells placed in it take the level of the peaks near them, not one level for the band.
 TEST(Cells, CellsPlacedInADenseAreaTakeTheLevelOfTheirNearestPeak) {
-  auto spec = test::typical_section(700, 450, 13);
-  spec.expressing_per_mm2 = 0;
-  const auto section = test::draw_section(spec);
-  cv::Mat image = section.image.clone();
-  for (const Vec2& p : grid_in_tissue(section, 24, 10))
-    if (std::abs(band_radius(image, p) - 0.5 * (kBandInner + kBandOuter)) > 20) stamp(image, p, 1.5, 0.6, spec.cell_absorption);
+  BandSection b = section_for_a_band();
+  cv::Mat& image = b.image;
+  const auto& section = b.section;
+  const auto& spec = b.spec;
   const double middle = image.cols / 2.0;
   stamp_dense_band(image, section, [&](const Vec2& p) { return p.x() < middle ? 0.8 : 0.3; }, spec.cell_absorption);
   const ImageAnalysis a = analyze_image(image);

@@ -91,6 +91,7 @@ TEST(TrimmedOutlineDistance, EqualsTheBruteForceDistances) {
     Positions points(n_points, 2), positions(n_vertices, 2);
     for (int j = 0; j < n_points; ++j) points.row(j) << spread * unit(rng), spread * unit(rng) + (trial % 3 == 0 ? 500 : 0);
     for (int v = 0; v < n_vertices; ++v) positions.row(v) << 100 * unit(rng), 100 * unit(rng);
+    if (trial % 5 == 1) points.row(0) << 1e9, 50;  // an extent that caps the grid at 4096 columns
     std::vector<std::vector<int>> loops(1 + trial % 3);
     for (int v = 0; v < n_vertices; ++v) loops[static_cast<std::size_t>(v) % loops.size()].push_back(v);
     const double keep = 0.5 + 0.5 * unit(rng);

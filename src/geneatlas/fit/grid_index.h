@@ -25,10 +25,13 @@ class GridIndex {
  public:
   // Buckets `items` in square cells of side `cell` (> 0) covering `bounds` (which must
   // contain every item; queries may lie anywhere).
+  // Non-finite bounds (a diverged pose) make one cell: every search is then a full scan.
+  // At most 4096 cells along an axis: items beyond sit in the last cells, which the
+  // searches still visit before they could stop (they only come earlier than their
+  // distance says).
   GridIndex(const std::vector<Box>& items, const Box& bounds, double cell)
-      : origin_(bounds.min), cell_(cell),
-        columns_(std::max(1, static_cast<int>(std::floor((bounds.max.x() - bounds.min.x()) / cell)) + 1)),
-        rows_(std::max(1, static_cast<int>(std::floor((bounds.max.y() - bounds.min.y()) / cell)) + 1)),
+      : origin_(bounds.min), cell_(cell), columns_(cells_across(bounds.min.x(), bounds.max.x(), cell)),
+        rows_(cells_across(bounds.min.y(), bounds.max.y(), cell)),
         start_(static_cast<std::size_t>(columns_) * rows_ + 1, 0) {
     // Counting sort into one array: start_[c] .. start_[c + 1] are cell c's items.
     for (int pass = 0; pass < 2; ++pass) {
@@ -87,7 +90,12 @@ class GridIndex {
 
  private:
   static int clamp_index(double i, int n) {
+    if (!std::isfinite(i)) return i > 0 ? n - 1 : 0;  // NaN: the first cell
     return static_cast<int>(std::clamp(std::floor(i), 0.0, static_cast<double>(n - 1)));
+  }
+  static int cells_across(double from, double to, double cell) {
+    const double cells = std::floor((to - from) / cell) + 1;
+    return std::isfinite(cells) && cells >= 1 ? static_cast<int>(std::min(cells, 4096.0)) : 1;
   }
 
   Vec2 origin_;

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <map>
 #include <memory>
+#include <mutex>
+#include <optional>
 
 #include <fmt/format.h>
 
@@ -40,11 +42,22 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-struct SectionModel {
-  explicit SectionModel(const atlas::Atlas& a, const fit::FitOptions& options)
-      : fitter(a, options), fine(a.mesh, kFineLevel) {}
+class SectionModel {
+ public:
+  explicit SectionModel(const atlas::Atlas& a, const fit::FitOptions& options) : fitter(a, options) {}
+  // Levels 0..5, for the level-5 quads: built when the first image is counted at this
+  // section, so a processor that never counts one (an ingest whose manifest names a few of
+  // the 36 default sections) neither waits for it nor holds it (~35 MB and ~0.15 s each).
+  const subdiv::Hierarchy& fine() const {
+    std::call_once(built_, [this] { fine_.emplace(fitter.atlas().mesh, kFineLevel); });
+    return *fine_;
+  }
+
   fit::Fitter fitter;
-  subdiv::Hierarchy fine;  // levels 0..5, for the level-5 quads
+
+ private:
+  mutable std::once_flag built_;
+  mutable std::optional<subdiv::Hierarchy> fine_;
 };
 
 // Rounding each quad's none estimate to the nearest integer biases every sum when
@@ -180,7 +193,7 @@ ImageProcessor make_image_processor(std::vector<atlas::Atlas> sections, Processo
     for (const auto& reason : result.reasons) e.flags.push_back(reason);
 
     const auto count_start = std::chrono::steady_clock::now();
-    QuadCounting counted = count_analysis(analysis, model.fine, result.vertices, analysis_options);
+    QuadCounting counted = count_analysis(analysis, model.fine(), result.vertices, analysis_options);
     e.counts = std::move(counted.counts);
     e.timings["count"] = seconds_since(count_start);
     if (options.summarize) {

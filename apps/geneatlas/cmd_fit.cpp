@@ -24,6 +24,7 @@ struct FitArguments {
   std::string image, section, atlas, out, overlay, labels;
   double pixel_size_um = image::kDefaultPixelSizeUm;
   double internal_weight = 0;
+  double interior_weight = 0;
   image::DecodeLimits limits;
 };
 
@@ -45,6 +46,7 @@ void run_fit(const FitArguments& args) {
   const image::ImageAnalysis analysis = image::analyze_image(picture, analysis_options);
   fit::FitOptions options;
   options.internal_weight = args.internal_weight;
+  options.interior_weight = args.interior_weight;
   const std::vector<fit::Fitter> fitters =
       fit::section_fitters(atlas::atlas_set_or_default(args.atlas), args.section, options);
   const fit::ImageFit fitted = fit::fit_analysed_image(fitters, analysis, args.image);
@@ -79,6 +81,10 @@ void add_fit_command(CLI::App& app) {
   add_max_pixels_option(cmd, args.limits);
   cmd->add_option("--internal-weight", args.internal_weight,
                   "Weight of detected internal edges in the fit (0: outer boundary only, as the paper)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--interior-weight", args.interior_weight,
+                  "Weight of the interior term: internal crease curves matched to the unstained tissue's anatomy "
+                  "(0: off, the default; docs/fitting.md: measured worse than the outline fit on 30 of 100 phantoms)")
       ->check(CLI::NonNegativeNumber);
   cmd->callback([] {
     keep_large_buffers_in_the_heap();

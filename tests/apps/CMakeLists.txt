@@ -73,3 +73,14 @@ foreach(pixel_size 0.2 50)
   set_tests_properties(cli_analyze_at_pixel_size_${pixel_size} PROPERTIES FIXTURES_REQUIRED pixel_size_bounds_image
                        PASS_REGULAR_EXPRESSION "wrote .*pixel_size_${pixel_size}")
 endforeach()
+
+# `fit --interior-weight` switches the interior term on for one call (the fit JSON says
+# which term it used); off by default.
+set(interior_dir ${CMAKE_CURRENT_BINARY_DIR}/interior_weight)
+add_test(NAME cli_fit_interior_weight_switches_the_term_on
+         COMMAND bash -c "set -e; mkdir -p ${interior_dir}
+           $<TARGET_FILE:geneatlas> phantom --section 6 --pixel-size 6.6 --anatomy-contrast 1 --out ${interior_dir}/p.png --truth ${interior_dir}/p.json
+           $<TARGET_FILE:geneatlas> fit ${interior_dir}/p.png --section 6 --pixel-size 6.6 --interior-weight 2 --out ${interior_dir}/on.json
+           $<TARGET_FILE:geneatlas> fit ${interior_dir}/p.png --section 6 --pixel-size 6.6 --out ${interior_dir}/off.json
+           grep -q '\"term\": \"anatomy\"' ${interior_dir}/on.json
+           grep -q '\"term\": \"outline only\"' ${interior_dir}/off.json")

@@ -31,6 +31,7 @@
 
 #include "geneatlas/atlas/embedded.h"
 #include "geneatlas/core/error.h"
+#include "geneatlas/core/large_buffers.h"
 #include "geneatlas/image/analysis.h"
 #include "geneatlas/image/cells.h"
 #include "geneatlas/phantom/phantom.h"
@@ -329,6 +330,7 @@ int run(int argc, char** argv) {
 }  // namespace geneatlas::pipeline
 
 int main(int argc, char** argv) {
+  geneatlas::keep_large_buffers_in_the_heap();  // as `geneatlas ingest` runs
   try {
     return geneatlas::pipeline::run(argc, argv);
   } catch (const std::exception& e) {

@@ -100,8 +100,8 @@ void add_phantom_command(CLI::App& app) {
   });
 
   cmd->callback([library] {
+    if (library->parsed()) return;  // its own callback ran
     keep_large_buffers_in_the_heap();
-    if (library->parsed()) return;
     if (out.empty() || truth.empty()) throw CLI::ValidationError("phantom", "--out and --truth are required");
     args.options.artefacts = phantom::Artefacts::parse(args.artefacts, args.options.seed);
     args.options.artefacts.bad = args.options.artefacts.bad || args.bad;

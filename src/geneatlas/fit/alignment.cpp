@@ -226,10 +226,7 @@ double trimmed_outline_distance(const Positions& points, const std::vector<std::
     to_outline[j] = std::sqrt(best);
   }
 
-  std::vector<Box> point_boxes(static_cast<std::size_t>(points.rows()));
-  for (Eigen::Index j = 0; j < points.rows(); ++j)
-    point_boxes[static_cast<std::size_t>(j)].min = point_boxes[static_cast<std::size_t>(j)].max = points.row(j).transpose();
-  const GridIndex point_grid(point_boxes, bounds, cell);
+  const GridIndex point_grid(point_boxes(points), bounds, cell);
   std::vector<double> to_points(vertices.size());
   for (std::size_t i = 0; i < vertices.size(); ++i) {
     const Vec2 a = positions.row(vertices[i]).transpose();

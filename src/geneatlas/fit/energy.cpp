@@ -95,11 +95,8 @@ std::vector<Correspondence> match_points(const Positions& points, const Position
   const double max_distance2 = options.max_distance * options.max_distance;
   // Cells as wide as the search radius: every vertex within it of a point lies in the
   // 3 x 3 cells around the point's.
-  std::vector<Box> boxes(static_cast<std::size_t>(vertex_positions.rows()));
-  Box bounds{vertex_positions.colwise().minCoeff().transpose(), vertex_positions.colwise().maxCoeff().transpose()};
-  for (Eigen::Index v = 0; v < vertex_positions.rows(); ++v)
-    boxes[static_cast<std::size_t>(v)].min = boxes[static_cast<std::size_t>(v)].max = vertex_positions.row(v).transpose();
-  const GridIndex grid(boxes, bounds, options.max_distance);
+  const Box bounds{vertex_positions.colwise().minCoeff().transpose(), vertex_positions.colwise().maxCoeff().transpose()};
+  const GridIndex grid(point_boxes(vertex_positions), bounds, options.max_distance);
   matches.reserve(points.rows());
   for (Eigen::Index j = 0; j < points.rows(); ++j) {
     const double bx = points(j, 0), by = points(j, 1), nx = normals(j, 0), ny = normals(j, 1);

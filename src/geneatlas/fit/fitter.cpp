@@ -614,7 +614,7 @@ bool implausible_scale(const FitResult& aligned, double pixel_size_um, const Fit
 }
 
 // The tissue's moments, or nothing for a mask too degenerate to have them.
-std::optional<Moments> small_mask_moments(const cv::Mat& mask) {
+std::optional<Moments> mask_moments_if_any(const cv::Mat& mask) {
   try {
     return mask_moments(mask);
   } catch (const Error&) {
@@ -651,7 +651,7 @@ SectionChoice fit_best_section(const std::vector<Fitter>& fitters, const FitImag
     const double factor = std::min(1.0, static_cast<double>(options.screen_width_px) / image.tissue_mask.cols);
     const FitImage small = factor < 1 ? scaled_fit_image(image, factor) : image;
     std::vector<bool> implausible(n, false), pruned(n, false);
-    if (const std::optional<Moments> tissue = small_mask_moments(small.tissue_mask))
+    if (const std::optional<Moments> tissue = mask_moments_if_any(small.tissue_mask))
       for (std::size_t i = 0; i < n; ++i)
         pruned[i] = far_implausible_pca(fitters[i], *tissue, small.pixel_size_um, options.screen_scale_slack);
     if (std::all_of(pruned.begin(), pruned.end(), [](bool p) { return p; })) pruned.assign(n, false);

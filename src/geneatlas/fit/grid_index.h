@@ -21,6 +21,16 @@ struct Box {
   Vec2 min, max;
 };
 
+// Each row of `points` as a box of no extent.
+inline std::vector<Box> point_boxes(const Positions& points) {
+  std::vector<Box> boxes(static_cast<std::size_t>(points.rows()));
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    const Vec2 p = points.row(i).transpose();
+    boxes[static_cast<std::size_t>(i)] = {p, p};
+  }
+  return boxes;
+}
+
 class GridIndex {
  public:
   // Buckets `items` in square cells of side `cell` (> 0) covering `bounds` (which must

@@ -47,7 +47,8 @@ class SectionModel {
   explicit SectionModel(const atlas::Atlas& a, const fit::FitOptions& options) : fitter(a, options) {}
   // Levels 0..5, for the level-5 quads: built when the first image is counted at this
   // section, so a processor that never counts one (an ingest whose manifest names a few of
-  // the 36 default sections) neither waits for it nor holds it (~35 MB and ~0.15 s each).
+  // the 36 default sections) neither waits for it nor holds it (for all 36: 0.9 GB and 2.2 s,
+  // docs/cluster.md).
   const subdiv::Hierarchy& fine() const {
     std::call_once(built_, [this] { fine_.emplace(fitter.atlas().mesh, kFineLevel); });
     return *fine_;

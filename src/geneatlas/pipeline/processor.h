@@ -33,7 +33,7 @@ struct ProcessorOptions {
   image::AnalysisOptions analysis;
   fit::FitOptions fit;
   // Run on every counted image where it is processed (a worker thread or rank), so that
-  // the single writer does not (the CLI sets the query engine's: query::query_summary).
+  // the single writer does not (the CLI sets the query engine's: query::ingest_summaries).
   Summarizer summarize;
 };
 

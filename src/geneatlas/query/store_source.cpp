@@ -26,6 +26,11 @@ std::vector<QuadCounts> to_quad_counts(std::span<const store::CellCounts> counts
 
 namespace {
 
+// How errors name an image of a database.
+std::string image_source(const store::Database& db, std::int64_t image) {
+  return fmt::format("{} image {}", db.file().string(), image);
+}
+
 // The database summary kind of band sums at a set of levels: u32 (little-endian, the
 // layout of BandSums) per quad and band, level after level ascending.
 std::string band_sums_kind(std::span<const int> levels) {
@@ -68,7 +73,7 @@ store::DerivedSummary query_summary(const store::CountGrid& fine, const std::str
 
 std::vector<QuadCounts> image_finest_counts(const store::Database& db, std::int64_t image) {
   return to_quad_counts(db.image_counts(image, store::kFineLevel).quads,
-                        fmt::format("{} image {}", db.file().string(), image));
+                        image_source(db, image));
 }
 
 std::vector<store::ExpressionRef> query_genes(const store::Database& db, int section) {
@@ -90,7 +95,7 @@ int store_query_summaries(store::Database& db, const std::vector<int>& summary_l
       if (image.status == store::ImageStatus::failed || db.summary(image.id, kind)) continue;
       db.put_summary(image.id, kind,
                      query_summary(db.image_counts(image.id, store::kFineLevel),
-                                   fmt::format("{} image {}", db.file().string(), image.id), summary_levels)
+                                   image_source(db, image.id), summary_levels)
                          .bytes);
       ++stored;
     }
@@ -103,7 +108,7 @@ DatabaseSource::DatabaseSource(std::shared_ptr<const store::Database> db, int se
   const int n0 = atlas_.mesh.num_quads();
   const std::string kind = band_sums_kind(summary_levels_);
   for (const store::ExpressionRef& ref : query_genes(*db_, section)) {
-    const std::string source = fmt::format("{} image {}", db_->file().string(), ref.image_id);
+    const std::string source = image_source(*db_, ref.image_id);
     Gene gene{ref.gene_name, ref.image_id, {}, {}};
     const auto stored = db_->summary(ref.image_id, kind);
     if (stored && stored->size() == band_sums_bytes(n0, summary_levels_)) {
@@ -151,7 +156,7 @@ void DatabaseSource::read_finest(int gene, std::int64_t first, std::int64_t last
   if (cached_gene_ != gene) {
     cached_gene_ = -1;  // until the new gene's layout is read
     const std::int64_t image = genes_[gene].image_id;
-    cached_source_ = fmt::format("{} image {}", db_->file().string(), image);
+    cached_source_ = image_source(*db_, image);
     blob_ = db_->counts_blob(image, store::kFineLevel);
     layout_ = store::read_layout(read, blob_.size(), cached_source_);
     const std::int64_t quads = num_level0_quads();

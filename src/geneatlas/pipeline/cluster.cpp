@@ -147,11 +147,13 @@ class SignalText {
   std::size_t size_ = 0;
 };
 
-extern "C" void on_stop_signal(int signal) {
+// Writes the report and exits with status 1; `cause` says what stopped the ingest.
+// Async-signal-safe: called by the signal handler and by the coordinator's loop.
+[[noreturn]] void report_stop_and_exit(const char* cause) {
   static SignalText text;  // static: a handler's stack may be small
   text.add("\ngeneatlas: error: ingest stopped by ");
-  text.add(signal == SIGINT ? "SIGINT" : "SIGTERM");
-  text.add(" (a launcher ends the whole job when a rank dies or its time is up): ");
+  text.add(cause);
+  text.add(": ");
   bool any = false;
   for (InFlightSlot& slot : *in_flight_slots) {
     const int rank = slot.rank.load(std::memory_order_acquire);
@@ -182,6 +184,22 @@ extern "C" void on_stop_signal(int signal) {
   text.add(" images stored by this run; run the same command again to ingest the rest\n");
   text.write_out();
   _exit(1);
+}
+
+extern "C" void on_stop_signal(int signal) {
+  report_stop_and_exit(signal == SIGINT ? "SIGINT (a launcher ends the whole job when a rank dies or its time is up)"
+                                        : "SIGTERM (a launcher ends the whole job when a rank dies or its time is up)");
+}
+
+// A worker on rank 0's node that has died while it held an image: rank 0 reports at once
+// instead of waiting for the launcher's SIGTERM, which under load can come too late for the
+// handler to run before the SIGKILL that follows it.
+bool a_local_worker_died(const std::vector<InFlightSlot>& slots) {
+  for (const InFlightSlot& slot : slots)
+    if (slot.rank.load(std::memory_order_acquire) != 0 && slot.same_node && slot.pid > 0 && kill(slot.pid, 0) != 0 &&
+        errno == ESRCH)
+      return true;
+  return false;
 }
 
 // SIGTERM and SIGINT report and end rank 0 while this lives; the old handlers come back
@@ -394,7 +412,19 @@ IngestSummary coordinate_ingest(MPI_Comm comm, store::Database& db, const std::v
   };
 
   Backoff backoff;
+  auto next_liveness_check = std::chrono::steady_clock::now();
   for (;;) {
+    if (const auto now = std::chrono::steady_clock::now(); now >= next_liveness_check) {
+      next_liveness_check = now + std::chrono::milliseconds(5);
+      if (a_local_worker_died(slots)) {
+        sigset_t stop;
+        sigemptyset(&stop);
+        sigaddset(&stop, SIGTERM);
+        sigaddset(&stop, SIGINT);
+        sigprocmask(SIG_BLOCK, &stop, nullptr);  // one report, not a second from the handler
+        report_stop_and_exit("the death of a worker");
+      }
+    }
     bool progressed = false;
     while (auto message = try_receive(comm, MPI_ANY_SOURCE)) {
       progressed = true;
